@@ -1,0 +1,150 @@
+"""Reading meshes from disk with validation and documented repairs.
+
+Repairs (each reported in a warning with a count):
+- duplicate vertices (same position up to 1e-9 of the bounding-box diagonal) are merged;
+- polygons are triangulated (by trimesh's loaders);
+- degenerate faces (repeated vertex or zero area) are dropped;
+- vertices no face uses are dropped.
+Errors (`MeshLoadError`, naming the file): missing or unreadable file, no faces or no
+vertices, NaN or infinite coordinates, face indices out of range.
+
+`load_mesh_with_map` also returns the map from the file's vertex indices to the mesh's, so
+that per-vertex ground truth stored against the file's indexing can be carried over.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from geometry.mesh import Mesh
+
+SUPPORTED_SUFFIXES = (".obj", ".off", ".ply", ".stl")
+MERGE_TOLERANCE = 1e-9  # relative to the bounding-box diagonal
+
+
+class MeshLoadError(ValueError):
+    """A mesh file that cannot be used, with the file and the reason in the message."""
+
+
+class MeshRepairWarning(UserWarning):
+    """A documented repair was applied while loading a mesh."""
+
+
+@dataclass(frozen=True)
+class LoadedMesh:
+    """A loaded mesh and the map from the file's vertex indices to it.
+
+    Attributes:
+        mesh: the cleaned mesh.
+        vertex_map: (V_file,) int64, the mesh vertex of each file vertex, -1 if dropped.
+        repairs: counts of each repair applied.
+    """
+
+    mesh: Mesh
+    vertex_map: np.ndarray
+    repairs: dict
+
+
+def _read_raw(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
+    if not path.exists():
+        raise MeshLoadError(f"{path}: file does not exist")
+    if path.stat().st_size == 0:
+        raise MeshLoadError(f"{path}: file is empty")
+    if path.suffix.lower() not in SUPPORTED_SUFFIXES:
+        raise MeshLoadError(f"{path}: unsupported format {path.suffix!r}; use one of {SUPPORTED_SUFFIXES}")
+    try:
+        loaded = trimesh.load(str(path), force="mesh", process=False, maintain_order=True)
+        vertices = np.asarray(loaded.vertices, dtype=np.float64)
+        faces = np.asarray(loaded.faces, dtype=np.int64)
+    except MeshLoadError:
+        raise
+    except Exception as exc:  # trimesh raises many kinds of errors for malformed files
+        raise MeshLoadError(f"{path}: cannot be parsed as a mesh ({type(exc).__name__}: {exc})") from None
+    return vertices, faces.reshape(-1, 3) if faces.size else np.zeros((0, 3), np.int64)
+
+
+def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh"
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """Validate and repair raw arrays.
+
+    Args:
+        vertices: (V, 3) float.
+        faces: (F, 3) int.
+        source: name used in messages.
+    Returns:
+        vertices (V', 3) float64, faces (F', 3) int64, vertex_map (V,) int64, repair counts.
+    Raises:
+        MeshLoadError: on empty input, non-finite coordinates or out-of-range indices.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) == 0:
+        raise MeshLoadError(f"{source}: no vertices")
+    if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
+        raise MeshLoadError(f"{source}: no triangle faces")
+    bad = ~np.isfinite(vertices).all(axis=1)
+    if bad.any():
+        raise MeshLoadError(f"{source}: {int(bad.sum())} vertices have NaN or infinite coordinates "
+                            f"(first: vertex {int(np.argmax(bad))})")
+    if not np.issubdtype(faces.dtype, np.integer):
+        if not np.all(np.equal(np.mod(faces, 1), 0)):
+            raise MeshLoadError(f"{source}: face indices are not integers")
+    faces = faces.astype(np.int64)
+    out_of_range = (faces < 0) | (faces >= len(vertices))
+    if out_of_range.any():
+        row = int(np.argmax(out_of_range.any(axis=1)))
+        raise MeshLoadError(f"{source}: face {row} has vertex index {faces[row].tolist()} out of range "
+                            f"[0, {len(vertices) - 1}]")
+    repairs = {"merged_vertices": 0, "degenerate_faces": 0, "unreferenced_vertices": 0}
+
+    diag = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) or 1.0
+    keys = np.round((vertices - vertices.min(axis=0)) / (diag * MERGE_TOLERANCE)).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    repairs["merged_vertices"] = int(len(vertices) - len(first))
+    # Keep the earliest file vertex of each group as the representative, in file order.
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    merge_map = rank[inverse]
+    merged_vertices = vertices[np.sort(first)]
+    faces = merge_map[faces]
+
+    tri = merged_vertices[faces]
+    doubled_area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    degenerate = ((faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+                  | (doubled_area <= 1e-14 * diag * diag))
+    repairs["degenerate_faces"] = int(degenerate.sum())
+    faces = faces[~degenerate]
+    if len(faces) == 0:
+        raise MeshLoadError(f"{source}: every face is degenerate")
+
+    used = np.zeros(len(merged_vertices), dtype=bool)
+    used[faces.reshape(-1)] = True
+    repairs["unreferenced_vertices"] = int((~used).sum())
+    compact = np.full(len(merged_vertices), -1, dtype=np.int64)
+    compact[used] = np.arange(int(used.sum()))
+    vertex_map = compact[merge_map]
+    return merged_vertices[used], compact[faces], vertex_map, repairs
+
+
+def load_mesh_with_map(path: str | Path) -> LoadedMesh:
+    """Load and clean a mesh file, keeping the file-to-mesh vertex map (see module docstring)."""
+    path = Path(path)
+    vertices, faces = _read_raw(path)
+    vertices, faces, vertex_map, repairs = clean_arrays(vertices, faces, source=str(path))
+    applied = {k: v for k, v in repairs.items() if v}
+    if applied:
+        text = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in applied.items())
+        warnings.warn(f"{path}: repaired on load: {text}", MeshRepairWarning, stacklevel=2)
+    return LoadedMesh(mesh=Mesh(vertices, faces, name=path.stem), vertex_map=vertex_map, repairs=repairs)
+
+
+def load_mesh(path: str | Path) -> Mesh:
+    """Load an OBJ/OFF/PLY/STL file as a clean `Mesh` (see module docstring for repairs and errors)."""
+    return load_mesh_with_map(path).mesh

@@ -1,0 +1,107 @@
+"""The immutable `Mesh` type.
+
+Derived quantities are cached properties over the pure functions of the topic modules
+(`geometry.topology`, `geometry.curvature`, ...), following trimesh's pattern. The arrays
+are read-only, so nothing cached ever needs invalidating.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+
+def _frozen(array: np.ndarray, dtype) -> np.ndarray:
+    out = np.ascontiguousarray(array, dtype=dtype).copy()
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """A triangle mesh.
+
+    Attributes:
+        vertices: (V, 3) float64, read-only.
+        faces: (F, 3) int64 vertex indices, read-only.
+        name: free-form label used in error messages and reports.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    name: str = field(default="")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "vertices", _frozen(self.vertices, np.float64))
+        object.__setattr__(self, "faces", _frozen(self.faces, np.int64))
+        if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
+            raise ValueError(f"{self.name or 'mesh'}: vertices must be (V, 3), got {self.vertices.shape}")
+        if self.faces.ndim != 2 or self.faces.shape[1] != 3:
+            raise ValueError(f"{self.name or 'mesh'}: faces must be (F, 3), got {self.faces.shape}")
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.faces.shape[0])
+
+    @cached_property
+    def content_hash(self) -> str:
+        """SHA-256 of vertices and faces bytes: the identity of the geometry for caching."""
+        digest = hashlib.sha256()
+        digest.update(self.vertices.tobytes())
+        digest.update(self.faces.tobytes())
+        return digest.hexdigest()
+
+    @cached_property
+    def face_areas(self) -> np.ndarray:
+        """(F,) triangle areas."""
+        from geometry.measure import face_areas
+
+        return face_areas(self.vertices, self.faces)
+
+    @cached_property
+    def area(self) -> float:
+        """Total surface area."""
+        return float(self.face_areas.sum())
+
+    @cached_property
+    def face_centroids(self) -> np.ndarray:
+        """(F, 3) triangle centroids."""
+        return self.vertices[self.faces].mean(axis=1)
+
+    @cached_property
+    def bbox_diagonal(self) -> float:
+        """Length of the axis-aligned bounding-box diagonal."""
+        return float(np.linalg.norm(self.vertices.max(axis=0) - self.vertices.min(axis=0)))
+
+    @cached_property
+    def face_adjacency(self) -> np.ndarray:
+        """(F, 3) edge-adjacent face of each face edge, -1 on a boundary (see `geometry.topology`)."""
+        from geometry.topology import face_adjacency
+
+        return face_adjacency(self.faces)
+
+    @cached_property
+    def vertex_faces(self):
+        """One-ring faces of every vertex as a CSR (V, F) incidence matrix with unit entries."""
+        from geometry.topology import vertex_face_incidence
+
+        return vertex_face_incidence(self.faces, self.n_vertices)
+
+    @cached_property
+    def vertex_gaussian_curvature(self) -> np.ndarray:
+        """(V,) angle deficit 2*pi - sum of incident angles (PROTOCOL section 6)."""
+        from geometry.curvature import angle_deficit
+
+        return angle_deficit(self.vertices, self.faces)
+
+    def faces_to_vertices(self, face_values: np.ndarray) -> np.ndarray:
+        """(F,) per-face values -> (V,) mean over each vertex's one-ring faces (PROTOCOL section 3)."""
+        from geometry.topology import face_to_vertex_mean
+
+        return face_to_vertex_mean(self.vertex_faces, face_values)

@@ -1,0 +1,1 @@
+"""Saliency methods behind one protocol and one lazy registry (see `methods.registry`)."""

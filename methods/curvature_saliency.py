@@ -1,0 +1,33 @@
+"""Smoothed absolute Gaussian curvature: the simplest geometric heuristic."""
+from __future__ import annotations
+
+import numpy as np
+
+from geometry.mesh import Mesh
+from geometry.smoothing import uniform_laplacian_smooth
+from methods.base import ClassicalMethod
+
+
+class CurvatureSaliency(ClassicalMethod):
+    """|K(v)| with K the angle deficit divided by the barycentric vertex area, then
+    `smoothing_steps` steps of uniform one-ring averaging.
+
+    Dividing by area makes the value a curvature density, so a tip of a fine mesh and of a
+    coarse mesh score alike; the smoothing suppresses single-vertex noise.
+    """
+
+    name = "curvature"
+
+    def __init__(self, smoothing_steps: int = 2, area_normalised: bool = True) -> None:
+        self.smoothing_steps = smoothing_steps
+        self.area_normalised = area_normalised
+
+    def config(self) -> dict:
+        return {"smoothing_steps": self.smoothing_steps, "area_normalised": self.area_normalised}
+
+    def predict(self, mesh: Mesh) -> np.ndarray:
+        curvature = np.asarray(mesh.vertex_gaussian_curvature)
+        if self.area_normalised:
+            vertex_area = np.asarray(mesh.vertex_faces @ mesh.face_areas).reshape(-1) / 3.0
+            curvature = curvature / np.maximum(vertex_area, 1e-12 * mesh.area)
+        return uniform_laplacian_smooth(mesh, np.abs(curvature), steps=self.smoothing_steps)

@@ -1,0 +1,27 @@
+"""Uniform random saliency: the chance floor every method must beat."""
+from __future__ import annotations
+
+import numpy as np
+
+from geometry.mesh import Mesh
+from methods.base import ClassicalMethod
+
+
+class RandomSaliency(ClassicalMethod):
+    """i.i.d. U(0, 1) per vertex, seeded by the run seed and the mesh content.
+
+    Seeding by the mesh hash keeps predictions independent of evaluation order (a resumed
+    run gives the same table as an uninterrupted one).
+    """
+
+    name = "random"
+
+    def __init__(self, seed: int = 0) -> None:
+        self.seed = seed
+
+    def config(self) -> dict:
+        return {"seed": self.seed}
+
+    def predict(self, mesh: Mesh) -> np.ndarray:
+        entropy = [self.seed, int(mesh.content_hash[:16], 16)]
+        return np.random.default_rng(np.random.SeedSequence(entropy)).random(mesh.n_vertices)

@@ -1,0 +1,67 @@
+"""The one registry of methods: name -> lazily imported "module:Class".
+
+Nothing here imports a method module until it is asked for, so `bench ls` or a run of the
+classical methods never imports torch. To add a method, add one `MethodSpec` line.
+"""
+from __future__ import annotations
+
+import difflib
+import importlib
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    name: str
+    target: str  # "package.module:ClassName"
+    description: str
+    learned: bool = False
+    in_all: bool = True  # part of `--methods all`
+
+
+_SPECS: tuple[MethodSpec, ...] = (
+    MethodSpec("random", "methods.random_saliency:RandomSaliency",
+               "uniform random saliency, seeded: the chance floor"),
+    MethodSpec("curvature", "methods.curvature_saliency:CurvatureSaliency",
+               "absolute angle-deficit Gaussian curvature, lightly smoothed"),
+)
+
+REGISTRY: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}
+
+
+class UnknownMethodError(KeyError):
+    def __str__(self) -> str:  # KeyError quotes its message; show it plainly
+        return str(self.args[0])
+
+
+def method_names(*, include_hidden: bool = False) -> list[str]:
+    """Names in registry order; `all` expands to those with in_all."""
+    return [s.name for s in _SPECS if include_hidden or s.in_all]
+
+
+def get_spec(name: str) -> MethodSpec:
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        close = difflib.get_close_matches(name, REGISTRY, n=3)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise UnknownMethodError(f"unknown method {name!r}{hint} (known: {', '.join(REGISTRY)})") from None
+
+
+def method_class(name: str):
+    """Import and return the class registered under `name`."""
+    module_name, class_name = get_spec(name).target.split(":")
+    return getattr(importlib.import_module(module_name), class_name)
+
+
+def create_method(name: str, **options):
+    """Instantiate a registered method with keyword options."""
+    return method_class(name)(**options)
+
+
+def resolve_method_list(text: str) -> list[str]:
+    """Parse "all" or a comma-separated list into validated names."""
+    names = method_names() if text.strip() == "all" else [t.strip() for t in text.split(",") if t.strip()]
+    for name in names:
+        get_spec(name)
+    return names

@@ -1,0 +1,40 @@
+"""One benchmark item: a mesh with its ground-truth Schelling points."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from geometry.mesh import Mesh
+
+
+@dataclass(frozen=True, eq=False)
+class Sample:
+    """A mesh with ground truth.
+
+    Attributes:
+        mesh_id: identifier unique within the dataset.
+        category: shape class (used for stratified splits and per-category tables).
+        mesh: the mesh.
+        gt_points: (K,) int64 ground-truth vertex indices (may be empty for unlabelled data).
+        gt_heatmap: (V,) float64 in [0, 1] shipped by the dataset, or None (then it is
+            built from the points, see `shapes.heatmap`).
+    """
+
+    mesh_id: str
+    category: str
+    mesh: Mesh
+    gt_points: np.ndarray
+    gt_heatmap: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        points = np.asarray(self.gt_points, dtype=np.int64).reshape(-1)
+        points.setflags(write=False)
+        object.__setattr__(self, "gt_points", points)
+        if self.gt_heatmap is not None:
+            heat = np.asarray(self.gt_heatmap, dtype=np.float64).reshape(-1)
+            if len(heat) != self.mesh.n_vertices:
+                raise ValueError(f"{self.mesh_id}: heat map has {len(heat)} values for "
+                                 f"{self.mesh.n_vertices} vertices")
+            heat.setflags(write=False)
+            object.__setattr__(self, "gt_heatmap", heat)
