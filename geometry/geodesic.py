@@ -27,7 +27,11 @@ from geometry.mesh import Mesh
 from geometry.topology import connected_components
 
 BACKENDS = ("heat", "exact")
-GUARD_TOLERANCE = 0.02  # allowed shortfall below the Euclidean bound, relative to the largest distance
+# Allowed shortfall below the Euclidean bound, relative to the largest distance. The heat
+# method's ordinary error on real meshes reaches 1-7% of the largest distance (PROTOCOL
+# section 4) and is mostly far from the source; the failure it guards against is larger
+# (16% on the UV-capped capsule).
+GUARD_TOLERANCE = 0.05
 GUARD_PROBES = 3
 
 

@@ -24,6 +24,16 @@ _SPECS: tuple[MethodSpec, ...] = (
                "uniform random saliency, seeded: the chance floor"),
     MethodSpec("curvature", "methods.curvature_saliency:CurvatureSaliency",
                "absolute angle-deficit Gaussian curvature, lightly smoothed"),
+    MethodSpec("schellingformer", "methods.schellingformer:SchellingFormer",
+               "SchellingFormer: Laplacian-guided Point Transformer U-Net on face tokens", learned=True),
+    MethodSpec("pointnet2", "methods.pointnet2_method:PointNet2",
+               "PointNet++ SSG per-vertex regressor, per-point BCE on GT vertices", learned=True),
+    MethodSpec("dgcnn", "methods.dgcnn_method:DGCNN",
+               "DGCNN (k=20) per-vertex regressor, per-point BCE on GT vertices", learned=True),
+    MethodSpec("pointnet2-sphm", "methods.pointnet2_method:PointNet2SPHM",
+               "PointNet++ SSG regressing the GT heat map, region-aware loss (SPHM)", learned=True),
+    MethodSpec("dgcnn-sphm", "methods.dgcnn_method:DGCNNSPHM",
+               "DGCNN (k=20) regressing the GT heat map, region-aware loss (SPHM)", learned=True),
 )
 
 REGISTRY: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}
@@ -55,8 +65,19 @@ def method_class(name: str):
 
 
 def create_method(name: str, **options):
-    """Instantiate a registered method with keyword options."""
-    return method_class(name)(**options)
+    """Instantiate a registered method with keyword options.
+
+    `seed` is passed only to constructors that take one (a deterministic method needs none).
+    """
+    import inspect
+
+    cls = method_class(name)
+    if "seed" in options:
+        parameters = inspect.signature(cls.__init__).parameters
+        takes_any = any(p.kind is p.VAR_KEYWORD for p in parameters.values())
+        if "seed" not in parameters and not takes_any:
+            options = {k: v for k, v in options.items() if k != "seed"}
+    return cls(**options)
 
 
 def resolve_method_list(text: str) -> list[str]:

@@ -1,0 +1,30 @@
+# Two entry points for a fresh clone:  `make bench`  and  `make test`.
+# Both create .venv, install torch 2.13.0 (CPU build) first when no torch is there, then the
+# project with its extras, pinned by constraints.txt.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: setup bench test benchmarks clean
+
+$(STAMP): pyproject.toml constraints.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[learned,dev]"
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+bench: $(STAMP)
+	$(VENV)/bin/bench run --methods all --dataset synthetic --out runs/main
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+benchmarks: $(STAMP)
+	$(PY) -m pytest tests/benchmarks --benchmark-enable -q -p no:cacheprovider
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

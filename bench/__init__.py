@@ -1,0 +1,1 @@
+"""The harness: configs, the run grid, caching, the results store, and the `bench` CLI."""

@@ -1,0 +1,187 @@
+"""The `bench` command line: ls, run, predict.
+
+    bench ls
+    bench run --methods random,curvature --dataset synthetic --out runs/demo --seed 0
+    bench predict MESH_FILE --method curvature [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+DEFAULT_OUT = "runs/latest"
+
+
+def _parse_floats(text: str) -> tuple[float, ...]:
+    return tuple(float(t) for t in text.split(",") if t.strip())
+
+
+def _parse_ints(text: str) -> tuple[int, ...]:
+    return tuple(int(t) for t in text.split(",") if t.strip())
+
+
+def _parse_options(items: list[str]) -> dict:
+    """--option METHOD.KEY=VALUE (VALUE parsed as JSON when it can be)."""
+    out: dict = {}
+    for item in items or []:
+        try:
+            target, value = item.split("=", 1)
+            method, key = target.split(".", 1)
+        except ValueError:
+            raise SystemExit(f"bench: --option expects METHOD.KEY=VALUE, got {item!r}") from None
+        try:
+            parsed = json.loads(value)
+        except json.JSONDecodeError:
+            parsed = value
+        out.setdefault(method, {})[key] = parsed
+    return out
+
+
+def cmd_ls(args) -> int:
+    from methods.registry import REGISTRY
+    from shapes.catalog import DATASETS
+
+    print("methods:")
+    for spec in REGISTRY.values():
+        tags = ("learned" if spec.learned else "classical") + ("" if spec.in_all else ", not in 'all'")
+        print(f"  {spec.name:<18} {spec.description} [{tags}]")
+    print("datasets:")
+    for spec in DATASETS.values():
+        print(f"  {spec.name:<18} {spec.description}")
+    return 0
+
+
+def build_config(args):
+    from bench.config import RunConfig
+    from bench.evaluate import EvalParams
+    from methods.registry import resolve_method_list
+
+    eval_params = EvalParams(tolerance=args.tolerance, normalize=args.normalize, geodesic=args.geodesic,
+                             **({"top_percents": _parse_floats(args.t_grid)} if args.t_grid else {}),
+                             **({"separations": _parse_floats(args.d_grid)} if args.d_grid else {}))
+    return RunConfig(methods=tuple(resolve_method_list(args.methods)), dataset=args.dataset,
+                     data_root=str(Path(args.data_root).resolve()) if args.data_root else None,
+                     n_shapes=args.n_shapes, data_seed=args.data_seed, split_seed=args.split_seed,
+                     seeds=_parse_ints(args.seed), profile=args.profile, device=args.device, limit=args.limit,
+                     method_options=_parse_options(args.option), eval=eval_params)
+
+
+def cmd_run(args) -> int:
+    from bench.cache import GeometryCache
+    from bench.runner import run
+    from bench.summary import load_results, markdown_summary, summarise
+
+    config = build_config(args)
+    cache = GeometryCache(args.cache_dir, enabled=not args.no_cache) if args.cache_dir else GeometryCache(
+        enabled=not args.no_cache)
+    results = run(config, args.out, jobs=args.jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
+    table = load_results(results)
+    print(f"\n## {config.dataset} test split: {Path(args.out)}\n")
+    print(markdown_summary(summarise(table, methods_order=list(config.methods))))
+    print(f"\nper-mesh rows: {results}\nrun record: {Path(args.out) / 'run.json'}")
+    return 0
+
+
+def cmd_predict(args) -> int:
+    import numpy as np
+
+    from geometry.geodesic import GeodesicSolver
+    from geometry.io import load_mesh
+    from methods.registry import create_method, method_class
+    from metrics.extraction import extract_points
+
+    mesh = load_mesh(args.mesh)
+    if args.checkpoint:
+        cls = method_class(args.method)
+        if not hasattr(cls, "load"):
+            raise SystemExit(f"bench: method {args.method!r} takes no checkpoint")
+        method = cls.load(args.checkpoint, device=args.device) if "device" in cls.load.__code__.co_varnames \
+            else cls.load(args.checkpoint)
+    else:
+        method = create_method(args.method, seed=args.seed)
+        if method.needs_training:
+            raise SystemExit(f"bench: method {args.method!r} is learned: pass --checkpoint FILE "
+                             f"(runs store them under RUN_DIR/models/{args.method}/seed<k>/best.pt)")
+    saliency = method.predict(mesh)
+    solver = GeodesicSolver(mesh)
+    scale = float(np.sqrt(mesh.area))
+    points = extract_points(saliency=saliency, distance_from=lambda v: solver.from_source(v) / scale,
+                            top_percent=args.top_percent, min_separation=args.min_separation)
+    result = {"mesh": str(args.mesh), "method": args.method, "n_vertices": mesh.n_vertices,
+              "top_percent": args.top_percent, "min_separation": args.min_separation,
+              "points": [{"vertex": int(v), "xyz": [float(c) for c in mesh.vertices[v]],
+                          "saliency": float(saliency[v])} for v in points]}
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(f"{args.mesh}: {len(points)} Schelling points by {args.method} "
+              f"(t={args.top_percent:g}%, d={args.min_separation:g} sqrt(area))")
+        print(f"{'vertex':>8}  {'x':>10} {'y':>10} {'z':>10}")
+        for p in result["points"]:
+            x, y, z = p["xyz"]
+            print(f"{p['vertex']:>8}  {x:>10.4f} {y:>10.4f} {z:>10.4f}")
+    return 0
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bench", description="Schelling point detection benchmark suite")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sub.add_parser("ls", help="list methods and datasets").set_defaults(func=cmd_ls)
+
+    run = sub.add_parser("run", help="run methods on a dataset and print the results table")
+    run.add_argument("--methods", default="all", help="'all' or a comma-separated list (see bench ls)")
+    run.add_argument("--dataset", default="synthetic")
+    run.add_argument("--data-root", default=None, help="folder of the real dataset")
+    run.add_argument("--out", default=DEFAULT_OUT, help="run folder (rerun the same command to resume)")
+    run.add_argument("--seed", default="0", help="method seed(s), comma-separated")
+    run.add_argument("--split-seed", type=int, default=0)
+    run.add_argument("--n-shapes", type=int, default=400, help="synthetic dataset size")
+    run.add_argument("--data-seed", type=int, default=0, help="synthetic generator seed")
+    run.add_argument("--limit", type=int, default=None, help="at most N meshes per split (smoke runs)")
+    run.add_argument("--profile", default="quick", help="training profile of learned methods: tiny, quick, paper")
+    run.add_argument("--device", default="auto", help="auto, cpu or cuda")
+    run.add_argument("--jobs", type=int, default=1, help="worker processes for per-mesh work")
+    run.add_argument("--tolerance", type=float, default=0.05, help="matching tolerance r (normalised)")
+    run.add_argument("--normalize", default="sqrt_area", choices=("sqrt_area", "diameter"))
+    run.add_argument("--geodesic", default="heat", choices=("heat", "exact"))
+    run.add_argument("--t-grid", default=None, help="candidate percentages, comma-separated")
+    run.add_argument("--d-grid", default=None, help="separations (normalised), comma-separated")
+    run.add_argument("--option", action="append", help="METHOD.KEY=VALUE method option (repeatable)")
+    run.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
+    run.add_argument("--no-cache", action="store_true")
+    run.set_defaults(func=cmd_run)
+
+    pred = sub.add_parser("predict", help="predict Schelling points on one mesh file")
+    pred.add_argument("mesh", help="OBJ/OFF/PLY/STL file")
+    pred.add_argument("--method", default="curvature")
+    pred.add_argument("--checkpoint", default=None, help="checkpoint of a learned method")
+    pred.add_argument("--seed", type=int, default=0)
+    pred.add_argument("--device", default="auto")
+    pred.add_argument("--top-percent", type=float, default=2.0)
+    pred.add_argument("--min-separation", type=float, default=0.1, help="times sqrt(area)")
+    pred.add_argument("--json", action="store_true")
+    pred.set_defaults(func=cmd_predict)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from geometry.io import MeshLoadError
+    from methods.registry import UnknownMethodError
+    from shapes.errors import DatasetError
+
+    args = make_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (MeshLoadError, DatasetError, UnknownMethodError, ValueError) as exc:
+        print(f"bench: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("bench: interrupted; finished units are kept: rerun the same command to resume", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""Typed run configuration, written next to the results.
+
+Method profiles ("tiny", "quick", "paper") are named overrides inside each learned method's
+own config (see methods/learning); the run records the profile name and each method's
+resolved config in run.json.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+
+from bench.evaluate import EvalParams
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    methods: tuple[str, ...]
+    dataset: str = "synthetic"
+    data_root: str | None = None
+    n_shapes: int = 400  # synthetic only
+    data_seed: int = 0  # synthetic generator seed
+    split_seed: int = 0
+    seeds: tuple[int, ...] = (0,)
+    profile: str = "quick"
+    device: str = "auto"
+    limit: int | None = None  # at most this many meshes per split (category-balanced), for smoke runs
+    method_options: dict = field(default_factory=dict)  # {method: {option: value}}
+    eval: EvalParams = field(default_factory=EvalParams)
+
+    def as_dict(self) -> dict:
+        out = asdict(self)
+        out["methods"] = list(self.methods)
+        out["seeds"] = list(self.seeds)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "RunConfig":
+        known = {f.name for f in fields(cls)}
+        values = {k: v for k, v in data.items() if k in known}
+        values["methods"] = tuple(values["methods"])
+        values["seeds"] = tuple(values.get("seeds", (0,)))
+        ev = dict(values.get("eval", {}))
+        for key in ("top_percents", "separations", "curve_tolerances"):
+            if key in ev:
+                ev[key] = tuple(ev[key])
+        values["eval"] = EvalParams(**ev)
+        return cls(**values)
+
+    def comparable(self) -> dict:
+        """The part of the config that must match for a run folder to be resumed.
+
+        The method list may grow (new units are added), so it is left out; everything that
+        changes a number is in.
+        """
+        data = self.as_dict()
+        data.pop("methods")
+        data.pop("seeds")
+        return data

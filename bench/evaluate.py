@@ -1,0 +1,93 @@
+"""Per-mesh evaluation: geodesics + shared extraction + metrics for one sample.
+
+`MeshEvaluator` holds one prefactored geodesic solver per mesh and the GT distance fields,
+so tuning over the (t, d) grid and the final scoring reuse them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from geometry.geodesic import GeodesicSolver
+from metrics.detection import DetectionScores, detection_scores, tolerance_curve
+from metrics.extraction import extract_for_grid, extract_points
+from shapes.sample import Sample
+
+NORMALISERS = ("sqrt_area", "diameter")
+
+
+@dataclass(frozen=True)
+class EvalParams:
+    """Everything that defines the metric (PROTOCOL sections 3-4), recorded with each run."""
+
+    tolerance: float = 0.05
+    normalize: str = "sqrt_area"
+    geodesic: str = "heat"
+    top_percents: tuple = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0)
+    separations: tuple = (0.05, 0.08, 0.1, 0.15, 0.2)
+    curve_tolerances: tuple = tuple(round(0.01 * i, 2) for i in range(1, 11))
+    bootstrap_resamples: int = 2000
+    bootstrap_seed: int = 0
+
+
+class MeshEvaluator:
+    """Scores saliency maps on one sample.
+
+    Args:
+        sample: the sample (its gt_points define the GT).
+        params: metric parameters.
+    """
+
+    def __init__(self, sample: Sample, params: EvalParams) -> None:
+        if params.normalize not in NORMALISERS:
+            raise ValueError(f"unknown normaliser {params.normalize!r}; choose from {NORMALISERS}")
+        self.sample = sample
+        self.params = params
+        self.solver = GeodesicSolver(sample.mesh, backend=params.geodesic)
+        self.scale = (float(np.sqrt(sample.mesh.area)) if params.normalize == "sqrt_area"
+                      else self.solver.diameter())
+        self._gt_fields = self.solver.from_sources(sample.gt_points) / self.scale  # (G, V)
+
+    def distance_from(self, vertex: int) -> np.ndarray:
+        """(V,) normalised geodesic distances from a vertex."""
+        return self.solver.from_source(vertex) / self.scale
+
+    def pred_gt_distances(self, points: np.ndarray) -> np.ndarray:
+        """(P, G) normalised distances between predicted and GT points."""
+        return self._gt_fields[:, np.asarray(points, dtype=np.int64)].T
+
+    def grid_f1(self, saliency: np.ndarray) -> dict[tuple[float, float], float]:
+        """{(t, d): F1} over the extraction grid at the run's tolerance."""
+        grid = extract_for_grid(saliency=saliency, distance_from=self.distance_from,
+                                top_percents=self.params.top_percents, min_separations=self.params.separations)
+        return {cell: detection_scores(distances=self.pred_gt_distances(points), tolerance=self.params.tolerance).f1
+                for cell, points in grid.items()}
+
+    def score(self, saliency: np.ndarray, *, top_percent: float, min_separation: float) -> "MeshResult":
+        """Extract with frozen (t, d) and score at the tolerance and along the tolerance curve."""
+        points = extract_points(saliency=saliency, distance_from=self.distance_from, top_percent=top_percent,
+                                min_separation=min_separation)
+        distances = self.pred_gt_distances(points)
+        return MeshResult(points=points,
+                          scores=detection_scores(distances=distances, tolerance=self.params.tolerance),
+                          curve=tolerance_curve(distances=distances, tolerances=self.params.curve_tolerances),
+                          geodesic_backend=self.solver.backend_used)
+
+
+@dataclass(frozen=True)
+class MeshResult:
+    points: np.ndarray
+    scores: DetectionScores
+    curve: list = field(default_factory=list)
+    geodesic_backend: str = "heat"
+
+    def metric_rows(self) -> list[tuple[str, float]]:
+        """(metric, value) pairs for the long results table; MDE only when defined."""
+        s = self.scores
+        rows = [("f1", s.f1), ("tpr", s.tpr), ("fdr", s.fdr), ("n_pred", s.n_pred), ("n_gt", s.n_gt),
+                ("tp", s.tp), ("empty_prediction", float(s.empty_prediction))]
+        if s.mde is not None:
+            rows.append(("mde", s.mde))
+        rows += [(f"f1@r={r:.2f}", f1) for r, f1 in self.curve]
+        return rows

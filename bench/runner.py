@@ -1,0 +1,258 @@
+"""`bench run`: the grid of units (method x seed) over one dataset, resumable.
+
+Data flow (ARCHITECTURE.md): dataset -> split -> method.fit(train) -> method.predict(mesh)
+-> stored saliency -> (t, d) tuned on train by grid search -> extraction and metrics on
+test -> long results table + run.json.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from bench.cache import GeometryCache
+from bench.config import RunConfig
+from bench.evaluate import EvalParams, MeshEvaluator
+from bench.progress import progress
+from bench.provenance import provenance
+from bench.store import RunStore, atomic_write_json
+from methods.registry import create_method, get_spec
+from metrics.tuning import choose_extraction
+from shapes.catalog import load_samples
+from shapes.sample import Sample
+from shapes.splits import carve_validation, stratified_split
+
+_EVALUATORS: dict = {}
+_EVALUATOR_LIMIT = 400
+
+
+class RunFolderMismatch(RuntimeError):
+    """The output folder holds a run with a different configuration."""
+
+
+def evaluator_for(sample: Sample, params: EvalParams) -> MeshEvaluator:
+    """A cached per-process evaluator (geodesic factorisation + GT fields) for a sample."""
+    key = (sample.mesh_id, sample.mesh.content_hash, tuple(sample.gt_points.tolist()), params)
+    hit = _EVALUATORS.get(key)
+    if hit is None:
+        if len(_EVALUATORS) >= _EVALUATOR_LIMIT:
+            _EVALUATORS.pop(next(iter(_EVALUATORS)))
+        hit = _EVALUATORS[key] = MeshEvaluator(sample, params)
+    return hit
+
+
+def _grid_task(args):
+    sample, saliency, params = args
+    return evaluator_for(sample, params).grid_f1(saliency)
+
+
+def _score_task(args):
+    sample, saliency, params, t, d = args
+    return evaluator_for(sample, params).score(saliency, top_percent=t, min_separation=d)
+
+
+def _predict_task(args):
+    name, options, mesh = args
+    return create_method(name, **options).predict(mesh)
+
+
+def parallel_map(fn, items: Sequence, *, jobs: int, desc: str) -> list:
+    """`map` with a progress bar, over `jobs` processes when jobs > 1 (order kept)."""
+    if jobs <= 1 or len(items) < 2:
+        return [fn(item) for item in progress(items, desc=desc)]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        return list(progress(pool.map(fn, items, chunksize=max(1, len(items) // (4 * jobs))),
+                             total=len(items), desc=desc))
+
+
+def limit_per_category(samples: list[Sample], limit: int | None) -> list[Sample]:
+    """At most `limit` samples, taken round-robin over categories (deterministic)."""
+    if limit is None or len(samples) <= limit:
+        return samples
+    by_cat: dict[str, list[Sample]] = {}
+    for s in samples:
+        by_cat.setdefault(s.category, []).append(s)
+    out, i = [], 0
+    while len(out) < limit:
+        for cat in sorted(by_cat):
+            if i < len(by_cat[cat]) and len(out) < limit:
+                out.append(by_cat[cat][i])
+        i += 1
+    return sorted(out, key=lambda s: (s.category, s.mesh_id))
+
+
+@dataclass
+class PreparedData:
+    train: list[Sample]
+    test: list[Sample]
+    split_record: dict
+
+
+def prepare_data(config: RunConfig, cache: GeometryCache | None = None) -> PreparedData:
+    samples = load_samples(config.dataset, data_root=config.data_root, n_shapes=config.n_shapes,
+                           seed=config.data_seed, cache=cache, progress=progress)
+    labelled = [s for s in samples if len(s.gt_points)]
+    if not labelled:
+        raise ValueError(f"dataset {config.dataset!r}: no mesh has ground-truth points")
+    split = stratified_split(labelled, seed=config.split_seed)
+    train = limit_per_category(split["train"], config.limit)
+    test = limit_per_category(split["test"], config.limit)
+    record = {"seed": config.split_seed, "n_train": len(train), "n_test": len(test),
+              "test_ids": [s.mesh_id for s in test]}
+    return PreparedData(train=train, test=test, split_record=record)
+
+
+def method_options(config: RunConfig, name: str, seed: int) -> dict:
+    options = {"seed": seed, **config.method_options.get(name, {})}
+    if get_spec(name).learned:
+        options.setdefault("profile", config.profile)
+        options.setdefault("device", config.device)
+    return options
+
+
+def predict_all(method, name: str, options: dict, samples: list[Sample], store: RunStore, seed: int, *,
+                jobs: int, desc: str) -> list[np.ndarray]:
+    """Saliency of every sample, reusing stored maps; each new map is stored at once.
+
+    Every map goes through its float32 stored form, so a resumed run evaluates exactly the
+    numbers an uninterrupted run does.
+    """
+    out: list[np.ndarray | None] = [store.load_saliency(name, seed, s.mesh_id, s.mesh.n_vertices) for s in samples]
+    missing = [i for i, v in enumerate(out) if v is None]
+    if missing:
+        if method.needs_training or jobs <= 1:
+            todo = progress(missing, desc=desc)
+            results = ((i, method.predict(samples[i].mesh)) for i in todo)
+        else:
+            maps = parallel_map(_predict_task, [(name, options, samples[i].mesh) for i in missing], jobs=jobs,
+                                desc=desc)
+            results = zip(missing, maps)
+        for i, saliency in results:
+            saliency = np.asarray(saliency, dtype=np.float64)
+            if saliency.shape != (samples[i].mesh.n_vertices,) or not np.isfinite(saliency).all():
+                raise ValueError(f"method {name!r} returned an invalid saliency for {samples[i].mesh_id}: "
+                                 f"shape {saliency.shape}, finite={bool(np.isfinite(saliency).all())}")
+            store.save_saliency(name, seed, samples[i].mesh_id, saliency)
+            out[i] = saliency.astype(np.float32).astype(np.float64)
+    return out  # type: ignore[return-value]
+
+
+def run_unit(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int) -> dict:
+    """Fit, predict, tune (t, d) on train, score test; write the unit's rows and record."""
+    unit = store.unit_name(name, seed)
+    options = method_options(config, name, seed)
+    method = create_method(name, **options)
+    times = {}
+    start = time.perf_counter()
+    if method.needs_training:
+        fit_train, validation = carve_validation(data.train, seed=seed)
+        method.fit(fit_train, seed=seed, workdir=store.model_dir(name, seed), validation=validation)
+    else:
+        method.fit(data.train, seed=seed)
+    times["fit_s"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    train_maps = predict_all(method, name, options, data.train, store, seed, jobs=jobs, desc=f"{name} predict train")
+    test_maps = predict_all(method, name, options, data.test, store, seed, jobs=jobs, desc=f"{name} predict test")
+    times["predict_s"] = time.perf_counter() - start
+    times["predict_per_mesh_s"] = times["predict_s"] / max(1, len(train_maps) + len(test_maps))
+
+    start = time.perf_counter()
+    params = config.eval
+    grids = parallel_map(_grid_task, [(s, m, params) for s, m in zip(data.train, train_maps)], jobs=jobs,
+                         desc=f"{name} tune t,d")
+    tuned = choose_extraction(f1_per_mesh=grids)
+    times["tune_s"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    results = parallel_map(_score_task, [(s, m, params, tuned.top_percent, tuned.min_separation)
+                                         for s, m in zip(data.test, test_maps)], jobs=jobs, desc=f"{name} score test")
+    times["score_s"] = time.perf_counter() - start
+
+    rows = []
+    for sample, result in zip(data.test, results):
+        for metric, value in result.metric_rows():
+            rows.append({"method": name, "dataset": config.dataset, "split": "test", "mesh_id": sample.mesh_id,
+                         "category": sample.category, "seed": seed, "perturbation": "none",
+                         "top_percent": tuned.top_percent, "min_separation": tuned.min_separation,
+                         "metric": metric, "value": float(value)})
+    backends = sorted({r.geodesic_backend for r in results})
+    record = {"unit": unit, "method": name, "seed": seed, "options": options, "method_config": method.config(),
+              "extraction": {"top_percent": tuned.top_percent, "min_separation": tuned.min_separation,
+                             "train_f1": tuned.train_f1, "grid_f1": tuned.grid_f1},
+              "geodesic_backends_used": backends, "times": times,
+              "predicted_points": {s.mesh_id: r.points.tolist() for s, r in zip(data.test, results)}}
+    store.finish_unit(unit, rows, record)
+    return record
+
+
+def write_run_json(store: RunStore, config: RunConfig, data: PreparedData, meta: dict, unit_order: list[str],
+                   status: str) -> None:
+    records = store.unit_records()
+    units = {u: {k: records[u][k] for k in ("method", "seed", "extraction", "times", "method_config",
+                                            "geodesic_backends_used")}
+             for u in unit_order if u in records}
+    atomic_write_json(store.root / "run.json", {
+        "status": status, "config": config.as_dict(), "split": data.split_record, "units": units,
+        "unit_order": unit_order, **meta})
+
+
+def check_resumable(store: RunStore, config: RunConfig) -> None:
+    path = store.root / "run.json"
+    if not path.exists():
+        return
+    previous = RunConfig.from_dict(json.loads(path.read_text())["config"])
+    if previous.comparable() != config.comparable():
+        changed = sorted(k for k in config.comparable() if config.comparable()[k] != previous.comparable().get(k))
+        raise RunFolderMismatch(f"{store.root} holds a run with a different configuration (differs in: "
+                                f"{', '.join(changed)}); choose another --out or delete the folder")
+
+
+def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCache | None = None,
+        log=print) -> Path:
+    """Run (or resume) every unit of the config into `out`; returns the results.csv path."""
+    store = RunStore(out)
+    store.root.mkdir(parents=True, exist_ok=True)
+    check_resumable(store, config)
+    meta = {"provenance": provenance(), "jobs": jobs}
+    previous = store.root / "run.json"
+    if previous.exists():
+        old = json.loads(previous.read_text())
+        meta["provenance"]["resumed_from"] = old.get("provenance", {}).get("started_utc")
+    data = prepare_data(config, cache=cache)
+    unit_order = [store.unit_name(m, s) for m in config.methods for s in config.seeds]
+    if previous.exists():
+        old_order = json.loads(previous.read_text()).get("unit_order", [])
+        unit_order = old_order + [u for u in unit_order if u not in old_order]
+    write_run_json(store, config, data, meta, unit_order, "running")
+    log(f"{config.dataset}: {len(data.train)} train / {len(data.test)} test meshes -> {store.root}")
+    for name in config.methods:
+        for seed in config.seeds:
+            unit = store.unit_name(name, seed)
+            if store.is_done(unit):
+                log(f"{unit}: already finished, kept")
+                continue
+            start = time.perf_counter()
+            record = run_unit(config, data, store, name, seed, jobs)
+            store.rebuild_results(unit_order)
+            write_run_json(store, config, data, meta, unit_order, "running")
+            ext = record["extraction"]
+            log(f"{unit}: done in {time.perf_counter() - start:.1f} s (t={ext['top_percent']:g}%, "
+                f"d={ext['min_separation']:g})")
+    path = store.rebuild_results(unit_order)
+    write_run_json(store, config, data, meta, unit_order, "finished")
+    return path
+
+
+def default_jobs() -> int:
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def units_of(config: RunConfig) -> Iterable[tuple[str, int]]:
+    return ((m, s) for m in config.methods for s in config.seeds)

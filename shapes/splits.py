@@ -1,0 +1,48 @@
+"""Seeded, category-stratified train/test splits (PROTOCOL section 5)."""
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Sequence
+
+import numpy as np
+
+from shapes.sample import Sample
+
+TEST_FRACTION = 0.15  # 3 of 20 per category: the 340/60 split of the Chen 2012 data
+
+
+def stratified_split(samples: Sequence[Sample], *, seed: int, test_fraction: float = TEST_FRACTION
+                     ) -> dict[str, list[Sample]]:
+    """Split samples into "train" and "test", the same fraction from every category.
+
+    Within a category, samples are ordered by mesh_id, permuted by a generator seeded with
+    (seed, category), and the first round(test_fraction * n) go to test (at least one when
+    the category has two or more samples). Independent of input order.
+
+    Returns:
+        {"train": [...], "test": [...]} each sorted by (category, mesh_id).
+    """
+    by_category: dict[str, list[Sample]] = defaultdict(list)
+    for sample in samples:
+        by_category[sample.category].append(sample)
+    train, test = [], []
+    for category in sorted(by_category):
+        members = sorted(by_category[category], key=lambda s: s.mesh_id)
+        n_test = int(round(test_fraction * len(members)))
+        if len(members) >= 2:
+            n_test = min(max(n_test, 1), len(members) - 1)
+        else:
+            n_test = 0
+        entropy = [seed] + [ord(c) for c in category]
+        order = np.random.default_rng(np.random.SeedSequence(entropy)).permutation(len(members))
+        chosen = set(order[:n_test].tolist())
+        for i, sample in enumerate(members):
+            (test if i in chosen else train).append(sample)
+    key = lambda s: (s.category, s.mesh_id)  # noqa: E731
+    return {"train": sorted(train, key=key), "test": sorted(test, key=key)}
+
+
+def carve_validation(samples: Sequence[Sample], *, seed: int, fraction: float = 0.1) -> tuple[list[Sample], list[Sample]]:
+    """Split a training list into (train, validation), stratified like `stratified_split`."""
+    parts = stratified_split(samples, seed=seed + 7919, test_fraction=fraction)
+    return parts["train"], parts["test"]
