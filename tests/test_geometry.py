@@ -1,0 +1,133 @@
+"""Analytic truths of the geometry layer."""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+
+from geometry.affinity import AffinityParams, knn_gaussian_affinity
+from geometry.curvature import face_features, gauss_diff
+from geometry.geodesic import GeodesicFallbackWarning, GeodesicSolver
+from geometry.mesh import Mesh
+from geometry.topology import euler_characteristic, face_adjacency, nine_face_patch
+from tests.conftest import double_torus, icosphere, torus
+
+
+@pytest.mark.parametrize("make, chi", [(lambda: icosphere(3), 2), (torus, 0), (double_torus, -2)])
+def test_gauss_bonnet(make, chi):
+    mesh = make()
+    assert euler_characteristic(mesh.faces, mesh.n_vertices) == chi
+    assert mesh.vertex_gaussian_curvature.sum() == pytest.approx(2 * np.pi * chi, abs=1e-8)
+
+
+def test_mesh_is_immutable_and_typed(sphere_mesh):
+    assert sphere_mesh.vertices.dtype == np.float64 and sphere_mesh.faces.dtype == np.int64
+    with pytest.raises(ValueError):
+        sphere_mesh.vertices[0, 0] = 1.0
+    with pytest.raises(AttributeError):
+        sphere_mesh.name = "other"  # type: ignore[misc]
+
+
+def test_face_adjacency_is_symmetric_on_closed_mesh(sphere_mesh):
+    adj = face_adjacency(sphere_mesh.faces)
+    assert (adj >= 0).all()
+    for f in range(0, sphere_mesh.n_faces, 37):
+        for g in adj[f]:
+            assert f in adj[g]
+            assert len(set(sphere_mesh.faces[f]) & set(sphere_mesh.faces[g])) == 2
+
+
+def test_nine_face_patch_on_closed_mesh(sphere_mesh):
+    patch = nine_face_patch(face_adjacency(sphere_mesh.faces))
+    assert patch.shape == (sphere_mesh.n_faces, 9)
+    assert (patch >= 0).all()
+    for f in range(0, sphere_mesh.n_faces, 53):
+        assert len(set(patch[f])) == 9 and f not in patch[f]
+        ring1 = set(patch[f, :3])
+        for g in patch[f, 3:]:  # every 2-ring face is edge-adjacent to a 1-ring face
+            assert ring1 & set(face_adjacency(sphere_mesh.faces)[g])
+
+
+def test_nine_face_patch_marks_boundary():
+    # Two triangles sharing one edge: each has 1 neighbour and no 2-ring.
+    faces = np.array([[0, 1, 2], [2, 1, 3]])
+    patch = nine_face_patch(face_adjacency(faces))
+    assert sorted(patch[0][patch[0] >= 0].tolist()) == [1]
+    assert sorted(patch[1][patch[1] >= 0].tolist()) == [0]
+
+
+def test_gauss_diff_by_hand():
+    g_face = np.array([1.0, 3.0, 5.0])
+    patch = np.full((3, 9), -1)
+    patch[0, :2] = [1, 2]  # mean 4 -> |1 - 4| = 3
+    patch[1, :1] = [0]  # mean 1 -> 2
+    assert gauss_diff(g_face, patch).tolist() == [3.0, 2.0, 0.0]
+
+
+def test_face_features_shape(sphere_mesh):
+    feats = face_features(sphere_mesh.vertices, sphere_mesh.faces, sphere_mesh.face_adjacency)
+    assert feats.shape == (sphere_mesh.n_faces, 2) and np.isfinite(feats).all()
+    # Each vertex's deficit is shared by its incident faces, a third each.
+    valence = np.bincount(sphere_mesh.faces.reshape(-1), minlength=sphere_mesh.n_vertices)
+    expected = (sphere_mesh.vertex_gaussian_curvature * valence).sum() / 3.0
+    assert feats[:, 0].sum() == pytest.approx(expected, rel=1e-12)
+
+
+def test_knn_gaussian_affinity_matches_formula():
+    points = np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0], [3, 0, 0]], dtype=float)
+    params = AffinityParams(k=3, sigma=1.5, eps=0.0, delta=1e-8)
+    neighbours, weights, sigma = knn_gaussian_affinity(points, params)
+    assert sigma == 1.5
+    assert neighbours[0].tolist() == [0, 1, 2] and weights[0, 0] == 1.0
+    raw = np.exp(-np.array([1.0, 4.0]) / 1.5 ** 2)
+    np.testing.assert_allclose(weights[0, 1:], raw / (raw.sum() + 1e-8), rtol=1e-12)
+
+
+def test_face_to_vertex_mean(sphere_mesh):
+    values = np.arange(sphere_mesh.n_faces, dtype=float)
+    out = sphere_mesh.faces_to_vertices(values)
+    v = 17
+    ring = np.nonzero((sphere_mesh.faces == v).any(axis=1))[0]
+    assert out[v] == pytest.approx(values[ring].mean())
+
+
+@pytest.mark.parametrize("backend, tol", [("heat", 0.02), ("exact", 0.01)])
+def test_sphere_geodesics_match_great_circles(backend, tol):
+    mesh = icosphere(4)
+    unit = mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True)
+    solver = GeodesicSolver(mesh, backend=backend)
+    for source in (0, 100, 2000):
+        exact = np.arccos(np.clip(unit @ unit[source], -1, 1))
+        # Error relative to the largest distance (pi): heat 2%, exact polyhedral 1% (the
+        # polyhedron is slightly shorter than the sphere).
+        assert np.abs(solver.from_source(source) - exact).max() < tol * np.pi
+
+
+def test_heat_guard_falls_back_to_exact_on_sliver_capsule():
+    capsule = trimesh.creation.capsule(height=2.0, radius=0.5, count=[32, 32])
+    mesh = Mesh(capsule.vertices, capsule.faces, name="capsule")
+    unguarded = GeodesicSolver(mesh, guard=False)
+    exact = GeodesicSolver(mesh, backend="exact")
+    source = 146
+    euclid = np.linalg.norm(mesh.vertices - mesh.vertices[source], axis=1)
+    # The failure being guarded against: heat distances far below the straight line.
+    assert (euclid - unguarded.from_source(source)).max() > 0.3
+    assert (euclid - exact.from_source(source)).max() <= 1e-9
+    with pytest.warns(GeodesicFallbackWarning):
+        guarded = GeodesicSolver(mesh)
+    assert guarded.backend_used == "exact"
+    np.testing.assert_allclose(guarded.from_source(source), exact.from_source(source))
+
+
+def test_unreachable_component_is_infinite():
+    a = trimesh.creation.icosphere(2)
+    b = trimesh.creation.icosphere(2)
+    b.apply_translation([5, 0, 0])
+    both = trimesh.util.concatenate([a, b])
+    mesh = Mesh(both.vertices, both.faces)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeodesicFallbackWarning)
+        dist = GeodesicSolver(mesh).from_source(0)
+    assert np.isinf(dist[len(a.vertices):]).all() and np.isfinite(dist[:len(a.vertices)]).all()

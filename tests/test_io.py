@@ -1,0 +1,117 @@
+"""Bad inputs give a clear error naming the file, or a documented repair."""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from geometry.io import MeshLoadError, MeshRepairWarning, load_mesh, load_mesh_with_map
+
+
+def write_obj(path, vertices, faces):
+    lines = [f"v {x} {y} {z}" for x, y, z in vertices]
+    lines += ["f " + " ".join(str(i + 1) for i in face) for face in faces]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def write_off(path, vertices, faces):
+    lines = ["OFF", f"{len(vertices)} {len(faces)} 0"]
+    lines += [f"{x} {y} {z}" for x, y, z in vertices]
+    lines += [f"{len(face)} " + " ".join(str(i) for i in face) for face in faces]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+TETRA_V = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+TETRA_F = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+
+
+def test_loads_clean_tetrahedron(tmp_path):
+    mesh = load_mesh(write_off(tmp_path / "t.off", TETRA_V, TETRA_F))
+    assert mesh.n_vertices == 4 and mesh.n_faces == 4 and mesh.name == "t"
+
+
+def test_empty_file(tmp_path):
+    path = tmp_path / "empty.obj"
+    path.write_text("")
+    with pytest.raises(MeshLoadError, match=r"empty\.obj: file is empty"):
+        load_mesh(path)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(MeshLoadError, match="does not exist"):
+        load_mesh(tmp_path / "nope.off")
+
+
+def test_nan_coordinates(tmp_path):
+    vertices = [(0, 0, 0), (1, 0, 0), (float("nan"), 1, 0), (0, 0, 1)]
+    path = write_off(tmp_path / "nan.off", vertices, TETRA_F)
+    with pytest.raises(MeshLoadError, match=r"nan\.off: 1 vertices have NaN"):
+        load_mesh(path)
+
+
+def test_out_of_range_index(tmp_path):
+    path = write_off(tmp_path / "bad.off", TETRA_V, TETRA_F[:3] + [(1, 2, 9)])
+    with pytest.raises(MeshLoadError, match=r"bad\.off: .*(out of range|outside the range)"):
+        load_mesh(path)
+
+
+def test_quad_faces_are_triangulated(tmp_path):
+    cube_v = [(x, y, z) for x in (0, 1) for y in (0, 1) for z in (0, 1)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    mesh = load_mesh(write_off(tmp_path / "cube.off", cube_v, quads))
+    assert mesh.n_faces == 12 and mesh.n_vertices == 8
+    assert mesh.area == pytest.approx(6.0)
+
+
+def test_duplicate_vertices_are_merged_with_map(tmp_path):
+    # The tetrahedron with its last face using a copy of vertex 0 (index 4).
+    vertices = TETRA_V + [(0, 0, 0)]
+    faces = TETRA_F[:3] + [(1, 2, 3)]
+    faces[1] = (4, 1, 3)
+    path = write_off(tmp_path / "dup.off", vertices, faces)
+    with pytest.warns(MeshRepairWarning, match="1 merged vertices"):
+        loaded = load_mesh_with_map(path)
+    assert loaded.mesh.n_vertices == 4
+    assert loaded.vertex_map[4] == loaded.vertex_map[0]
+    assert loaded.repairs["merged_vertices"] == 1
+
+
+def test_degenerate_faces_dropped_with_count(tmp_path):
+    path = write_off(tmp_path / "deg.off", TETRA_V, TETRA_F + [(0, 0, 1), (1, 1, 1)])
+    with pytest.warns(MeshRepairWarning, match="2 degenerate faces"):
+        mesh = load_mesh(path)
+    assert mesh.n_faces == 4
+
+
+def test_unreferenced_vertex_dropped(tmp_path):
+    path = write_off(tmp_path / "extra.off", TETRA_V + [(5, 5, 5)], TETRA_F)
+    with pytest.warns(MeshRepairWarning, match="1 unreferenced vertices"):
+        loaded = load_mesh_with_map(path)
+    assert loaded.vertex_map.tolist() == [0, 1, 2, 3, -1]
+
+
+def test_garbage_file(tmp_path):
+    path = tmp_path / "junk.ply"
+    path.write_bytes(b"\x00\x01 not a ply at all")
+    with pytest.raises(MeshLoadError, match=r"junk\.ply"):
+        load_mesh(path)
+
+
+def test_unsupported_suffix(tmp_path):
+    path = tmp_path / "mesh.xyz"
+    path.write_text("1 2 3\n")
+    with pytest.raises(MeshLoadError, match="unsupported format"):
+        load_mesh(path)
+
+
+def test_real_meshes_load(shared_meshes):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MeshRepairWarning)
+        spot = load_mesh(shared_meshes / "spot.obj")
+    # UV seams split spot into 13 parts unless vertices are merged by position.
+    from geometry.topology import connected_components
+
+    assert len(np.unique(connected_components(spot.faces, spot.n_vertices))) == 1

@@ -1,0 +1,371 @@
+"""Learned methods (methods.learning): layers, ops, losses, trainer, method wrappers.
+
+Everything runs the `tiny` profile on small icospheres, single-threaded, in seconds.
+"""
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+torch = pytest.importorskip("torch")
+
+from geometry.mesh import Mesh  # noqa: E402
+from methods.learning import features as feats  # noqa: E402
+from methods.learning import ops  # noqa: E402
+from methods.learning.losses import per_point_bce, region_aware_loss  # noqa: E402
+from methods.learning.trainer import (build_model, compute_loss, make_batch, prepare,  # noqa: E402
+                                      resolve_config, vertex_target)
+from methods.registry import REGISTRY, create_method, method_class  # noqa: E402
+from shapes.sample import Sample  # noqa: E402
+
+LEARNED = ("schellingformer", "pointnet2", "dgcnn", "pointnet2-sphm", "dgcnn-sphm")
+KINDS = {"schellingformer": ("schellingformer", "region"), "pointnet2": ("pointnet2", "bce"),
+         "dgcnn": ("dgcnn", "bce"), "pointnet2-sphm": ("pointnet2", "region"), "dgcnn-sphm": ("dgcnn", "region")}
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+def bumpy_sphere(seed: int, subdivisions: int = 2) -> Sample:
+    """Icosphere with a few radial bumps; GT = the bump tips."""
+    ico = trimesh.creation.icosphere(subdivisions=subdivisions)
+    rng = np.random.default_rng(seed)
+    v = np.asarray(ico.vertices)
+    tips = rng.choice(len(v), 4, replace=False)
+    radius = np.ones(len(v))
+    for t in tips:
+        radius += 0.35 * np.exp(-np.sum((v - v[t]) ** 2, axis=1) / 0.08)
+    mesh = Mesh(v * radius[:, None], ico.faces, name=f"bumpy{seed}")
+    return Sample(f"bumpy{seed}", "bumpy", mesh, tips)
+
+
+@pytest.fixture(scope="module")
+def samples() -> list[Sample]:
+    return [bumpy_sphere(i) for i in range(4)]
+
+
+def _batch(name: str, sample: Sample, n: int = 2, augment: bool = True, **overrides):
+    cfg = resolve_config(*KINDS[name], "tiny", **overrides)
+    target = vertex_target(cfg, sample.mesh, sample.gt_points, sample.gt_heatmap)
+    item = prepare(cfg, sample.mesh, target_vertex=target, fps_start=3)
+    rng = np.random.default_rng(0) if augment else None
+    return cfg, make_batch(cfg, [item] * n, torch.device("cpu"), rng)
+
+
+# ----------------------------------------------------------------------------- ops
+
+
+def test_knn_matches_brute_force():
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(300, 3))
+    queries = rng.normal(size=(50, 3))
+    brute = np.argsort(((queries[:, None] - pts[None]) ** 2).sum(-1), axis=1, kind="stable")[:, :7]
+    assert np.array_equal(ops.knn(pts, 7, queries).numpy(), brute)
+    chunked = ops.knn_chunked(torch.from_numpy(pts), 7, torch.from_numpy(queries), chunk=16).numpy()
+    assert np.array_equal(chunked, brute)
+    self_knn = ops.knn(pts, 5).numpy()
+    assert np.array_equal(self_knn[:, 0], np.arange(300))
+    # fewer points than k: padded by repeating the farthest found
+    small = ops.knn_numpy(pts[:3], 5)[1]
+    assert small.shape == (3, 5) and np.all(small[:, 3:] == small[:, 2:3])
+    feat = torch.from_numpy(rng.normal(size=(120, 16)))
+    dense = torch.cdist(feat, feat).argsort(1)[:, :4]
+    assert torch.equal(ops.knn_chunked(feat, 4, chunk=25), dense)
+
+
+def test_fps_matches_brute_force():
+    rng = np.random.default_rng(1)
+    pts = rng.random((200, 3))
+    start = 17
+    idx = ops.farthest_point_sample(pts, 20, start=start).numpy()
+    expected = [start]
+    for _ in range(19):
+        d = np.min(((pts[:, None] - pts[expected][None]) ** 2).sum(-1), axis=1)
+        expected.append(int(np.argmax(d)))
+    assert idx.tolist() == expected
+    torch_idx = ops.farthest_point_sample(torch.from_numpy(pts), 20, start=start)
+    assert torch_idx.tolist() == expected
+    assert len(set(ops.farthest_point_sample(pts, 500).tolist())) == 200  # clipped to N
+
+
+def test_three_nn_interpolation():
+    rng = np.random.default_rng(2)
+    src = rng.random((40, 3))
+    dst = np.concatenate([src[:5], rng.random((10, 3))])
+    idx, w = ops.three_nn_weights(src, dst)
+    assert idx.shape == (15, 3) and np.allclose(w.sum(1), 1.0)
+    values = torch.from_numpy(rng.random((40, 2)).astype(np.float32))
+    out = ops.interpolate(values, torch.from_numpy(idx), torch.from_numpy(w))
+    assert torch.allclose(out[:5], values[:5], atol=1e-4)  # coincident points reproduce their value
+
+
+def test_level_plan_shapes_and_collate():
+    rng = np.random.default_rng(3)
+    plans = [ops.build_level_plan(rng.random((n, 3)), strides=(1, 4, 4), nsample=(8, 8, 8), laplacian=True)
+             for n in (100, 37)]
+    sizes = [[len(lv["orig"]) for lv in plan] for plan in plans]
+    assert sizes == [[100, 25, 7], [37, 10, 4]]
+    for plan in plans:
+        for level, lv in enumerate(plan):
+            assert lv["nbr"].shape == (len(lv["orig"]), 8) and lv["lap"].shape == lv["nbr"].shape
+            if level:
+                assert lv["down"].max() < len(plan[level - 1]["orig"])
+                assert lv["up_idx"].shape == (len(plan[level - 1]["orig"]), 3)
+    levels, offsets = ops.collate_plans(plans)
+    assert offsets[0] == [100, 137] and offsets[2] == [7, 11]
+    assert int(levels[1]["nbr"][25:].min()) >= 25 and int(levels[1]["down"][25:].min()) >= 100
+    assert int(levels[2]["up_idx"][25:].min()) >= 7
+
+
+def test_laplacian_affinity_matches_protocol_formula():
+    """L_ij = exp(-|p_i - p_j|^2 / sigma^2), L~_ij = L_ij / (sum_{k != i} L_ik + delta),
+    sigma = mean kNN distance, L~_ii = 1 (PROTOCOL section 6; eps in the denominator)."""
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 3.5], [1.2, 0.9, 0.4]], dtype=np.float64)
+    k = 3
+    plan = ops.build_level_plan(pts, strides=(1,), nsample=(k,), laplacian=True)
+    nbr, lap = plan[0]["nbr"], plan[0]["lap"]
+    d2 = ((pts[:, None] - pts[None]) ** 2).sum(-1)
+    order = np.argsort(d2, axis=1, kind="stable")[:, :k]
+    assert np.array_equal(nbr, order)
+    off = np.sqrt(np.take_along_axis(d2, order, 1)[:, 1:])
+    sigma = off.mean()
+    raw = np.exp(-off ** 2 / (sigma ** 2 + 1e-12))
+    expected = np.concatenate([np.ones((5, 1)), raw / (raw.sum(1, keepdims=True) + 1e-8)], 1)
+    assert np.allclose(lap, expected, atol=1e-6)
+    # by hand for point 0: neighbours 1 (d^2 = 1) and 4 (d^2 = 2.41)
+    assert nbr[0].tolist() == [0, 1, 4]
+    a, b = np.exp(-1.0 / sigma ** 2), np.exp(-2.41 / sigma ** 2)
+    assert lap[0, 1:].tolist() == pytest.approx([a / (a + b), b / (a + b)], rel=1e-5)
+
+
+# ----------------------------------------------------------------------------- features and losses
+
+
+def test_features_switch_and_squash(samples):
+    mesh = samples[0].mesh
+    for name, width in (("xyz", 0), ("xyz+gauss", 1), ("xyz+gauss+gaussdiff", 2)):
+        pos, extra = feats.face_tokens(mesh, name)
+        assert pos.shape == (mesh.n_faces, 3) and extra.shape == (mesh.n_faces, width)
+        assert np.isfinite(extra).all()
+        assert np.linalg.norm(feats.normalise_points(mesh, mesh.vertices), axis=1).max() == pytest.approx(1.0)
+    heavy = np.array([0.0, 1e-3, -2e-3, 5.0])
+    for mode in feats.SQUASH:
+        assert np.isfinite(feats.squash(heavy, mode)).all()
+    assert np.all(np.sign(feats.squash(heavy, "log1p")) == np.sign(heavy))
+    target = feats.face_targets(mesh, np.arange(mesh.n_vertices, dtype=float))
+    assert target[0] == pytest.approx(mesh.faces[0].mean())
+    binary = feats.binary_vertex_targets(mesh, np.array([0]), dilate=1)
+    assert binary[0] == 1 and binary.sum() == 1 + 5  # icosphere vertex 0 has valence 5
+    with pytest.raises(ValueError):
+        feats.n_curvature_channels("xyz+normals")
+
+
+def test_region_aware_loss_matches_hand_computation():
+    pred = torch.tensor([0.5, 0.2, 0.0, 0.1])
+    target = torch.tensor([1.0, 0.01, 0.015, 0.5])
+    # T > 0.015: indices 0 and 3 (0.015 itself is background)
+    hand_sum = 0.9 * ((0.5 - 1.0) ** 2 + (0.1 - 0.5) ** 2) + 0.1 * ((0.2 - 0.01) ** 2 + (0.0 - 0.015) ** 2)
+    assert float(region_aware_loss(pred, target, reduction="sum")) == pytest.approx(hand_sum, rel=1e-6)
+    assert float(region_aware_loss(pred, target)) == pytest.approx(hand_sum / 4, rel=1e-6)
+    # two meshes in a batch: mean of per-mesh means
+    two = region_aware_loss(pred, target, offsets=[1, 4])
+    first = 0.9 * 0.25
+    second = (0.9 * 0.16 + 0.1 * (0.19 ** 2 + 0.015 ** 2)) / 3
+    assert float(two) == pytest.approx((first + second) / 2, rel=1e-6)
+    logits = torch.tensor([0.0, 0.0])
+    bce = per_point_bce(logits, torch.tensor([1.0, 0.0]), pos_weight=10.0)
+    assert float(bce) == pytest.approx((10 * np.log(2) + np.log(2)) / 2, rel=1e-6)
+
+
+# ----------------------------------------------------------------------------- models
+
+
+@pytest.mark.parametrize("name", LEARNED)
+def test_every_layer_shapes_finite_and_gradients(name, samples):
+    cfg, batch = _batch(name, samples[0])
+    torch.manual_seed(0)
+    model = build_model(cfg)
+    bad = []
+
+    def hook(module, args, output):
+        if torch.is_tensor(output) and not torch.isfinite(output).all():
+            bad.append(type(module).__name__)
+
+    handles = [m.register_forward_hook(hook) for m in model.modules()]
+    model.train()
+    out = model(batch)
+    for h in handles:
+        h.remove()
+    n0 = batch["levels"][0]["orig"].shape[0]
+    assert out.shape == (n0,) and not bad
+    loss = compute_loss(cfg, out, batch)
+    loss.backward()
+    for pname, param in model.named_parameters():
+        assert param.grad is not None, f"{name}: no gradient reaches {pname}"
+        assert torch.isfinite(param.grad).all(), pname
+        if param.ndim > 1:  # a bias right before a BN legitimately gets ~0
+            assert float(param.grad.abs().sum()) > 0, f"{name}: zero gradient at {pname}"
+
+
+def test_schellingformer_stage_shapes(samples):
+    cfg, batch = _batch("schellingformer", samples[0], n=2)
+    model = build_model(cfg)
+    model.eval()
+    shapes = []
+    for level, td in enumerate(model.down):
+        td.register_forward_hook(lambda m, a, o, level=level: shapes.append((level, tuple(o.shape))))
+    model(batch)
+    sizes = [sum(len(p) for p in [batch["levels"][l]["orig"]]) for l in range(5)]
+    assert shapes == [(l, (sizes[l], cfg.planes[l])) for l in range(5)]
+    assert sizes == [2 * 192, 2 * 48, 2 * 12, 2 * 4, 2 * 4]  # floor of 4 points per level
+
+
+def test_laplacian_switch(samples):
+    cfg_on, batch = _batch("schellingformer", samples[0], augment=False)
+    on = build_model(cfg_on)
+    off = build_model(resolve_config("schellingformer", "region", "tiny", laplacian=False))
+    attn_on = next(m for m in on.modules() if type(m).__name__ == "LaplacianVectorAttention")
+    attn_off = next(m for m in off.modules() if type(m).__name__ == "LaplacianVectorAttention")
+    assert attn_on.w_mlp[0].in_features == attn_off.w_mlp[0].in_features + 1
+    on.eval()
+    with torch.no_grad():
+        ref = on(batch)
+        for lv in batch["levels"]:
+            lv["lap"] = torch.rand_like(lv["lap"])
+        assert not torch.allclose(ref, on(batch))  # L~ really steers the attention
+    off_plan = prepare(resolve_config("schellingformer", "region", "tiny", laplacian=False), samples[0].mesh)
+    assert "lap" not in off_plan["plan"][0]
+
+
+def test_dgcnn_feature_knn_is_within_each_mesh():
+    from methods.learning.dgcnn import dynamic_knn
+
+    x = torch.cat([torch.zeros(30, 4), torch.zeros(20, 4)])  # identical features across meshes
+    idx = dynamic_knn(x, 5, [30, 50], chunk=7)
+    assert int(idx[:30].max()) < 30 and int(idx[30:].min()) >= 30
+
+
+# ----------------------------------------------------------------------------- trainer and methods
+
+
+def test_registry_entries_and_config():
+    for name in LEARNED:
+        spec = REGISTRY[name]
+        assert spec.learned
+        cls = method_class(name)
+        assert cls.name == name and cls.needs_training
+    method = create_method("schellingformer", profile="tiny", features="xyz", laplacian=False, epochs=3)
+    cfg = method.config()
+    assert cfg["profile"] == "tiny" and cfg["features"] == "xyz" and cfg["laplacian"] is False
+    assert cfg["epochs"] == 3 and cfg["method"] == "schellingformer" and cfg["lr"] == 0.05
+    assert create_method("pointnet2-sphm", profile="quick").config()["loss"] == "region"
+    assert create_method("dgcnn", profile="paper").config()["dgcnn_k"] == 20
+    with pytest.raises(TypeError):
+        create_method("dgcnn", profile="tiny", not_a_field=1)
+    with pytest.raises(ValueError):
+        create_method("dgcnn", profile="huge")
+
+
+def test_no_torch_at_import():
+    code = ("import sys, methods.registry, methods.learning; "
+            "sys.exit(1 if 'torch' in sys.modules else 0)")
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+@pytest.mark.parametrize("name", ["schellingformer", "pointnet2", "dgcnn-sphm"])
+def test_fit_predict_large_mesh_maps_back(name, samples, tmp_path):
+    method = create_method(name, profile="tiny", epochs=1)
+    method.fit(samples[:2], seed=0, workdir=tmp_path)
+    big = bumpy_sphere(9, subdivisions=4).mesh  # 2562 vertices, 5120 faces > max_points
+    pred = method.predict(big)
+    assert pred.shape == (big.n_vertices,) and pred.dtype == np.float64 and np.isfinite(pred).all()
+    assert pred.min() == 0.0 and pred.max() == 1.0
+    assert (tmp_path / "last.pt").exists() and (tmp_path / "best.pt").exists()
+
+
+def test_bce_targets_survive_subsampling():
+    sample = bumpy_sphere(5, subdivisions=4)
+    cfg = resolve_config("pointnet2", "bce", "tiny")
+    target = vertex_target(cfg, sample.mesh, sample.gt_points, None)
+    item = prepare(cfg, sample.mesh, target_vertex=target, fps_start=0)
+    assert len(item["target"]) == cfg.max_points
+    assert item["target"].sum() >= len(sample.gt_points)  # every GT vertex marks a kept point
+
+
+def test_tiny_model_overfits_one_mesh():
+    sample = bumpy_sphere(0)
+    method = create_method("schellingformer", profile="tiny", epochs=60, augment=False, batch_size=1,
+                           lr_milestones=(0.9, 0.95))
+    method.fit([sample], seed=0)
+    losses = [e["train_loss"] for e in method.training_summary["epochs"]]
+    assert losses[-1] < losses[0] / 10, losses  # falls by more than 10x
+    pred = method.predict(sample.mesh)
+    truth = vertex_target(method._cfg, sample.mesh, sample.gt_points, None)
+    assert np.corrcoef(pred, truth)[0, 1] > 0.8
+
+
+def test_save_load_round_trip(samples, tmp_path):
+    for name in ("schellingformer", "dgcnn"):
+        method = create_method(name, profile="tiny")
+        method.fit(samples, seed=0)
+        method.save(tmp_path / f"{name}.pt")
+        loaded = method_class(name).load(tmp_path / f"{name}.pt")
+        assert loaded.config() == {**method.config(), "device": "auto"}
+        for s in samples[:2]:
+            assert np.array_equal(method.predict(s.mesh), loaded.predict(s.mesh))
+
+
+def test_same_seed_same_predictions(samples):
+    runs = []
+    for seed in (0, 0, 1):
+        method = create_method("pointnet2-sphm", profile="tiny")
+        method.fit(samples, seed=seed)
+        runs.append(method.predict(samples[0].mesh))
+    assert np.array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
+
+
+def test_resume_after_kill(samples, tmp_path):
+    first = create_method("schellingformer", profile="tiny", epochs=2)
+    first.fit(samples, seed=0, workdir=tmp_path)
+    # a fresh process (new object) with more epochs on the same workdir continues at epoch 2
+    second = create_method("schellingformer", profile="tiny", epochs=4)
+    second.fit(samples, seed=0, workdir=tmp_path)
+    assert second.training_summary["resumed_from_epoch"] == 2
+    assert [e["epoch"] for e in second.training_summary["epochs"]] == [3, 4]
+    with open(tmp_path / "train_log.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["epoch"]) for r in rows] == [1, 2, 3, 4]
+    assert set(rows[0]) == {"epoch", "train_loss", "val_loss", "lr", "seconds"}
+    ck = torch.load(tmp_path / "last.pt", weights_only=True)
+    assert ck["epoch"] == 4 and ck["config"]["epochs"] == 4 and "optimizer" in ck
+    # the resumed run equals one uninterrupted 4-epoch run
+    straight = create_method("schellingformer", profile="tiny", epochs=4)
+    straight.fit(samples, seed=0, workdir=tmp_path / "straight")
+    assert np.array_equal(second.predict(samples[1].mesh), straight.predict(samples[1].mesh))
+    # a different config refuses the workdir instead of mixing runs
+    with pytest.raises(ValueError):
+        create_method("schellingformer", profile="tiny", epochs=4, lr=0.01).fit(samples, seed=0, workdir=tmp_path)
+
+
+def test_validation_split_and_best_checkpoint(samples, tmp_path):
+    method = create_method("dgcnn-sphm", profile="tiny", epochs=3, val_fraction=0.25)
+    method.fit(samples, seed=0, workdir=tmp_path)
+    summary = method.training_summary
+    assert summary["n_train"] == 3 and summary["n_val"] == 1
+    best = torch.load(tmp_path / "best.pt", weights_only=True)
+    vals = [e["val_loss"] for e in summary["epochs"]]
+    assert best["epoch"] == int(np.argmin(vals)) + 1 and best["config"]["profile"] == "tiny"
+    explicit = create_method("dgcnn-sphm", profile="tiny", epochs=1)
+    explicit.fit(samples[:3], seed=0, validation=samples[3:])
+    assert explicit.training_summary["n_val"] == 1
