@@ -7,12 +7,11 @@ test -> long results table + run.json.
 from __future__ import annotations
 
 import json
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -32,7 +31,7 @@ _EVALUATORS: dict = {}
 _EVALUATOR_LIMIT = 400
 
 
-class RunFolderMismatch(RuntimeError):
+class RunFolderMismatch(ValueError):
     """The output folder holds a run with a different configuration."""
 
 
@@ -203,13 +202,24 @@ def write_run_json(store: RunStore, config: RunConfig, data: PreparedData, meta:
         "unit_order": unit_order, **meta})
 
 
+def _flatten(data: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
 def check_resumable(store: RunStore, config: RunConfig) -> None:
     path = store.root / "run.json"
     if not path.exists():
         return
     previous = RunConfig.from_dict(json.loads(path.read_text())["config"])
     if previous.comparable() != config.comparable():
-        changed = sorted(k for k in config.comparable() if config.comparable()[k] != previous.comparable().get(k))
+        old, new = _flatten(previous.comparable()), _flatten(config.comparable())
+        changed = sorted(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in set(old) | set(new) if old.get(k) != new.get(k))
         raise RunFolderMismatch(f"{store.root} holds a run with a different configuration (differs in: "
                                 f"{', '.join(changed)}); choose another --out or delete the folder")
 
@@ -249,10 +259,3 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
     write_run_json(store, config, data, meta, unit_order, "finished")
     return path
 
-
-def default_jobs() -> int:
-    return max(1, min(4, os.cpu_count() or 1))
-
-
-def units_of(config: RunConfig) -> Iterable[tuple[str, int]]:
-    return ((m, s) for m in config.methods for s in config.seeds)

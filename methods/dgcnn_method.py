@@ -1,0 +1,20 @@
+"""DGCNN per-vertex regressors: plain (per-point BCE) and SPHM (region-aware loss)."""
+from __future__ import annotations
+
+from methods.learning.trainer import LearnedMethod
+
+
+class DGCNN(LearnedMethod):
+    """DGCNN (k = 20) trained with a per-point BCE on binary GT vertices (Table 1, plain row)."""
+
+    name = "dgcnn"
+    model_kind = "dgcnn"
+    loss_kind = "bce"
+
+
+class DGCNNSPHM(LearnedMethod):
+    """DGCNN regressing the GT heat map with the region-aware loss (Table 1, * row)."""
+
+    name = "dgcnn-sphm"
+    model_kind = "dgcnn"
+    loss_kind = "region"

@@ -1,0 +1,257 @@
+"""Point operations without dense N x N tensors (PROTOCOL sections 7 and 9).
+
+- kNN: scipy cKDTree on CPU numpy (about 10x faster than cdist+topk at 10k points), returned
+  as torch indices; `knn_chunked` is the torch fallback (and the feature-space kNN of DGCNN),
+  computing distances one block of queries at a time, never all N x N at once.
+- Farthest point sampling: a torch loop from a seeded start index.
+- 3-NN inverse-distance interpolation and gather helpers.
+- `build_level_plan`: every index a U-Net needs for one sample (FPS samples per level, the
+  transition-down grouping, the per-level self neighbourhood with its Laplacian weights L~, the
+  3-NN interpolation back up). It is computed ONCE per sample outside autograd and reused by
+  every layer of a level (and by every epoch: the trainer caches it per training sample).
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from geometry.affinity import AffinityParams, knn_gaussian_affinity
+
+
+MIN_LEVEL_POINTS = 4
+
+
+def _pad_columns(array: np.ndarray, k: int) -> np.ndarray:
+    """Repeat the last column until `array` has k columns (a point set smaller than k)."""
+    if array.shape[1] >= k:
+        return array[:, :k]
+    reps = np.repeat(array[:, -1:], k - array.shape[1], axis=1)
+    return np.concatenate([array, reps], axis=1)
+
+
+def knn_numpy(points: np.ndarray, k: int, queries: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """k nearest neighbours of `queries` (default: the points themselves) among `points`.
+
+    Uses a KD-tree. When the set has fewer than k points the last neighbour is repeated,
+    so the result always has k columns (what batching of several meshes needs).
+
+    Returns:
+        distances (M, k) float64 ascending, indices (M, k) int64.
+    """
+    points = np.asarray(points, np.float64)
+    queries = points if queries is None else np.asarray(queries, np.float64)
+    kk = int(min(k, len(points)))
+    dist, idx = cKDTree(points).query(queries, k=kk, workers=-1)
+    if kk == 1:
+        dist, idx = dist[:, None], idx[:, None]
+    return _pad_columns(np.asarray(dist, np.float64), k), _pad_columns(np.asarray(idx, np.int64), k)
+
+
+def knn(points, k: int, queries=None) -> torch.Tensor:
+    """KD-tree kNN on CPU; accepts numpy arrays or tensors; returns (M, k) int64 torch indices."""
+    p = points.detach().cpu().numpy() if torch.is_tensor(points) else np.asarray(points)
+    q = None if queries is None else (queries.detach().cpu().numpy() if torch.is_tensor(queries)
+                                      else np.asarray(queries))
+    return torch.from_numpy(knn_numpy(p, k, q)[1])
+
+
+@torch.no_grad()
+def knn_chunked(points: torch.Tensor, k: int, queries: torch.Tensor | None = None,
+                chunk: int = 1024) -> torch.Tensor:
+    """Torch kNN (any dimension, any device) over blocks of `chunk` queries.
+
+    Peak memory is chunk x N distances, never N x N. Ties are broken by topk (smallest index
+    first on CPU in practice); the query itself is included when queries is None.
+
+    Returns:
+        (M, k) int64 indices, ascending distance; padded like `knn_numpy` when N < k.
+    """
+    queries = points if queries is None else queries
+    kk = int(min(k, points.shape[0]))
+    sq = (points * points).sum(1)
+    out = []
+    for start in range(0, queries.shape[0], chunk):
+        q = queries[start:start + chunk]
+        d = (q * q).sum(1, keepdim=True) - 2.0 * q @ points.T + sq[None, :]
+        out.append(torch.topk(d, kk, dim=1, largest=False, sorted=True).indices)
+    idx = torch.cat(out, 0) if out else torch.zeros((0, kk), dtype=torch.long, device=points.device)
+    if kk < k:
+        idx = torch.cat([idx, idx[:, -1:].expand(-1, k - kk)], 1)
+    return idx
+
+
+@torch.no_grad()
+def farthest_point_sample(points, m: int, start: int = 0) -> torch.Tensor:
+    """Farthest point sampling: m indices into points, the first one `start`.
+
+    A plain loop (PROTOCOL section 7), in float64: over numpy coordinate columns on the CPU
+    (about 2x faster than the same torch loop, whose (N, 3) row sums are slow), over torch
+    tensors for a tensor on an accelerator. Ties go to the smallest index (argmax), so the
+    result is deterministic given `start`.
+
+    Returns:
+        (m,) int64 torch tensor (m clipped to N).
+    """
+    on_device = torch.is_tensor(points) and points.device.type != "cpu"
+    if on_device:
+        p = points.detach().double()
+        n = p.shape[0]
+        m = int(min(m, n))
+        out = torch.empty(m, dtype=torch.long, device=p.device)
+        dist = torch.full((n,), float("inf"), dtype=torch.float64, device=p.device)
+        far = torch.tensor(int(start) % max(n, 1), device=p.device)
+        for i in range(m):
+            out[i] = far
+            torch.minimum(dist, ((p - p[far]) ** 2).sum(1), out=dist)
+            far = torch.argmax(dist)
+        return out
+    p = points.detach().cpu().numpy() if torch.is_tensor(points) else np.asarray(points)
+    x, y, z = (np.ascontiguousarray(c, dtype=np.float64) for c in p.T)
+    n = len(x)
+    m = int(min(m, n))
+    out = np.empty(m, dtype=np.int64)
+    dist = np.full(n, np.inf)
+    far = int(start) % max(n, 1)
+    for i in range(m):
+        out[i] = far
+        d = (x - x[far]) ** 2
+        d += (y - y[far]) ** 2
+        d += (z - z[far]) ** 2
+        np.minimum(dist, d, out=dist)
+        far = int(dist.argmax())
+    return torch.from_numpy(out)
+
+
+def three_nn_weights(source: np.ndarray, target: np.ndarray, eps: float = 1e-8) -> tuple[np.ndarray, np.ndarray]:
+    """3-NN inverse-distance interpolation from `source` points to `target` points.
+
+    Returns:
+        idx (M, 3) int64 into source, weights (M, 3) float32 summing to 1 (1/d normalised,
+        as in PointNet++ and Point Transformer); fewer than 3 source points repeat the last.
+    """
+    dist, idx = knn_numpy(source, 3, target)
+    w = 1.0 / (dist + eps)
+    w = w / w.sum(1, keepdims=True)
+    return idx, w.astype(np.float32)
+
+
+def gather(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    """x (N, C), idx (...) int64 -> (..., C) via index_select (no advanced-indexing copies)."""
+    return x.index_select(0, idx.reshape(-1)).reshape(*idx.shape, x.shape[-1])
+
+
+def interpolate(x: torch.Tensor, idx: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """3-NN interpolation: x (N_src, C), idx/weight (M, 3) -> (M, C)."""
+    return (gather(x, idx) * weight.unsqueeze(-1)).sum(1)
+
+
+def segment_max(x: torch.Tensor, offsets: Sequence[int]) -> torch.Tensor:
+    """Per-sample max over rows: x (N, C), offsets = cumulative sizes -> (B, C)."""
+    starts = [0, *offsets[:-1]]
+    return torch.stack([x[s:e].max(0).values for s, e in zip(starts, offsets)])
+
+
+def segment_mean(x: torch.Tensor, offsets: Sequence[int]) -> torch.Tensor:
+    starts = [0, *offsets[:-1]]
+    return torch.stack([x[s:e].mean(0) for s, e in zip(starts, offsets)])
+
+
+def segment_expand(values: torch.Tensor, offsets: Sequence[int]) -> torch.Tensor:
+    """(B, C) per-sample rows -> (N, C) by repeating each row over its sample's points."""
+    starts = [0, *offsets[:-1]]
+    sizes = torch.tensor([e - s for s, e in zip(starts, offsets)], device=values.device)
+    return torch.repeat_interleave(values, sizes, dim=0)
+
+
+def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Sequence[int],
+                     self_neighbours: bool = True, laplacian: bool = False,
+                     affinity: AffinityParams = AffinityParams(), radii: Sequence[float] | None = None,
+                     fps_start: int = 0) -> list[dict]:
+    """Precompute every index of a U-Net over one point set (outside autograd, once per sample).
+
+    Level 0 is the input. Level l > 0 is an FPS subset of level l-1 with
+    n_l = max(ceil(n_{l-1} / strides[l]), min(n_{l-1}, MIN_LEVEL_POINTS)) points: the floor keeps
+    a few points at the coarsest levels of small inputs (with one point, relative positions are
+    all zero and batch norm has nothing to normalise).
+
+    Args:
+        points: (N, 3) input positions (already normalised).
+        strides: per level; strides[0] is ignored (level 0 is the input).
+        nsample: neighbourhood size per level.
+        self_neighbours: compute `nbr` (kNN of a level's points among themselves, self in
+            column 0), used by the attention / EdgeConv layers of that level.
+        laplacian: also compute L~ on those neighbourhoods (`geometry.affinity`, with
+            affinity.k = nsample[l]).
+        affinity: sigma / eps / delta of the Laplacian prior.
+        radii: optional ball radius per level (PointNet++): down-grouping neighbours farther
+            than the radius are replaced by the nearest one (ball query semantics).
+        fps_start: start index of FPS at every level (seeded by the caller).
+    Returns:
+        list of dicts of numpy arrays, one per level, keys:
+          "orig" (n_l,) indices into level-0 points (level 0: arange),
+          "nbr" (n_l, k_l), "lap" (n_l, k_l) float32 when requested,
+          level > 0 only: "down" (n_l, k_l) indices into level l-1, "up_idx"/"up_w" (n_{l-1}, 3)
+          indices into level l and weights (interpolation from level l back to level l-1).
+    """
+    points = np.asarray(points, np.float64)
+    levels: list[dict] = []
+    orig = np.arange(len(points), dtype=np.int64)
+    for level, (stride, k) in enumerate(zip(strides, nsample)):
+        entry: dict = {}
+        if level > 0:
+            prev_orig = levels[-1]["orig"]
+            prev_pts = points[prev_orig]
+            n_new = max(min(len(prev_orig), MIN_LEVEL_POINTS), int(np.ceil(len(prev_orig) / stride)))
+            sample = farthest_point_sample(prev_pts, n_new, start=fps_start % len(prev_orig)).numpy()
+            orig = prev_orig[sample]
+            new_pts = points[orig]
+            dist, down = knn_numpy(prev_pts, k, new_pts)
+            if radii is not None:
+                down = np.where(dist <= radii[level], down, down[:, :1])
+            entry["down"] = down
+            entry["up_idx"], entry["up_w"] = three_nn_weights(new_pts, prev_pts)
+        entry["orig"] = orig
+        level_pts = points[orig]
+        if self_neighbours:
+            if laplacian:
+                nbr, lap, _ = knn_gaussian_affinity(level_pts, AffinityParams(
+                    k=k, sigma=affinity.sigma, eps=affinity.eps, delta=affinity.delta))
+                entry["nbr"] = _pad_columns(nbr, k)
+                entry["lap"] = _pad_columns(lap, k).astype(np.float32)
+            else:
+                entry["nbr"] = knn_numpy(level_pts, k)[1]
+        levels.append(entry)
+    return levels
+
+
+def collate_plans(plans: Sequence[list[dict]]) -> tuple[list[dict], list[list[int]]]:
+    """Concatenate per-sample plans into one batch, offsetting indices.
+
+    Returns:
+        levels: list of dicts of torch tensors ("orig" offset into the batch's level-0 rows).
+        offsets: per level, cumulative point counts per sample (for per-sample pooling).
+    """
+    n_levels = len(plans[0])
+    sizes = [[len(plan[l]["orig"]) for plan in plans] for l in range(n_levels)]
+    starts = [np.concatenate([[0], np.cumsum(s)[:-1]]) for s in sizes]
+    out = []
+    for l in range(n_levels):
+        entry = {}
+        for key in plans[0][l]:
+            parts = []
+            for b, plan in enumerate(plans):
+                value = plan[l][key]
+                if key in ("nbr", "up_idx"):
+                    value = value + starts[l][b]  # both index level l
+                elif key == "down":
+                    value = value + starts[l - 1][b]
+                elif key == "orig":
+                    value = value + starts[0][b]
+                parts.append(value)
+            entry[key] = torch.from_numpy(np.concatenate(parts, 0))
+        out.append(entry)
+    offsets = [list(np.cumsum(s).astype(int)) for s in sizes]
+    return out, offsets

@@ -1,0 +1,244 @@
+"""MSG: Lee, Varshney, Jacobs, "Mesh Saliency", SIGGRAPH 2005 (ACM TOG 24(3)), section 3.
+
+Per vertex v, with C the mean curvature (`geometry.mean_curvature`, Meyer et al. 2003 as in
+the paper):
+
+    G(v, s) = sum_{x in N(v, 2s)} C(x) exp(-|x - v|^2 / (2 s^2)) / sum_{x in N(v, 2s)} exp(...)
+                                                                               (paper eq. 1)
+    N(v, r) = {x vertex : |x - v| <= r}        (Euclidean ball, v itself included)
+    S_i(v) = |G(v, s_i) - G(v, 2 s_i)|,  s_i in {2, 3, 4, 5, 6} * eps,
+    eps = 0.003 * bounding-box diagonal                                        (paper eq. 2)
+
+Non-linear suppression (paper section 3, after Itti et al. 1998): each S_i is normalised to
+[0, 1], then multiplied by (M_i - m_i)^2 with M_i its maximum (1 after normalisation) and m_i
+the mean of its local maxima other than the global maximum. The final map is sum_i of the
+suppressed S_i.
+
+What the paper leaves open, and what this module does [suite choices, all parameters]:
+- normalisation to the fixed range: min-max, (S - min S) / (max S - min S); a constant
+  level becomes 0;
+- local maximum: a vertex whose value is >= every one-ring (edge) neighbour's and > at least
+  one of them (so the inside of a flat plateau does not count); the global maximum excluded
+  is the single vertex `argmax` picks; with no local maximum left, m = 0;
+- the ball is Euclidean, over vertices (not area-weighted), so it can reach across thin
+  parts and between components, as in the paper;
+- C is the signed mean curvature (`absolute_curvature=False`); the boundary treatment of C is
+  `geometry.mean_curvature`'s (boundary vertices take the mean of interior neighbours).
+
+Computation of G: one KD-tree `query_pairs` at the largest radius (2 * 2 * 6 eps = 0.072 *
+diagonal) gives every unordered pair within it once; the pairs are bucketed by the smallest
+radius that contains them and ordered by bucket, so the pairs inside the ball of any smaller
+radius are a prefix of the arrays. Each of the 8 distinct scales then costs one exp and four
+`bincount`s over its prefix (no dense V x V matrix). Memory: about 40 bytes per pair
+(rocker-arm, 10k vertices: 1.2M pairs; a 41k-vertex icosphere: 13M pairs).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from geometry.mean_curvature import mean_curvature
+from geometry.mesh import Mesh
+from geometry.smoothing import vertex_adjacency
+from methods.base import ClassicalMethod
+
+
+def neighbour_pairs(points: np.ndarray, radius: float) -> np.ndarray:
+    """Every unordered pair of distinct points at distance <= radius, once (cKDTree).
+
+    Args:
+        points: (N, 3) float64.
+        radius: ball radius.
+    Returns:
+        (P, 2) int64 index pairs with i < j.
+    """
+    return cKDTree(points).query_pairs(float(radius), output_type="ndarray")
+
+
+def _squared_lengths(columns: list[np.ndarray], i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(C,) |p_i - p_j|^2 from the (N,) coordinate columns, one coordinate at a time."""
+    d2 = np.zeros(len(i), dtype=np.float64)
+    for column in columns:
+        delta = column[i]
+        delta -= column[j]
+        delta *= delta
+        d2 += delta
+    return d2
+
+
+def _accumulate_chunk(columns: list[np.ndarray], values: np.ndarray, pairs: np.ndarray,
+                      sigmas: np.ndarray, radii_squared: np.ndarray,
+                      numerators: np.ndarray, denominators: np.ndarray) -> None:
+    """Add one chunk of pairs (both directions) to the weighted sums of every scale, in place.
+
+    Args:
+        columns: the three (N,) coordinate columns; values: (N,); pairs: (C, 2) int64.
+        sigmas, radii_squared: (S,) increasing scales and squared cut-off radii.
+        numerators, denominators: (S, N) running sums.
+    """
+    n = len(values)
+    i, j = np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
+    d2 = _squared_lengths(columns, i, j)
+    # Bucket k: inside radius k, outside radius k - 1 (pairs beyond the last radius, possible
+    # by rounding, get bucket S and are never used). Ordered by bucket, the pairs within
+    # radius k are the prefix [:ends[k]].
+    bucket = np.zeros(len(d2), dtype=np.int8)
+    for radius_squared in radii_squared:
+        bucket += d2 > radius_squared
+    order = np.argsort(bucket, kind="stable")
+    ends = np.cumsum(np.bincount(bucket, minlength=len(sigmas) + 1))[:len(sigmas)]
+    i, j, d2 = i[order], j[order], d2[order]
+    value_i, value_j = values[i], values[j]
+    for k, sigma in enumerate(sigmas):
+        end = ends[k]
+        weight = d2[:end] * (-0.5 / sigma**2)
+        np.exp(weight, out=weight)
+        denominators[k] += np.bincount(i[:end], weight, minlength=n)
+        denominators[k] += np.bincount(j[:end], weight, minlength=n)
+        numerators[k] += np.bincount(i[:end], weight * value_j[:end], minlength=n)
+        numerators[k] += np.bincount(j[:end], weight * value_i[:end], minlength=n)
+
+
+def gaussian_weighted_averages(points: np.ndarray, values: np.ndarray, sigmas, *,
+                               cutoff: float = 2.0, chunk_pairs: int = 1 << 20) -> np.ndarray:
+    """G(v, s) of Lee et al. 2005, eq. 1, for several scales s at once.
+
+    Args:
+        points: (N, 3) float64 vertex positions.
+        values: (N,) float64 field (the mean curvature in MSG).
+        sigmas: (S,) positive Gaussian scales.
+        cutoff: ball radius in units of s (the paper: 2).
+        chunk_pairs: pairs processed at a time (bounds the temporaries; no effect on the result
+            beyond summation order).
+    Returns:
+        (S, N) float64: row k is G(., sigmas[k]).
+    """
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    sigmas = np.asarray(sigmas, dtype=np.float64).reshape(-1)
+    if np.any(sigmas <= 0):
+        raise ValueError(f"sigmas must be positive, got {sigmas.tolist()}")
+    distinct, which = np.unique(sigmas, return_inverse=True)
+    radii_squared = (cutoff * distinct) ** 2
+    pairs = neighbour_pairs(points, cutoff * distinct[-1])
+    numerators = np.tile(values, (len(distinct), 1))  # the centre vertex, weight 1
+    denominators = np.ones((len(distinct), len(values)))
+    columns = [np.ascontiguousarray(points[:, axis]) for axis in range(points.shape[1])]
+    for start in range(0, len(pairs), chunk_pairs):
+        _accumulate_chunk(columns, values, pairs[start:start + chunk_pairs], distinct, radii_squared,
+                          numerators, denominators)
+    return (numerators / denominators)[which]
+
+
+def gaussian_weighted_average(points: np.ndarray, values: np.ndarray, sigma: float, *,
+                              cutoff: float = 2.0) -> np.ndarray:
+    """G(v, sigma) of Lee et al. 2005, eq. 1: (N, 3), (N,) -> (N,). See `gaussian_weighted_averages`."""
+    return gaussian_weighted_averages(points, values, [sigma], cutoff=cutoff)[0]
+
+
+def minmax_normalise(values: np.ndarray, *, atol: float = 0.0) -> np.ndarray:
+    """(V,) -> (V,) in [0, 1]; a field whose range is <= atol (constant) becomes 0."""
+    low, high = float(values.min()), float(values.max())
+    if not high - low > atol:
+        return np.zeros_like(values, dtype=np.float64)
+    return (values - low) / (high - low)
+
+
+def local_maxima(values: np.ndarray, adjacency: sp.csr_matrix) -> np.ndarray:
+    """(V,) bool: value >= every one-ring neighbour's and > at least one (module docstring).
+
+    Args:
+        values: (V,) float64.
+        adjacency: (V, V) CSR 0/1 one-ring adjacency without the diagonal.
+    """
+    adjacency = sp.csr_matrix(adjacency)
+    counts = np.diff(adjacency.indptr)
+    has = counts > 0
+    neighbour_values = values[adjacency.indices]
+    starts = adjacency.indptr[:-1][has]
+    highest = np.full(len(values), -np.inf)
+    lowest = np.full(len(values), np.inf)
+    highest[has] = np.maximum.reduceat(neighbour_values, starts)
+    lowest[has] = np.minimum.reduceat(neighbour_values, starts)
+    return has & (values >= highest) & (values > lowest)
+
+
+def suppress(level: np.ndarray, adjacency: sp.csr_matrix, *, atol: float = 0.0) -> np.ndarray:
+    """The paper's non-linear suppression of one level (module docstring).
+
+    Args:
+        level: (V,) saliency S_i.
+        adjacency: (V, V) CSR one-ring adjacency.
+        atol: a level whose range is <= atol counts as constant (becomes 0).
+    Returns:
+        (V,) normalised S_i times (M - m)^2.
+    """
+    normalised = minmax_normalise(level, atol=atol)
+    maxima = local_maxima(normalised, adjacency)
+    maxima[int(np.argmax(normalised))] = False
+    global_max = float(normalised.max())
+    mean_local_max = float(normalised[maxima].mean()) if maxima.any() else 0.0
+    return normalised * (global_max - mean_local_max) ** 2
+
+
+class MeshSaliency(ClassicalMethod):
+    """Mesh saliency of Lee, Varshney, Jacobs 2005 (module docstring: equations and choices).
+
+    Args:
+        scale_factors: s_i / eps, the paper's (2, 3, 4, 5, 6).
+        eps_fraction: eps / bounding-box diagonal, the paper's 0.003.
+        surround_factor: the surround scale is this times s_i (the paper: 2).
+        cutoff: Gaussian cut off at this many s (the paper: 2).
+        suppression: apply the non-linear suppression (False: plain sum of min-max
+            normalised levels, for ablation).
+        absolute_curvature: use |C| instead of the signed mean curvature.
+        curvature_boundary: boundary mode of `geometry.mean_curvature.mean_curvature`.
+        flat_tolerance: a level whose range is <= flat_tolerance / diagonal counts as
+            constant and contributes 0 (a planar mesh has C = 0 up to rounding, and min-max
+            normalising rounding noise would invent saliency).
+    """
+
+    name = "msg"
+
+    def __init__(self, scale_factors=(2.0, 3.0, 4.0, 5.0, 6.0), eps_fraction: float = 0.003,
+                 surround_factor: float = 2.0, cutoff: float = 2.0, suppression: bool = True,
+                 absolute_curvature: bool = False, curvature_boundary: str = "interior_mean",
+                 flat_tolerance: float = 1e-9) -> None:
+        self.scale_factors = tuple(float(s) for s in scale_factors)
+        self.eps_fraction = float(eps_fraction)
+        self.surround_factor = float(surround_factor)
+        self.cutoff = float(cutoff)
+        self.suppression = bool(suppression)
+        self.absolute_curvature = bool(absolute_curvature)
+        self.curvature_boundary = curvature_boundary
+        self.flat_tolerance = float(flat_tolerance)
+
+    def config(self) -> dict:
+        return {"scale_factors": list(self.scale_factors), "eps_fraction": self.eps_fraction,
+                "surround_factor": self.surround_factor, "cutoff": self.cutoff,
+                "suppression": self.suppression, "absolute_curvature": self.absolute_curvature,
+                "curvature_boundary": self.curvature_boundary, "flat_tolerance": self.flat_tolerance}
+
+    def curvature(self, mesh: Mesh) -> np.ndarray:
+        """(V,) the field C that is averaged."""
+        values = mean_curvature(mesh.vertices, mesh.faces, boundary=self.curvature_boundary)
+        return np.abs(values) if self.absolute_curvature else values
+
+    def levels(self, mesh: Mesh) -> np.ndarray:
+        """(L, V) the level saliencies S_i = |G(s_i) - G(surround_factor * s_i)| before suppression."""
+        eps = self.eps_fraction * mesh.bbox_diagonal
+        centre = np.asarray(self.scale_factors) * eps
+        averages = gaussian_weighted_averages(mesh.vertices, self.curvature(mesh),
+                                              np.concatenate([centre, self.surround_factor * centre]),
+                                              cutoff=self.cutoff)
+        return np.abs(averages[:len(centre)] - averages[len(centre):])
+
+    def predict(self, mesh: Mesh) -> np.ndarray:
+        adjacency = vertex_adjacency(mesh)
+        atol = self.flat_tolerance / mesh.bbox_diagonal
+        total = np.zeros(mesh.n_vertices, dtype=np.float64)
+        for level in self.levels(mesh):
+            total += (suppress(level, adjacency, atol=atol) if self.suppression
+                      else minmax_normalise(level, atol=atol))
+        return np.where(np.isfinite(total), total, 0.0)

@@ -1,0 +1,20 @@
+"""SchellingFormer (AAAI 2026): Laplacian-guided Point Transformer U-Net on face tokens.
+
+Thin wrapper over `methods.learning`; see `methods.learning.schellingformer` for the network
+and `methods.learning.trainer` for the recipe, profiles and every recorded choice.
+"""
+from __future__ import annotations
+
+from methods.learning.trainer import LearnedMethod
+
+
+class SchellingFormer(LearnedMethod):
+    """Per-face saliency with the region-aware loss on the GT heat map.
+
+    Options: profile ("paper" | "quick" | "tiny"), device, seed, and any `LearnConfig` field,
+    e.g. ``features="xyz"`` or ``laplacian=False`` for the ablations.
+    """
+
+    name = "schellingformer"
+    model_kind = "schellingformer"
+    loss_kind = "region"

@@ -1,0 +1,291 @@
+"""SP: Song, Liu, Martin, Rosin, "Mesh Saliency via Spectral Processing", ACM TOG 33(1), 2014.
+
+Single-scale saliency (paper section 3), on a mesh simplified to about 3,000 vertices:
+
+    W_ij = 1 / |v_i - v_j|^2 for each edge (i, j), 0 otherwise;  L = D - W, D = diag(W 1)
+    L = B Lambda B^T                                   (full eigen-decomposition, ascending)
+    Lg(f) = log |lambda_f|, with lambda_0 := 1                     (log-Laplacian spectrum)
+    A(f) = (1 / 9) sum_{g = f-4..f+4} Lg(g)                         (9-tap moving average)
+    R(f) = |Lg(f) - A(f)|                                             (spectral irregularity)
+    S = B diag(exp(R)) B^T (.) W,   s(i) = sum_j |S_ij|                        (saliency)
+
+and s is carried back to every vertex of the full mesh.
+
+Multi-scale saliency (paper section 3.3, as we read it; `scales=(1, 2, 3, 4, 5)`): the
+mesh geometry is Gaussian-filtered at t = scale * eps^2, eps = 0.002 * diagonal, giving M_t,
+and at k(v) * t with the per-vertex factor of eq. 17, k(v) = c / (mean length of v's edges) + 1
+(c: mean edge length of the mesh), giving M_kt; the saliency of a scale is |s(M_kt) - s(M_t)|
+and the map is the sum over scales.
+
+What the paper leaves open, and what this module does [suite choices, all parameters]:
+- scale: positions are divided by the bounding-box diagonal before W is built, so that W, the
+  spectrum and lambda_0 := 1 do not depend on the mesh's units (without it, log|lambda| shifts
+  by -2 log s under a scaling by s except at f = 0, and the map would change);
+- zero eigenvalues: a mesh with c components has c zero eigenvalues; every eigenvalue with
+  |lambda| <= zero_tolerance * max |lambda| is set to 1 (the paper's lambda_0 := 1, for each
+  component);
+- moving-average boundary: the window is cut at the ends of the spectrum and the mean taken
+  over the taps that exist (so a constant spectrum has R = 0 everywhere, ends included);
+- (.) is the element-wise (Hadamard) product with W, so only edge entries of
+  B diag(exp(R)) B^T count; they are computed edge by edge (O(E n)), never as the dense n x n
+  product (O(n^3)), which gives the same numbers;
+- repeated eigenvalues (symmetric shapes): B is then only defined up to a rotation inside each
+  eigenspace and the paper's S depends on that arbitrary choice; with
+  `average_degenerate=True` exp(R) is averaged over each group of equal eigenvalues (relative
+  gap <= degenerate_tolerance), which makes S a function of L alone; on real meshes no group
+  has more than one member and nothing changes;
+- simplification: `geometry.decimation.simplify` (quadric error metric, as QSlim in the paper)
+  to `target_vertices`, skipped when the mesh is no larger; the map back is barycentric on the
+  closest point of the simplified surface (`transfer="barycentric"`) or the nearest
+  simplified vertex (`transfer="nearest"`);
+- multi-scale filter: Gaussian weights exp(-|x - v|^2 / (2 t)) over the vertices x of the
+  full mesh within radius 2.5 sqrt(t) of the simplified vertex v (v moves to the weighted
+  mean; v itself is not a sample unless it is a vertex of the full mesh). Filtering with the
+  full mesh's vertices matters: at these t the radius (0.005 - 0.011 * diagonal) is below the
+  simplified mesh's edge length, so filtering the simplified mesh with its own vertices would
+  change nothing. k and c come from the simplified mesh. No final smoothing of the sum.
+
+Cost: one dense symmetric eigen-decomposition of n x n (scipy.linalg.eigh): about 4 s at
+n = 3,000 on this machine's 2 shared cores; the multi-scale variant needs 2 per scale.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+from scipy.spatial import cKDTree
+
+from geometry.decimation import barycentric_transfer, nearest_vertex_map, simplify
+from geometry.mesh import Mesh
+from methods.base import ClassicalMethod
+
+TRANSFERS = ("barycentric", "nearest")
+
+
+def unique_edges(faces: np.ndarray) -> np.ndarray:
+    """(E, 2) int64 undirected edges (i < j) of the triangles, each once."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    return np.unique(edges, axis=0)
+
+
+def scale_normalised(vertices: np.ndarray) -> np.ndarray:
+    """(V, 3) positions centred on the bounding-box centre and divided by its diagonal."""
+    low, high = vertices.min(axis=0), vertices.max(axis=0)
+    diagonal = float(np.linalg.norm(high - low)) or 1.0
+    return (vertices - 0.5 * (low + high)) / diagonal
+
+
+def edge_weights(vertices: np.ndarray, edges: np.ndarray, *, floor: float = 1e-12) -> np.ndarray:
+    """(E,) W_ij = 1 / max(|v_i - v_j|^2, floor) (paper section 3)."""
+    d2 = np.sum((vertices[edges[:, 0]] - vertices[edges[:, 1]]) ** 2, axis=1)
+    return 1.0 / np.maximum(d2, floor)
+
+
+def dense_laplacian(n: int, edges: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(n, n) L = D - W from (E, 2) edges and their (E,) weights."""
+    laplacian = np.zeros((n, n), dtype=np.float64)
+    laplacian[edges[:, 0], edges[:, 1]] = -weights
+    laplacian[edges[:, 1], edges[:, 0]] = -weights
+    laplacian[np.arange(n), np.arange(n)] = -laplacian.sum(axis=1)
+    return laplacian
+
+
+def log_spectrum(eigenvalues: np.ndarray, *, zero_tolerance: float = 1e-9) -> np.ndarray:
+    """(n,) Lg(f) = log|lambda_f| with lambda_0 and every other zero eigenvalue set to 1.
+
+    Args:
+        eigenvalues: (n,) ascending eigenvalues of L.
+        zero_tolerance: |lambda| <= zero_tolerance * max|lambda| counts as zero.
+    """
+    magnitude = np.abs(np.asarray(eigenvalues, dtype=np.float64))
+    is_zero = magnitude <= zero_tolerance * magnitude.max()
+    is_zero[0] = True
+    return np.log(np.where(is_zero, 1.0, magnitude))
+
+
+def moving_average(values: np.ndarray, taps: int = 9) -> np.ndarray:
+    """(n,) centred moving average over `taps` (odd) entries, the window cut at both ends."""
+    if taps < 1 or taps % 2 == 0:
+        raise ValueError(f"taps must be a positive odd number, got {taps}")
+    half = taps // 2
+    padded = np.concatenate([[0.0], np.cumsum(values, dtype=np.float64)])
+    index = np.arange(len(values))
+    low = np.maximum(index - half, 0)
+    high = np.minimum(index + half + 1, len(values))
+    return (padded[high] - padded[low]) / (high - low)
+
+
+def spectral_irregularity(log_values: np.ndarray, taps: int = 9) -> np.ndarray:
+    """(n,) R(f) = |Lg(f) - A(f)| (paper section 3)."""
+    return np.abs(log_values - moving_average(log_values, taps))
+
+
+def degenerate_group_mean(values: np.ndarray, eigenvalues: np.ndarray, tolerance: float) -> np.ndarray:
+    """(n,) values averaged over runs of equal ascending eigenvalues (relative gap <= tolerance)."""
+    scale = float(np.max(np.abs(eigenvalues))) or 1.0
+    starts = np.concatenate([[True], np.diff(eigenvalues) > tolerance * scale])
+    group = np.cumsum(starts) - 1
+    sums = np.bincount(group, values)
+    counts = np.bincount(group)
+    return (sums / counts)[group]
+
+
+def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
+                      zero_tolerance: float = 1e-9, average_degenerate: bool = True,
+                      degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
+                      chunk_edges: int = 1024) -> np.ndarray:
+    """Single-scale spectral saliency s (module docstring) of the mesh as given (no decimation).
+
+    Args:
+        vertices: (n, 3) float64.
+        faces: (F, 3) int64.
+        taps: moving-average length (the paper: 9).
+        zero_tolerance: see `log_spectrum`.
+        average_degenerate, degenerate_tolerance: see the module docstring.
+        normalise_scale: divide positions by the bounding-box diagonal first.
+        chunk_edges: edges per block when reading the edge entries of B diag(exp R) B^T.
+    Returns:
+        (n,) float64, >= 0.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    if normalise_scale:
+        vertices = scale_normalised(vertices)
+    n = len(vertices)
+    edges = unique_edges(np.asarray(faces, dtype=np.int64))
+    weights = edge_weights(vertices, edges)
+    eigenvalues, basis = scipy.linalg.eigh(dense_laplacian(n, edges, weights), check_finite=False,
+                                              driver="evd")
+    gain = np.exp(spectral_irregularity(log_spectrum(eigenvalues, zero_tolerance=zero_tolerance), taps))
+    if average_degenerate:
+        gain = degenerate_group_mean(gain, eigenvalues, degenerate_tolerance)
+    scaled = basis * gain[None, :]
+    entries = np.empty(len(edges), dtype=np.float64)
+    for start in range(0, len(edges), chunk_edges):
+        block = edges[start:start + chunk_edges]
+        entries[start:start + chunk_edges] = np.einsum("ef,ef->e", scaled[block[:, 0]], basis[block[:, 1]])
+    contribution = np.abs(entries * weights)
+    return np.bincount(edges[:, 0], contribution, minlength=n) + np.bincount(edges[:, 1], contribution, minlength=n)
+
+
+def adaptive_factor(vertices: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """(V,) k(v) = c / (mean length of v's edges) + 1 (paper eq. 17; c = mean edge length)."""
+    lengths = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+    n = len(vertices)
+    degree = np.bincount(edges[:, 0], minlength=n) + np.bincount(edges[:, 1], minlength=n)
+    total = np.bincount(edges[:, 0], lengths, minlength=n) + np.bincount(edges[:, 1], lengths, minlength=n)
+    mean_local = np.divide(total, degree, out=np.full(n, lengths.mean()), where=degree > 0)
+    return lengths.mean() / np.maximum(mean_local, 1e-12 * lengths.mean()) + 1.0
+
+
+def gaussian_filter_positions(queries: np.ndarray, samples: np.ndarray, variances: np.ndarray, *,
+                              cutoff: float = 2.5) -> np.ndarray:
+    """Each query moved to the Gaussian-weighted mean of the samples near it.
+
+    weight(x) = exp(-|x - q|^2 / (2 t_q)) for samples x with |x - q| <= cutoff * sqrt(t_q);
+    a query with no sample in reach stays where it is.
+
+    Args:
+        queries: (Q, 3) positions to filter (the simplified mesh's vertices).
+        samples: (N, 3) positions of the surface samples (the full mesh's vertices).
+        variances: (Q,) t_q.
+        cutoff: radius in units of sqrt(t).
+    Returns:
+        (Q, 3) float64.
+    """
+    variances = np.broadcast_to(np.asarray(variances, dtype=np.float64), (len(queries),))
+    neighbours = cKDTree(samples).query_ball_point(queries, cutoff * np.sqrt(variances))
+    counts = np.fromiter((len(n) for n in neighbours), dtype=np.int64, count=len(queries))
+    columns = np.fromiter((j for n in neighbours for j in n), dtype=np.int64, count=int(counts.sum()))
+    rows = np.repeat(np.arange(len(queries)), counts)
+    d2 = np.sum((samples[columns] - queries[rows]) ** 2, axis=1)
+    weight = np.exp(-d2 / (2.0 * variances[rows]))
+    total = np.bincount(rows, weight, minlength=len(queries))
+    out = np.array(queries, dtype=np.float64)
+    for axis in range(3):
+        summed = np.bincount(rows, weight * samples[columns, axis], minlength=len(queries))
+        np.divide(summed, total, out=out[:, axis], where=total > 0)
+    return out
+
+
+class SpectralSaliency(ClassicalMethod):
+    """Spectral mesh saliency of Song et al. 2014 (module docstring: equations and choices).
+
+    Args:
+        target_vertices: simplify to about this many vertices first (None: never).
+        taps: moving-average length (the paper: 9).
+        scales: None for single scale; else the multiples of eps^2 (the paper: (1, 2, 3, 4, 5)).
+        eps_fraction: eps / bounding-box diagonal for the multi-scale filter (the paper: 0.002).
+        filter_cutoff: multi-scale filter radius in units of sqrt(t).
+        transfer: "barycentric" or "nearest", how values reach the full mesh.
+        zero_tolerance, average_degenerate, degenerate_tolerance, normalise_scale: see
+            `spectral_saliency`.
+    """
+
+    name = "sp"
+
+    def __init__(self, target_vertices: int | None = 3000, taps: int = 9, scales=None,
+                 eps_fraction: float = 0.002, filter_cutoff: float = 2.5, transfer: str = "barycentric",
+                 zero_tolerance: float = 1e-9, average_degenerate: bool = True,
+                 degenerate_tolerance: float = 1e-8, normalise_scale: bool = True) -> None:
+        if transfer not in TRANSFERS:
+            raise ValueError(f"transfer must be one of {TRANSFERS}, got {transfer!r}")
+        self.target_vertices = None if target_vertices is None else int(target_vertices)
+        self.taps = int(taps)
+        self.scales = None if scales is None else tuple(float(s) for s in scales)
+        self.eps_fraction = float(eps_fraction)
+        self.filter_cutoff = float(filter_cutoff)
+        self.transfer = transfer
+        self.zero_tolerance = float(zero_tolerance)
+        self.average_degenerate = bool(average_degenerate)
+        self.degenerate_tolerance = float(degenerate_tolerance)
+        self.normalise_scale = bool(normalise_scale)
+
+    def config(self) -> dict:
+        return {"target_vertices": self.target_vertices, "taps": self.taps,
+                "scales": None if self.scales is None else list(self.scales),
+                "eps_fraction": self.eps_fraction, "filter_cutoff": self.filter_cutoff,
+                "transfer": self.transfer, "zero_tolerance": self.zero_tolerance,
+                "average_degenerate": self.average_degenerate,
+                "degenerate_tolerance": self.degenerate_tolerance,
+                "normalise_scale": self.normalise_scale, "simplifier": "fast_simplification"}
+
+    def _saliency(self, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+        return spectral_saliency(vertices, faces, taps=self.taps, zero_tolerance=self.zero_tolerance,
+                                 average_degenerate=self.average_degenerate,
+                                 degenerate_tolerance=self.degenerate_tolerance,
+                                 normalise_scale=self.normalise_scale)
+
+    def coarse_mesh(self, mesh: Mesh) -> Mesh:
+        """The mesh the spectrum is taken on (simplified, or `mesh` itself)."""
+        if self.target_vertices is None:
+            return mesh
+        return simplify(mesh, self.target_vertices)
+
+    def multiscale_saliency(self, coarse: Mesh, full: Mesh) -> np.ndarray:
+        """(V_s,) sum over scales of |s(M_kt) - s(M_t)| on the coarse mesh (module docstring)."""
+        eps = self.eps_fraction * full.bbox_diagonal
+        k = adaptive_factor(coarse.vertices, unique_edges(coarse.faces))
+        total = np.zeros(coarse.n_vertices, dtype=np.float64)
+        for scale in self.scales:
+            t = scale * eps**2
+            fine = gaussian_filter_positions(coarse.vertices, full.vertices, np.full(coarse.n_vertices, t),
+                                             cutoff=self.filter_cutoff)
+            wide = gaussian_filter_positions(coarse.vertices, full.vertices, k * t, cutoff=self.filter_cutoff)
+            total += np.abs(self._saliency(wide, coarse.faces) - self._saliency(fine, coarse.faces))
+        return total
+
+    def to_full(self, coarse: Mesh, full: Mesh, values: np.ndarray) -> np.ndarray:
+        """(V_s,) values on the coarse mesh -> (V,) on the full mesh."""
+        if coarse is full:
+            return values
+        if self.transfer == "nearest":
+            return values[nearest_vertex_map(full.vertices, coarse)]
+        return np.asarray(barycentric_transfer(full.vertices, coarse) @ values)
+
+    def predict(self, mesh: Mesh) -> np.ndarray:
+        coarse = self.coarse_mesh(mesh)
+        if self.scales is None:
+            values = self._saliency(coarse.vertices, coarse.faces)
+        else:
+            values = self.multiscale_saliency(coarse, mesh)
+        out = self.to_full(coarse, mesh, values)
+        return np.where(np.isfinite(out), out, 0.0)

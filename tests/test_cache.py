@@ -1,0 +1,33 @@
+"""The on-disk geometry cache: keyed by content and parameters, robust to corruption."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bench.cache import GeometryCache
+
+
+def test_hit_miss_and_key_sensitivity(tmp_path):
+    cache = GeometryCache(tmp_path)
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"x": np.arange(3)}
+
+    key = {"operator": "demo", "mesh": "abc", "k": 8}
+    np.testing.assert_array_equal(cache.get_or_compute(key, compute)["x"], np.arange(3))
+    cache.get_or_compute(key, compute)
+    cache.get_or_compute({**key, "k": 9}, compute)
+    assert len(calls) == 2 and cache.hits == 1
+
+
+def test_corrupt_entry_is_recomputed(tmp_path):
+    cache = GeometryCache(tmp_path)
+    key = {"operator": "demo"}
+    cache.get_or_compute(key, lambda: {"x": np.ones(4)})
+    cache.path_for(key).write_bytes(b"garbage")
+    with pytest.warns(UserWarning, match="corrupt cache entry"):
+        out = cache.get_or_compute(key, lambda: {"x": np.zeros(4)})
+    np.testing.assert_array_equal(out["x"], np.zeros(4))
+    assert GeometryCache(tmp_path).get_or_compute(key, lambda: {"x": np.full(4, 7.0)})["x"][0] == 0.0

@@ -1,0 +1,117 @@
+"""`bench` end to end on a tiny synthetic set, including resume after a kill."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from bench.cli import main
+from bench.store import RESULT_COLUMNS
+from tests.conftest import REPO
+
+TINY = ["--dataset", "synthetic", "--n-shapes", "12", "--seed", "0"]
+
+
+def run_cli(args, tmp_path):
+    return main(["run", *args, "--cache-dir", str(tmp_path / "cache")])
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("demo")
+    out = tmp / "run"
+    assert run_cli(["--methods", "random,curvature", *TINY, "--out", str(out)], tmp) == 0
+    return out
+
+
+def test_run_writes_long_results_and_record(demo_run, capsys):
+    rows = list(csv.DictReader((demo_run / "results.csv").open()))
+    assert tuple(rows[0]) == RESULT_COLUMNS
+    assert {r["method"] for r in rows} == {"random", "curvature"}
+    metrics = {r["metric"] for r in rows}
+    assert {"f1", "tpr", "fdr", "n_pred", "n_gt", "f1@r=0.05"} <= metrics
+    per_mesh = {(r["method"], r["mesh_id"]) for r in rows if r["metric"] == "f1"}
+    record = json.loads((demo_run / "run.json").read_text())
+    assert len(per_mesh) == 2 * record["split"]["n_test"]
+    assert record["status"] == "finished"
+    assert record["provenance"]["git"]["commit"] is None or len(record["provenance"]["git"]["commit"]) == 40
+    assert set(record["provenance"]["packages"]) >= {"numpy", "trimesh", "libigl"}
+    for unit in ("random__seed0", "curvature__seed0"):
+        ext = record["units"][unit]["extraction"]
+        assert ext["top_percent"] in record["config"]["eval"]["top_percents"]
+        assert ext["min_separation"] in record["config"]["eval"]["separations"]
+        assert record["units"][unit]["times"]["predict_s"] >= 0
+
+
+def test_run_prints_markdown_summary(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert run_cli(["--methods", "random", *TINY, "--out", str(out)], tmp_path) == 0
+    text = capsys.readouterr().out
+    assert "| method | F1 ↑ | TPR ↑ | FDR ↓ | MDE ↓ |" in text
+    assert "| random | " in text
+
+
+def test_rerun_keeps_finished_units(demo_run, tmp_path, capsys):
+    before = (demo_run / "results.csv").read_text()
+    assert run_cli(["--methods", "random,curvature", *TINY, "--out", str(demo_run)], tmp_path) == 0
+    assert "already finished" in capsys.readouterr().err
+    assert (demo_run / "results.csv").read_text() == before
+
+
+def test_changed_config_refuses_to_mix(demo_run, tmp_path, capsys):
+    code = run_cli(["--methods", "random", *TINY, "--tolerance", "0.1", "--out", str(demo_run)], tmp_path)
+    assert code == 2
+    assert "different configuration" in capsys.readouterr().err
+
+
+def test_kill_and_resume_gives_same_table(demo_run, tmp_path):
+    out = tmp_path / "killed"
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    cmd = [sys.executable, "-m", "bench", "run", "--methods", "random,curvature", *TINY, "--out", str(out),
+           "--cache-dir", str(tmp_path / "cache")]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not (out / "units" / "random__seed0.json").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert (out / "units" / "random__seed0.json").exists()
+    subprocess.run(cmd, cwd=REPO, env=env, check=True, capture_output=True)
+    assert (out / "results.csv").read_text() == (demo_run / "results.csv").read_text()
+
+
+def test_ls_lists_methods_and_datasets(capsys):
+    assert main(["ls"]) == 0
+    text = capsys.readouterr().out
+    assert "random" in text and "curvature" in text and "schelling2012" in text and "shrec07-bim" in text
+
+
+def test_predict_json_and_text(tmp_path, capsys):
+    import trimesh
+
+    path = tmp_path / "ball.ply"
+    trimesh.creation.icosphere(3).export(path)
+    assert main(["predict", str(path), "--method", "curvature", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["n_vertices"] == 642 and result["points"]
+    assert {"vertex", "xyz", "saliency"} <= set(result["points"][0])
+    assert main(["predict", str(path), "--method", "random"]) == 0
+    assert "Schelling points by random" in capsys.readouterr().out
+
+
+def test_predict_bad_file_is_a_clear_error(tmp_path, capsys):
+    path = tmp_path / "broken.off"
+    path.write_text("")
+    assert main(["predict", str(path)]) == 2
+    assert "broken.off: file is empty" in capsys.readouterr().err
+
+
+def test_unknown_method_is_a_clear_error(tmp_path, capsys):
+    assert run_cli(["--methods", "curvture", *TINY, "--out", str(tmp_path / "x")], tmp_path) == 2
+    assert "did you mean curvature" in capsys.readouterr().err
