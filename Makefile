@@ -24,7 +24,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 benchmarks: $(STAMP)
-	$(PY) -m pytest tests/benchmarks --benchmark-enable -q -p no:cacheprovider
+	$(PY) -m pytest tests/benchmarks -o addopts="" --benchmark-only -q --benchmark-columns=median,min,max,rounds
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -301,8 +301,9 @@ class _Blend:
 # --------------------------------------------------------------------------------------------
 # Meshing: marching cubes, cleaning, simplification, validation
 # --------------------------------------------------------------------------------------------
+_MAX_FACES = 8500  # a uniform mesh above this is simplified to its target
 _GT_MIN_SPACING = 0.06  # GT points pairwise at least this x sqrt(area) apart (spec: 0.05)
-_GT_MAX_OFFSET = 0.04  # an on-surface GT anchor lies within this x sqrt(area) of its vertex
+_GT_MAX_OFFSET = 0.04  # on-surface GT anchor to its vertex: at most this x sqrt(area) (or 1 edge)
 _BLOCK = 4  # narrow-band block size (cells per axis) of the grid evaluation
 _LIPSCHITZ = 1.3  # safety factor: our approximate SDFs change by at most this per unit length
 
@@ -447,8 +448,11 @@ def _vertex_normals(vertices: np.ndarray, faces: np.ndarray, incidence) -> np.nd
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
-def _project(sdf: SDF, p: np.ndarray, steps: int = 1, normals: np.ndarray | None = None) -> np.ndarray:
-    """Newton steps p <- p - f grad f / |grad f|^2 towards the zero set, p (N, 3) -> (N, 3).
+def _project(
+    sdf: SDF, p: np.ndarray, steps: int = 1, normals: np.ndarray | None = None, max_step: float = 0.03
+) -> np.ndarray:
+    """Damped Newton steps p <- p - f grad f / |grad f|^2 (each at most max_step long) towards
+    the zero set, p (N, 3) -> (N, 3).
 
     With unit normals (N, 3) (of a mesh already close to the surface) the step is taken along
     them with a unit gradient assumed, p <- p - f n: one sdf evaluation instead of four."""
@@ -456,10 +460,12 @@ def _project(sdf: SDF, p: np.ndarray, steps: int = 1, normals: np.ndarray | None
     for _ in range(steps):
         f = sdf(p)
         if normals is not None:
-            p = p - f[:, None] * normals
+            p = p - np.clip(f, -max_step, max_step)[:, None] * normals
             continue
         g = np.stack([(sdf(p + eps * e) - f) / eps for e in np.eye(3)], axis=1)
-        p = p - (f / np.maximum((g * g).sum(1), 1e-12))[:, None] * g
+        step = (f / np.maximum((g * g).sum(1), 1e-12))[:, None] * g
+        length = np.maximum(np.linalg.norm(step, axis=1, keepdims=True), 1e-300)
+        p = p - step * np.minimum(1.0, max_step / length)
     return p
 
 
@@ -526,9 +532,8 @@ def _implicit_mesh(
     """Mesh the zero set of sdf inside the box [lo, hi] (3,), (3,) as described by spec.
 
     The grid spacing h comes from a coarse area estimate A (marching cubes gives about
-    3 A / h^2 faces), capped by h_max so that thin parts (walls, fingers) stay resolved; when
-    the cap makes marching cubes overshoot the target by more than 15 %, the mesh is simplified
-    too. The GT anchors (K, 3) are checked on the coarse estimate first, to reject a bad draw
+    3 A / h^2 faces), capped by h_max so that thin parts (walls, fingers) stay resolved; a
+    uniform mesh that the cap makes larger than ``_MAX_FACES`` is simplified too. The GT anchors (K, 3) are checked on the coarse estimate first, to reject a bad draw
     cheaply, and (with on_surface) projected onto the surface.
 
     Returns (mesh, anchors (K, 3))."""
@@ -541,7 +546,7 @@ def _implicit_mesh(
     if mesh.euler_number != 2 - 2 * genus or not mesh.is_watertight:
         raise _Reject("marching cubes output invalid (wrong genus or fused parts)")
     mesh = _relax(sdf, mesh, iters=4)
-    if len(mesh.faces) > 1.15 * spec.target_faces:
+    if len(mesh.faces) > (1.15 * spec.target_faces if spec.adaptive else _MAX_FACES):
         mesh = _simplify(mesh, spec.target_faces, genus)
         mesh = _relax(sdf, mesh, iters=6)
     if not _is_valid(mesh, genus):
@@ -794,14 +799,14 @@ def _build_vase(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
     k_rim = rng.uniform(0.03, 0.08)
     style = rng.choice(["closed", "knob", "open"])
     wall = rng.uniform(0.08, 0.14)
-    floor = rng.uniform(0.12, 0.25)
+    floor = rng.uniform(0.3, 0.45)  # thick, so base centre and cavity floor are well apart
     knob_r = rng.uniform(0.08, 0.14)
     n_feet = int(rng.choice([3, 4])) if rng.random() < 0.3 else 0
     foot_r = rng.uniform(0.07, 0.11)
     foot_ph = rng.uniform(0, 2 * np.pi)
     r0 = float(r(np.array([0.0]))[0])
     feet = [
-        np.array([0.7 * r0 * np.cos(foot_ph + 2 * np.pi * i / n_feet), 0.7 * r0 * np.sin(foot_ph + 2 * np.pi * i / n_feet), 0.0])
+        np.array([0.8 * r0 * np.cos(foot_ph + 2 * np.pi * i / n_feet), 0.8 * r0 * np.sin(foot_ph + 2 * np.pi * i / n_feet), 0.0])
         for i in range(n_feet)
     ]
     r_top = float(r(np.array([H]))[0])
@@ -833,7 +838,7 @@ def _build_vase(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
     rmax = float(r(np.linspace(0, H, 200)).max())
     lo = np.array([-rmax, -rmax, -foot_r]) - 0.1
     hi = np.array([rmax, rmax, H + 2 * knob_r]) + 0.1
-    h_max = wall / 2.5 if style == "open" else 0.05
+    h_max = wall / 2.0 if style == "open" else 0.1
     gt_arr = np.array(gt)
     mesh, gt_arr = _implicit_mesh(sdf, lo, hi, spec, genus=0, h_max=h_max, anchors=gt_arr)
     return mesh, gt_arr, True
@@ -846,7 +851,7 @@ def _build_mug(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trime
     taper = rng.uniform(-0.12, 0.12)
     radii = r_mid + taper * np.linspace(-1, 1, 5) + rng.uniform(-0.03, 0.03, 5)
     r = _Profile(rng, H, radii, int(rng.integers(0, 3)))
-    wall = rng.uniform(0.07, 0.12)
+    wall = rng.uniform(0.09, 0.14)
     floor = rng.uniform(0.1, 0.16)
     k_rim = rng.uniform(0.02, 0.05)
     n_handles = 2 if rng.random() < 0.25 else 1
@@ -854,7 +859,7 @@ def _build_mug(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trime
     zc = rng.uniform(0.45, 0.55) * H
     R = rng.uniform(0.25, 0.36) * H  # vertical half-extent of the handle loop
     ell = rng.uniform(0.6, 1.0)  # horizontal / vertical ratio
-    rt = rng.uniform(0.05, 0.08)
+    rt = rng.uniform(0.06, 0.09)
     zz = np.linspace(zc - R, zc + R, 50)
     r_wall = float(r(zz).mean())
     handles = []
@@ -896,7 +901,7 @@ def _build_mug(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trime
     lo = np.array([-rmax, -rmax, 0.0]) - 0.1
     hi = np.array([rmax, rmax, H]) + 0.1
     gt_arr = np.array(gt)
-    mesh, gt_arr = _implicit_mesh(sdf, lo, hi, spec, genus=n_handles, h_max=min(wall / 2.5, rt / 1.5), anchors=gt_arr)
+    mesh, gt_arr = _implicit_mesh(sdf, lo, hi, spec, genus=n_handles, h_max=min(wall / 2.2, rt / 1.4), anchors=gt_arr)
     return mesh, gt_arr, True
 
 
@@ -969,15 +974,17 @@ def _build_hand(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
     return mesh, gt_arr, True
 
 
-_ADAPTIVE_FRACTION = 0.4  # share of shapes meshed adaptively (simplified) instead of uniformly
-
+# Per category: builder, range of target face counts (drawn log-uniformly), and the share of
+# shapes meshed adaptively (simplified) rather than uniformly. Vases and mugs are always
+# uniform: simplification would leave their flat bases (where GT points lie) with a handful of
+# huge triangles and no vertex near the landmark.
 _BUILDERS = {
-    "star": (_build_star, (1500, 8000)),
-    "creature": (_build_creature, (2000, 8000)),
-    "polyhedron": (_build_polyhedron, (1500, 8000)),
-    "vase": (_build_vase, (1500, 8000)),
-    "mug": (_build_mug, (3000, 8000)),
-    "hand": (_build_hand, (2500, 8000)),
+    "star": (_build_star, (1500, 8000), 0.4),
+    "creature": (_build_creature, (2000, 8000), 0.4),
+    "polyhedron": (_build_polyhedron, (1500, 8000), 0.4),
+    "vase": (_build_vase, (1500, 8000), 0.0),
+    "mug": (_build_mug, (3000, 8000), 0.0),
+    "hand": (_build_hand, (2500, 8000), 0.4),
 }
 
 
@@ -997,7 +1004,8 @@ def _gt_indices(mesh: trimesh.Trimesh, anchors: np.ndarray, on_surface: bool) ->
     dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(idx)) * 1e9
     if dist.min() < _GT_MIN_SPACING * np.sqrt(mesh.area):
         raise _Reject("GT points too close")
-    if on_surface and np.linalg.norm(pts - anchors, axis=1).max() > _GT_MAX_OFFSET * np.sqrt(mesh.area):
+    tol = max(_GT_MAX_OFFSET * np.sqrt(mesh.area), float(mesh.edges_unique_length.mean()))
+    if on_surface and np.linalg.norm(pts - anchors, axis=1).max() > tol:
         raise _Reject("GT anchor off the surface")
     return idx
 
@@ -1032,10 +1040,10 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400) -> Synthet
     if not 0 <= index < n_shapes:
         raise IndexError(f"index {index} outside [0, {n_shapes})")
     category = CATEGORIES[index % len(CATEGORIES)]
-    build, (f_lo, f_hi) = _BUILDERS[category]
+    build, (f_lo, f_hi), adaptive_share = _BUILDERS[category]
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
     for _attempt in range(50):
-        spec = _MeshSpec(int(np.exp(rng.uniform(np.log(f_lo), np.log(f_hi)))), bool(rng.random() < _ADAPTIVE_FRACTION))
+        spec = _MeshSpec(int(np.exp(rng.uniform(np.log(f_lo), np.log(f_hi)))), bool(rng.random() < adaptive_share))
         try:
             mesh, anchors, on_surface = build(rng, spec)
             gt_idx = _gt_indices(mesh, np.asarray(anchors, dtype=np.float64), on_surface)

@@ -44,7 +44,8 @@ def knn_numpy(points: np.ndarray, k: int, queries: np.ndarray | None = None) -> 
     points = np.asarray(points, np.float64)
     queries = points if queries is None else np.asarray(queries, np.float64)
     kk = int(min(k, len(points)))
-    dist, idx = cKDTree(points).query(queries, k=kk, workers=-1)
+    # one worker: thread start-up costs more than it saves on the sizes used here
+    dist, idx = cKDTree(points).query(queries, k=kk, workers=1 if len(queries) < 50_000 else -1)
     if kk == 1:
         dist, idx = dist[:, None], idx[:, None]
     return _pad_columns(np.asarray(dist, np.float64), k), _pad_columns(np.asarray(idx, np.int64), k)
