@@ -798,7 +798,7 @@ def _build_vase(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
     r = _Profile(rng, H, radii, int(rng.integers(1, 5)))
     k_rim = rng.uniform(0.03, 0.08)
     style = rng.choice(["closed", "knob", "open"])
-    wall = rng.uniform(0.08, 0.14)
+    wall = rng.uniform(0.12, 0.18)
     floor = rng.uniform(0.3, 0.45)  # thick, so base centre and cavity floor are well apart
     knob_r = rng.uniform(0.08, 0.14)
     n_feet = int(rng.choice([3, 4])) if rng.random() < 0.3 else 0
@@ -838,7 +838,7 @@ def _build_vase(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
     rmax = float(r(np.linspace(0, H, 200)).max())
     lo = np.array([-rmax, -rmax, -foot_r]) - 0.1
     hi = np.array([rmax, rmax, H + 2 * knob_r]) + 0.1
-    h_max = wall / 2.0 if style == "open" else 0.1
+    h_max = wall / 1.8 if style == "open" else 0.1
     gt_arr = np.array(gt)
     mesh, gt_arr = _implicit_mesh(sdf, lo, hi, spec, genus=0, h_max=h_max, anchors=gt_arr)
     return mesh, gt_arr, True

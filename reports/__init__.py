@@ -1,0 +1,1 @@
+"""Tables and figures rendered from stored run results (never re-runs a method)."""
