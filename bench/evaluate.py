@@ -15,6 +15,7 @@ from metrics.extraction import extract_for_grid, extract_points
 from shapes.sample import Sample
 
 NORMALISERS = ("sqrt_area", "diameter")
+TRUNCATION_MARGIN = 1.25  # exact solves reach 25% past the largest threshold the metric compares with
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,10 @@ class EvalParams:
     bootstrap_resamples: int = 2000
     bootstrap_seed: int = 0
 
+    def largest_threshold(self) -> float:
+        """The largest normalised distance any comparison of the protocol needs exactly."""
+        return max([self.tolerance, *self.separations, *self.curve_tolerances])
+
 
 class MeshEvaluator:
     """Scores saliency maps on one sample.
@@ -44,9 +49,12 @@ class MeshEvaluator:
             raise ValueError(f"unknown normaliser {params.normalize!r}; choose from {NORMALISERS}")
         self.sample = sample
         self.params = params
-        self.solver = GeodesicSolver(sample.mesh, backend=params.geodesic)
-        self.scale = (float(np.sqrt(sample.mesh.area)) if params.normalize == "sqrt_area"
-                      else self.solver.diameter())
+        if params.normalize == "sqrt_area":
+            self.scale = float(np.sqrt(sample.mesh.area))
+        else:
+            self.scale = GeodesicSolver(sample.mesh, backend=params.geodesic).diameter()
+        self.solver = GeodesicSolver(sample.mesh, backend=params.geodesic,
+                                     exact_radius=params.largest_threshold() * self.scale * TRUNCATION_MARGIN)
         self._gt_fields = self.solver.from_sources(sample.gt_points) / self.scale  # (G, V)
 
     def distance_from(self, vertex: int) -> np.ndarray:
@@ -72,7 +80,8 @@ class MeshEvaluator:
         return MeshResult(points=points,
                           scores=detection_scores(distances=distances, tolerance=self.params.tolerance),
                           curve=tolerance_curve(distances=distances, tolerances=self.params.curve_tolerances),
-                          geodesic_backend=self.solver.backend_used)
+                          geodesic_backend=(self.solver.backend_used if self.solver.t_coef_used in (None, 1.0)
+                                            else f"heat(t_coef={self.solver.t_coef_used:g})"))
 
 
 @dataclass(frozen=True)

@@ -622,7 +622,7 @@ def _build_creature(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.
         hips.append(np.array([x, side * 0.6 * body[1], -0.55 * body[2]]))
     leg_len = rng.uniform(0.7, 1.2) * body[2] * 2.2
     r_leg = rng.uniform(0.09, 0.14)
-    paws = rng.random() < 0.5  # flattened feet: the curvature peaks move to toe and heel
+    paws = rng.random() < 0.3  # flattened feet: the curvature peaks move to toe and heel
     for hip in hips:
         side = np.sign(hip[1])
         d1 = _unit(np.array([rng.uniform(-0.3, 0.3), side * rng.uniform(0.2, 0.7), -1.0]))
@@ -666,7 +666,7 @@ def _build_creature(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.
         sdf.cone(tb, te, rt * 1.6, rt, 0.05)
         gt.append(te + rt * td)
     # Distractors: knobs and dents on the upper body.
-    for _ in range(int(rng.integers(5, 15))):
+    for _ in range(int(rng.integers(3, 11))):
         d = _unit(rng.normal(size=3) * np.array([1.0, 1.0, 0.6]) + np.array([0, 0, 0.5]))
         rk = rng.uniform(0.04, 0.08)
         sdf.sphere(d / np.linalg.norm(d / body) + rng.uniform(0.0, 0.4) * rk * d, rk, 0.02)
@@ -1010,7 +1010,7 @@ def _gt_indices(mesh: trimesh.Trimesh, anchors: np.ndarray, on_surface: bool) ->
     return idx
 
 
-_NOISE_DIAG = (0.001, 0.003)  # normal-noise standard deviation, fraction of the bbox diagonal
+_NOISE_DIAG = (0.0005, 0.0025)  # normal-noise standard deviation, fraction of the bbox diagonal
 _NOISE_EDGE_CAP = 0.1  # ... and at most this fraction of the vertex's mean edge length
 
 

@@ -131,3 +131,15 @@ def test_unreachable_component_is_infinite():
         warnings.simplefilter("ignore", GeodesicFallbackWarning)
         dist = GeodesicSolver(mesh).from_source(0)
     assert np.isinf(dist[len(a.vertices):]).all() and np.isfinite(dist[:len(a.vertices)]).all()
+
+
+def test_truncated_exact_geodesics_are_exact_below_the_radius():
+    mesh = icosphere(3)
+    full = GeodesicSolver(mesh, backend="exact")
+    truncated = GeodesicSolver(mesh, backend="exact", exact_radius=0.6)
+    for source in (0, 77, 500):
+        a, b = full.from_source(source), truncated.from_source(source)
+        inside = a < 0.6
+        np.testing.assert_allclose(b[inside], a[inside], atol=1e-9)
+        assert (b[~inside] >= 0.6 - 1e-9).all()
+        assert np.isinf(b).sum() > 0  # it really is truncated

@@ -63,6 +63,7 @@ def face_tokens(mesh: Mesh, features: str = "xyz+gauss+gaussdiff", curv_squash: 
     if n_curv == 0:
         return positions, np.zeros((mesh.n_faces, 0))
     curv = face_features(mesh.vertices, mesh.faces, mesh.face_adjacency)[:, :n_curv]
+    curv = np.nan_to_num(curv, nan=0.0, posinf=0.0, neginf=0.0)  # degenerate triangles
     return positions, np.stack([squash(c, curv_squash) for c in curv.T], axis=1)
 
 

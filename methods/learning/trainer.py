@@ -130,11 +130,13 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     # the base config is the paper scale
     "paper": {"common": {}},
     "quick": {
-        "common": {"epochs": 6, "max_points": 2048, "batch_size": 4},
+        # ~340 meshes of 1k-8k faces in about 4 minutes per method on 2 CPU cores; one torch
+        # thread, because two threads on two shared cores were up to 10x slower (oversubscription)
+        "common": {"epochs": 5, "max_points": 2048, "batch_size": 4, "num_threads": 1},
         "schellingformer": {"planes": (16, 32, 64, 128, 256), "blocks": (1, 2, 2, 2, 1),
                             "dec_blocks": (1, 1, 1, 1, 1)},
-        "pointnet2": {"width": 0.5},
-        "dgcnn": {"width": 0.5, "dgcnn_emb": 512},
+        "pointnet2": {"width": 0.5, "epochs": 6},
+        "dgcnn": {"width": 0.5, "dgcnn_emb": 256, "max_points": 1024},
     },
     "tiny": {
         "common": {"num_threads": 1, "epochs": 2, "max_points": 192, "batch_size": 2, "progress": False, "val_fraction": 0.0},
@@ -465,7 +467,7 @@ def _train_model(cfg, train, validation, workdir, name):
     np.random.seed(seed % (2 ** 32))
     model = build_model(cfg).to(device)
     optimizer = torch.optim.SGD(model.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
-    start_epoch, best_loss, best_epoch, best_state = 0, float("inf"), -1, None
+    start_epoch, best_loss, best_epoch, best_state, finished = 0, float("inf"), -1, None, False
     workdir = Path(workdir) if workdir is not None else None
     if workdir is not None:
         workdir.mkdir(parents=True, exist_ok=True)
@@ -482,10 +484,12 @@ def _train_model(cfg, train, validation, workdir, name):
             start_epoch, best_loss, best_epoch = int(ck["epoch"]), float(ck["best_loss"]), int(ck["best_epoch"])
             best_path = workdir / "best.pt"
             if best_path.exists():
-                best_state = torch.load(best_path, map_location=device, weights_only=True)["model"]
+                best_ck = torch.load(best_path, map_location=device, weights_only=True)
+                best_state = best_ck["model"]
+                finished = bool(best_ck.get("bn_recalibrated")) or not cfg.bn_recalibrate
             _truncate_log(workdir / "train_log.csv", start_epoch)
     summary = {"resumed_from_epoch": start_epoch, "n_train": len(train_set), "n_val": len(val_set)}
-    if start_epoch >= cfg.epochs and best_state is not None:
+    if start_epoch >= cfg.epochs and best_state is not None and finished:
         model.load_state_dict(best_state)
         return model, {**summary, "best_epoch": best_epoch, "best_loss": best_loss}
     t0 = time.perf_counter()
