@@ -125,14 +125,26 @@ def cmd_predict(args) -> int:
     return 0
 
 
-def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bench", description="Schelling point detection benchmark suite")
-    sub = parser.add_subparsers(dest="command", required=True)
+def cmd_ablation(args) -> int:
+    from methods.ablations import ablation_methods
 
-    sub.add_parser("ls", help="list methods and datasets").set_defaults(func=cmd_ls)
+    args.methods = ",".join(ablation_methods())
+    return cmd_run(args)
 
-    run = sub.add_parser("run", help="run methods on a dataset and print the results table")
-    run.add_argument("--methods", default="all", help="'all' or a comma-separated list (see bench ls)")
+
+def cmd_profile(args) -> int:
+    from bench.profile import run_profile
+    from methods.registry import resolve_method_list
+
+    path = run_profile(resolve_method_list(args.methods), out=Path(args.out), subdivisions=_parse_ints(args.sizes),
+                       repeats=args.repeats, train_meshes=args.train_meshes, profile=args.profile, device=args.device,
+                       log=lambda m: print(m, file=sys.stderr))
+    print(path.read_text())
+    print(f"table and plot: {Path(args.out)}/profile.{{md,csv,json,png}}")
+    return 0
+
+
+def add_run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument("--dataset", default="synthetic")
     run.add_argument("--data-root", default=None, help="folder of the real dataset")
     run.add_argument("--out", default=DEFAULT_OUT, help="run folder (rerun the same command to resume)")
@@ -152,7 +164,33 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("--option", action="append", help="METHOD.KEY=VALUE method option (repeatable)")
     run.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
     run.add_argument("--no-cache", action="store_true")
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bench", description="Schelling point detection benchmark suite")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sub.add_parser("ls", help="list methods and datasets").set_defaults(func=cmd_ls)
+
+    run = sub.add_parser("run", help="run methods on a dataset and print the results table")
+    run.add_argument("--methods", default="all", help="'all' or a comma-separated list (see bench ls); "
+                     "variants as name[key=value,...]")
+    add_run_options(run)
     run.set_defaults(func=cmd_run)
+
+    ablation = sub.add_parser("ablation", help="run the SchellingFormer ablation grid (paper Table 2) into one folder")
+    add_run_options(ablation)
+    ablation.set_defaults(func=cmd_ablation, out="runs/ablation")
+
+    prof = sub.add_parser("profile", help="time each stage per method against mesh size")
+    prof.add_argument("--methods", default="all")
+    prof.add_argument("--out", default="runs/profile")
+    prof.add_argument("--sizes", default="3,4,5", help="icosphere subdivisions (faces = 20 * 4**s)")
+    prof.add_argument("--repeats", type=int, default=3)
+    prof.add_argument("--train-meshes", type=int, default=2, help="meshes per timed training epoch")
+    prof.add_argument("--profile", default="tiny", help="training profile of learned methods")
+    prof.add_argument("--device", default="cpu")
+    prof.set_defaults(func=cmd_profile)
 
     pred = sub.add_parser("predict", help="predict Schelling points on one mesh file")
     pred.add_argument("mesh", help="OBJ/OFF/PLY/STL file")

@@ -154,6 +154,10 @@ class GeodesicSolver:
         dist[used] = local
         return dist
 
+    def clear_cache(self) -> None:
+        """Forget stored distance fields (the factorisation is kept)."""
+        self._cache.clear()
+
     def from_source(self, source: int) -> np.ndarray:
         """(V,) distances from one vertex (cached, read-only)."""
         source = int(source)

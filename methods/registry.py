@@ -24,6 +24,8 @@ _SPECS: tuple[MethodSpec, ...] = (
                "uniform random saliency, seeded: the chance floor"),
     MethodSpec("curvature", "methods.curvature_saliency:CurvatureSaliency",
                "absolute angle-deficit Gaussian curvature, lightly smoothed"),
+    MethodSpec("msg", "methods.msg:MeshSaliency", "Lee et al. 2005 mesh saliency: multi-scale DoG of mean curvature"),
+    MethodSpec("sp", "methods.sp:SpectralSaliency", "Song et al. 2014 spectral saliency, log-Laplacian irregularity"),
     MethodSpec("schellingformer", "methods.schellingformer:SchellingFormer",
                "SchellingFormer: Laplacian-guided Point Transformer U-Net on face tokens", learned=True),
     MethodSpec("pointnet2", "methods.pointnet2_method:PointNet2",
@@ -49,7 +51,48 @@ def method_names(*, include_hidden: bool = False) -> list[str]:
     return [s.name for s in _SPECS if include_hidden or s.in_all]
 
 
+def parse_method_ref(ref: str) -> tuple[str, dict]:
+    """Split "name[key=value,...]" into the registered name and its options.
+
+    Values "on"/"off"/"true"/"false" become booleans, numbers become numbers, anything else
+    stays a string: ``schellingformer[features=xyz,laplacian=off]`` ->
+    ``("schellingformer", {"features": "xyz", "laplacian": False})``.
+    """
+    import json
+
+    ref = ref.strip()
+    if not ref.endswith("]") or "[" not in ref:
+        return ref, {}
+    base, _, body = ref[:-1].partition("[")
+    options = {}
+    for item in filter(None, (part.strip() for part in body.split(","))):
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise UnknownMethodError(f"method variant {ref!r}: expected key=value, got {item!r}")
+        lowered = value.strip().lower()
+        if lowered in ("on", "true"):
+            parsed = True
+        elif lowered in ("off", "false"):
+            parsed = False
+        else:
+            try:
+                parsed = json.loads(value)
+            except json.JSONDecodeError:
+                parsed = value.strip()
+        options[key.strip()] = parsed
+    return base.strip(), options
+
+
+def variant_name(base: str, options: dict) -> str:
+    """Inverse of `parse_method_ref`, keys in the given order."""
+    if not options:
+        return base
+    text = ",".join(f"{k}={('on' if v else 'off') if isinstance(v, bool) else v}" for k, v in options.items())
+    return f"{base}[{text}]"
+
+
 def get_spec(name: str) -> MethodSpec:
+    name = parse_method_ref(name)[0]
     try:
         return REGISTRY[name]
     except KeyError:
@@ -60,7 +103,7 @@ def get_spec(name: str) -> MethodSpec:
 
 def method_class(name: str):
     """Import and return the class registered under `name`."""
-    module_name, class_name = get_spec(name).target.split(":")
+    module_name, class_name = get_spec(parse_method_ref(name)[0]).target.split(":")
     return getattr(importlib.import_module(module_name), class_name)
 
 
@@ -71,6 +114,8 @@ def create_method(name: str, **options):
     """
     import inspect
 
+    name, variant_options = parse_method_ref(name)
+    options = {**variant_options, **options}
     cls = method_class(name)
     if "seed" in options:
         parameters = inspect.signature(cls.__init__).parameters
@@ -82,7 +127,21 @@ def create_method(name: str, **options):
 
 def resolve_method_list(text: str) -> list[str]:
     """Parse "all" or a comma-separated list into validated names."""
-    names = method_names() if text.strip() == "all" else [t.strip() for t in text.split(",") if t.strip()]
+    names = method_names() if text.strip() == "all" else _split_top_level(text)
     for name in names:
         get_spec(name)
     return names
+
+
+def _split_top_level(text: str) -> list[str]:
+    """Split on commas outside brackets: "a,b[x=1,y=2]" -> ["a", "b[x=1,y=2]"]."""
+    parts, depth, current = [], 0, ""
+    for char in text:
+        depth += (char == "[") - (char == "]")
+        if char == "," and depth == 0:
+            parts.append(current)
+            current = ""
+        else:
+            current += char
+    parts.append(current)
+    return [p.strip() for p in parts if p.strip()]

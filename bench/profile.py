@@ -1,0 +1,189 @@
+"""`bench profile`: per-stage timings of every method against mesh size.
+
+Stages, each timed with one warm-up and the median of `repeats` repetitions:
+- ``geometry``: per-mesh precompute shared by all methods (geodesic factorisation with its
+  guard, GT distance fields) plus the SchellingFormer tokens (face features, kNN affinity);
+- ``train_epoch``: one training epoch on `train_meshes` meshes of that size (learned only);
+- ``inference``: `predict` on one mesh;
+- ``extract_metrics``: shared extraction and scoring of one saliency map.
+Each (method, size) runs in a forked child process so that its peak resident memory
+(ru_maxrss) is its own. Meshes are bumpy icospheres of increasing resolution with a few GT
+points (deterministic), so sizes are exact and every method sees the same inputs.
+"""
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import platform
+import resource
+import statistics
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from bench.evaluate import EvalParams, MeshEvaluator
+from bench.provenance import provenance
+from bench.store import atomic_write_json, atomic_write_text
+from geometry.mesh import Mesh
+from methods.registry import create_method, get_spec
+from shapes.sample import Sample
+
+DEFAULT_SUBDIVISIONS = (3, 4, 5)  # 1,280 / 5,120 / 20,480 faces
+
+
+def profile_mesh(subdivisions: int, seed: int = 0) -> Sample:
+    """A bumpy icosphere with 6 GT points at its largest bumps; (20 * 4**s) faces."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    rng = np.random.default_rng(seed)
+    axes = rng.normal(size=(6, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    unit = sphere.vertices / np.linalg.norm(sphere.vertices, axis=1, keepdims=True)
+    bumps = 0.4 * np.exp(-np.square(np.arccos(np.clip(unit @ axes.T, -1, 1)) / 0.3)).sum(axis=1)
+    vertices = unit * (1.0 + bumps)[:, None]
+    gt = np.unique(np.argmax(unit @ axes.T, axis=0))
+    mesh = Mesh(vertices, sphere.faces, name=f"bumpy-sphere-{len(sphere.faces)}")
+    return Sample(mesh_id=mesh.name, category="profile", mesh=mesh, gt_points=gt)
+
+
+def timed(fn: Callable, repeats: int) -> tuple[float, object]:
+    """Median seconds over `repeats` calls after one warm-up, and the last result."""
+    result = fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), result
+
+
+def _profile_one(name: str, options: dict, subdivisions: int, repeats: int, train_meshes: int, queue) -> None:
+    try:
+        sample = profile_mesh(subdivisions)
+        params = EvalParams()
+        row = {"method": name, "faces": sample.mesh.n_faces, "vertices": sample.mesh.n_vertices}
+
+        def geometry():
+            from geometry.affinity import knn_gaussian_affinity
+            from geometry.curvature import face_features
+
+            fresh = Mesh(sample.mesh.vertices, sample.mesh.faces)
+            evaluator = MeshEvaluator(Sample(sample.mesh_id, sample.category, fresh, sample.gt_points), params)
+            face_features(fresh.vertices, fresh.faces, fresh.face_adjacency)
+            knn_gaussian_affinity(fresh.face_centroids)
+            return evaluator
+
+        row["geometry_s"], evaluator = timed(geometry, repeats)
+        method = create_method(name, **options)
+        if method.needs_training:
+            train = [profile_mesh(subdivisions, seed=1 + i) for i in range(train_meshes)]
+            epochs = {"epochs": 1}
+            row["train_epoch_s"], _ = timed(lambda: create_method(name, **{**options, **epochs}).fit(
+                train, seed=0), max(1, repeats // 2))
+            method = create_method(name, **{**options, **epochs})
+            method.fit(train, seed=0)
+        else:
+            method.fit([], seed=0)
+            row["train_epoch_s"] = None
+        row["inference_s"], saliency = timed(lambda: method.predict(sample.mesh), repeats)
+
+        def extract_and_score():
+            evaluator.solver.clear_cache()  # time the solves, not the cache
+            return evaluator.score(saliency, top_percent=2.0, min_separation=0.1)
+
+        row["extract_metrics_s"], _ = timed(extract_and_score, repeats)
+        row["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        queue.put(row)
+    except Exception as exc:  # reported in the table, not a crash of the whole profile
+        queue.put({"method": name, "faces": 20 * 4 ** subdivisions, "error": f"{type(exc).__name__}: {exc}"})
+
+
+def run_profile(methods: list[str], *, out: Path, subdivisions=DEFAULT_SUBDIVISIONS, repeats: int = 3,
+                train_meshes: int = 2, profile: str = "tiny", device: str = "cpu", log=print) -> Path:
+    """Profile every method at every size; writes profile.csv, profile.md, profile.json and profile.png."""
+    import pandas as pd
+
+    out.mkdir(parents=True, exist_ok=True)
+    context = mp.get_context("fork")
+    rows = []
+    for name in methods:
+        options = {"seed": 0}
+        if get_spec(name).learned:
+            options.update(profile=profile, device=device)
+        for s in subdivisions:
+            queue = context.Queue()
+            child = context.Process(target=_profile_one, args=(name, options, s, repeats, train_meshes, queue))
+            child.start()
+            row = queue.get()
+            child.join()
+            rows.append(row)
+            log(f"{name:<18} {row['faces']:>7} faces: " + (row.get("error") or
+                f"geometry {row['geometry_s']:.3f} s, inference {row['inference_s']:.3f} s, "
+                f"extract+metrics {row['extract_metrics_s']:.3f} s, peak {row['peak_rss_mib']:.0f} MiB"))
+    table = pd.DataFrame(rows)
+    table.to_csv(out / "profile.csv", index=False)
+    atomic_write_text(out / "profile.md", profile_markdown(table))
+    atomic_write_json(out / "profile.json", {"rows": rows, "machine": machine_info(), "provenance": provenance(),
+                                             "repeats": repeats, "learned_profile": profile,
+                                             "train_meshes": train_meshes})
+    plot_profile(table, out / "profile.png")
+    return out / "profile.md"
+
+
+def machine_info() -> dict:
+    import os
+
+    info = {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+            "python": platform.python_version()}
+    try:
+        info["memory_gib"] = round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2 ** 30, 1)
+    except (ValueError, OSError):
+        pass
+    return info
+
+
+def profile_markdown(table) -> str:
+    cols = [("geometry_s", "geometry s"), ("train_epoch_s", "train epoch s"), ("inference_s", "inference s"),
+            ("extract_metrics_s", "extract+metrics s"), ("peak_rss_mib", "peak MiB")]
+    lines = ["| method | faces | " + " | ".join(label for _, label in cols) + " |",
+             "|---|---:|" + "---:|" * len(cols)]
+    for _, row in table.iterrows():
+        if isinstance(row.get("error"), str):
+            lines.append(f"| {row['method']} | {row['faces']} | error: {row['error']} |" + " |" * (len(cols) - 1))
+            continue
+        cells = ["–" if row.get(c) is None or (isinstance(row.get(c), float) and np.isnan(row.get(c)))
+                 else (f"{row[c]:.0f}" if c == "peak_rss_mib" else f"{row[c]:.4f}") for c, _ in cols]
+        lines.append(f"| {row['method']} | {row['faces']} | " + " | ".join(cells) + " |")
+    info = machine_info()
+    lines += ["", f"Median of repeated runs after a warm-up; machine: {info}."]
+    return "\n".join(lines) + "\n"
+
+
+def plot_profile(table, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stages = [("inference_s", "inference"), ("train_epoch_s", "train epoch"), ("extract_metrics_s", "extract+metrics")]
+    fig, axes = plt.subplots(1, len(stages), figsize=(5 * len(stages), 4), dpi=120)
+    ok = table[table.get("error").isna()] if "error" in table else table
+    for ax, (col, label) in zip(axes, stages):
+        for method, part in ok.groupby("method", sort=False):
+            part = part.dropna(subset=[col])
+            if len(part):
+                ax.plot(part["faces"], part[col], marker="o", label=method)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("faces")
+        ax.set_ylabel("seconds")
+        ax.set_title(label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Time per stage against mesh size (log-log)")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
