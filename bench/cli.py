@@ -192,6 +192,10 @@ def make_parser() -> argparse.ArgumentParser:
     prof.add_argument("--device", default="cpu")
     prof.set_defaults(func=cmd_profile)
 
+    from reports.cli_commands import add_report_parsers
+
+    add_report_parsers(sub)
+
     pred = sub.add_parser("predict", help="predict Schelling points on one mesh file")
     pred.add_argument("mesh", help="OBJ/OFF/PLY/STL file")
     pred.add_argument("--method", default="curvature")

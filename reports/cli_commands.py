@@ -1,0 +1,92 @@
+"""`bench report RUN_DIR` and `bench check RUN_DIR --golden FILE [--update]`.
+
+The integrator wires `add_report_parsers(subparsers)` into `bench.cli.make_parser()`.
+`check` returns 1 and prints the differences on any regression; only `--update` writes the
+golden file.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _parse_override(text: str) -> tuple[str, float]:
+    try:
+        pattern, value = text.rsplit("=", 1)
+        return pattern, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected PATTERN=TOLERANCE, got {text!r}") from None
+
+
+def cmd_report(args) -> int:
+    from reports.report import write_report
+
+    path = write_report(args.run_dir, cache_dir=args.cache_dir)
+    print(f"report: {path}")
+    return 0
+
+
+def cmd_check(args) -> int:
+    from reports.golden import (check_against_golden, format_differences, make_golden, read_golden,
+                                write_golden)
+
+    run_dir, golden_path = Path(args.run_dir), Path(args.golden)
+    if not (run_dir / "run.json").exists() or not (run_dir / "results.csv").exists():
+        print(f"bench check: {run_dir} is not a run folder (no run.json / results.csv)", file=sys.stderr)
+        return 2
+    if args.update:
+        policy = {}
+        if golden_path.exists():
+            try:
+                policy = dict(read_golden(golden_path).get("tolerance_policy") or {})
+            except ValueError:
+                policy = {}
+        if args.tol_deterministic is not None:
+            policy["deterministic"] = args.tol_deterministic
+        if args.tol_learned is not None:
+            policy["learned"] = args.tol_learned
+        if args.tol:
+            policy["overrides"] = {**(policy.get("overrides") or {}), **dict(args.tol)}
+        golden = make_golden(run_dir, tolerances=policy)
+        write_golden(golden_path, golden)
+        print(f"golden file written: {golden_path} ({len(golden['entries'])} entries from {run_dir})")
+        return 0
+    if not golden_path.exists():
+        print(f"bench check: no golden file {golden_path}; make one with --update", file=sys.stderr)
+        return 2
+    try:
+        golden = read_golden(golden_path)
+    except ValueError as exc:
+        print(f"bench check: {exc}", file=sys.stderr)
+        return 2
+    diffs = check_against_golden(run_dir, golden)
+    if diffs:
+        print(format_differences(diffs))
+        print(f"(golden: {golden_path}, made from commit {golden['provenance'].get('commit')} on "
+              f"{golden['provenance'].get('date')}; rerun with --update to accept the new numbers)")
+        return 1
+    print(f"golden check passed: {len(golden.get('entries', {}))} entries of {golden_path} match {run_dir}")
+    return 0
+
+
+def add_report_parsers(subparsers) -> None:
+    """Add the `report` and `check` subcommands to a `bench` subparsers object."""
+    report = subparsers.add_parser("report", help="write RUN_DIR/report/: tables, figures, report.md")
+    report.add_argument("run_dir", metavar="RUN_DIR")
+    report.add_argument("--cache-dir", default=None,
+                        help="geometry cache for rebuilding the saliency figure's meshes")
+    report.set_defaults(func=cmd_report)
+
+    check = subparsers.add_parser("check", help="compare a run's aggregated numbers with a golden file")
+    check.add_argument("run_dir", metavar="RUN_DIR")
+    check.add_argument("--golden", required=True, metavar="FILE", help="golden JSON file")
+    check.add_argument("--update", action="store_true",
+                       help="rewrite the golden file from RUN_DIR (the only way it is written)")
+    check.add_argument("--tol-deterministic", type=float, default=None,
+                       help="with --update: tolerance of deterministic methods' metrics (default 1e-9)")
+    check.add_argument("--tol-learned", type=float, default=None,
+                       help="with --update: tolerance of learned methods' metrics (default 0.02)")
+    check.add_argument("--tol", action="append", type=_parse_override, metavar="PATTERN=TOL",
+                       help="with --update: per-entry override, fnmatch pattern (repeatable), e.g. 'msg/*=1e-6'")
+    check.set_defaults(func=cmd_check)

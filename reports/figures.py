@@ -1,0 +1,264 @@
+"""Figures rendered from a stored run folder (matplotlib, Agg backend; never runs a method).
+
+- `f1_vs_tolerance`: F1 against the matching tolerance r (rows ``f1@r=...``), mean over test
+  meshes (per-mesh values averaged over seeds first), one line per method.
+- `saliency_grid`: stored saliency (``saliency/<method>/seed<k>/<mesh_id>.npy``, min-max
+  normalised) on a few test meshes: rows meshes, columns methods, same meshes and viewpoint
+  for every method; GT points and predicted points (``units/<unit>.json``) marked.
+  Meshes: the first test mesh (sorted id) of each category, categories in sorted order, at
+  most `n_meshes`; each mesh is turned into its PCA frame so the fixed camera sees its widest
+  side. The lowest seed of each method is shown.
+- `loss_curves`: train/val loss per epoch of learned methods from
+  ``models/<method>/seed<k>/train_log.csv``; None when the run has none.
+"""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+
+from reports.tables import RunData, load_run, method_display_order  # noqa: E402
+
+DPI = 120
+_CURVE = re.compile(r"^f1@r=([0-9.]+)$")
+VIEW = {"elev": 22.0, "azim": -60.0}
+
+
+def _as_data(run) -> RunData:
+    return run if isinstance(run, RunData) else load_run(run)
+
+
+# ---------------------------------------------------------------- F1 vs r
+
+
+def tolerance_curve(data: RunData) -> pd.DataFrame:
+    """DataFrame: method, r, f1 (mean over test meshes)."""
+    res = data.results
+    res = res[res["metric"].str.match(_CURVE)]
+    if res.empty:
+        return pd.DataFrame(columns=["method", "r", "f1"])
+    per_mesh = res.groupby(["method", "metric", "mesh_id"])["value"].mean().reset_index()
+    curve = per_mesh.groupby(["method", "metric"])["value"].mean().reset_index()
+    curve["r"] = curve["metric"].str.extract(_CURVE)[0].astype(float)
+    return curve.rename(columns={"value": "f1"})[["method", "r", "f1"]].sort_values(["method", "r"])
+
+
+def f1_vs_tolerance(run, out_path: str | Path) -> Path | None:
+    data = _as_data(run)
+    curve = tolerance_curve(data)
+    if curve.empty:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for method in method_display_order(data):
+        part = curve[curve["method"] == method]
+        if len(part):
+            ax.plot(part["r"], part["f1"], marker="o", ms=3.5, label=method)
+    r0 = data.config.get("eval", {}).get("tolerance")
+    if r0 is not None:
+        ax.axvline(float(r0), color="grey", ls=":", lw=1)
+        ax.text(float(r0), 0.02, f" default r = {float(r0):g}", color="grey", fontsize=8, va="bottom")
+    ax.set_xlabel("matching tolerance r (geodesic distance / √area)")
+    ax.set_ylabel("mean F1 over test meshes")
+    ax.set_ylim(0, 1)
+    ax.set_title(f"F1 against tolerance r ({data.dataset}, {data.results['mesh_id'].nunique()} test meshes)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path, dpi=DPI)
+    plt.close(fig)
+    return out_path
+
+
+# ---------------------------------------------------------------- saliency grid
+
+
+def choose_meshes(data: RunData, n_meshes: int = 3) -> list[tuple[str, str]]:
+    """(mesh_id, category): the first test mesh of each category, sorted categories, at most n."""
+    pairs = data.results[["mesh_id", "category"]].drop_duplicates()
+    pairs = pairs.astype(str).sort_values(["category", "mesh_id"])
+    firsts = pairs.groupby("category", sort=True).head(1)
+    chosen = list(firsts.itertuples(index=False, name=None))
+    if len(chosen) < n_meshes:  # fewer categories than meshes wanted: fill in sorted order
+        rest = [p for p in pairs.itertuples(index=False, name=None) if p not in chosen]
+        chosen += rest[: n_meshes - len(chosen)]
+    return chosen[:n_meshes]
+
+
+def load_meshes(data: RunData, mesh_ids: list[str], *, cache_dir: str | Path | None = None) -> dict:
+    """{mesh_id: Sample} rebuilt from the run's dataset (no method is run)."""
+    from bench.cache import GeometryCache
+    from shapes.catalog import load_samples
+
+    cfg = data.config
+    cache = GeometryCache(cache_dir) if cache_dir else GeometryCache()
+    samples = load_samples(cfg["dataset"], data_root=cfg.get("data_root"), n_shapes=cfg.get("n_shapes", 400),
+                           seed=cfg.get("data_seed", 0), cache=cache)
+    wanted = set(mesh_ids)
+    return {s.mesh_id: s for s in samples if s.mesh_id in wanted}
+
+
+def _unit_points(data: RunData, method: str, seed: int) -> dict:
+    path = data.root / "units" / f"{method}__seed{seed}.json"
+    try:
+        return json.loads(path.read_text()).get("predicted_points", {})
+    except (OSError, ValueError):
+        return {}
+
+
+def _pca_frame(vertices: np.ndarray) -> np.ndarray:
+    centred = vertices - vertices.mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    out = centred @ vt.T
+    # fix the sign of each axis deterministically (heaviest tail positive)
+    signs = np.sign((out ** 3).sum(axis=0))
+    signs[signs == 0] = 1
+    # largest spread on z (up), second on x, smallest on y (towards the camera)
+    out = out * signs
+    return out[:, [1, 2, 0]]
+
+
+def _draw_mesh(ax, vertices, faces, saliency, gt, pred, cmap) -> None:
+    tri = vertices[faces]
+    face_val = saliency[faces].mean(axis=1)
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True) + 1e-12
+    light = np.array([-0.4, -0.7, 0.6])
+    light /= np.linalg.norm(light)
+    shade = 0.45 + 0.55 * np.abs(normals @ light)
+    colours = cmap(face_val)
+    colours[:, :3] *= shade[:, None]
+    ax.add_collection3d(Poly3DCollection(tri, facecolors=colours, edgecolors="none", linewidths=0))
+    if len(gt):
+        p = vertices[gt]
+        ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=42, c="red", marker="o", edgecolors="white", linewidths=0.8,
+                   depthshade=False, zorder=5)
+    if len(pred):
+        p = vertices[pred]
+        ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=55, c="cyan", marker="x", linewidths=1.8, depthshade=False,
+                   zorder=6)
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    centre, half = (lo + hi) / 2, (hi - lo).max() / 2
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+        setter(c - half, c + half)
+    ax.set_box_aspect((1, 1, 1), zoom=1.3)
+    ax.view_init(**VIEW)
+    ax.set_axis_off()
+
+
+def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict | None = None,
+                  cache_dir: str | Path | None = None, max_methods: int = 8) -> Path | None:
+    """Grid figure (rows meshes, columns methods) of stored saliency; None when nothing to draw."""
+    data = _as_data(run)
+    methods = [m for m in method_display_order(data) if (data.root / "saliency" / m).is_dir()][:max_methods]
+    chosen = choose_meshes(data, n_meshes)
+    if not methods or not chosen:
+        return None
+    if samples is None:
+        samples = load_meshes(data, [m for m, _ in chosen], cache_dir=cache_dir)
+    chosen = [(m, c) for m, c in chosen if m in samples]
+    if not chosen:
+        return None
+    seeds = {m: int(data.results[data.results["method"] == m]["seed"].min()) for m in methods}
+    cmap = plt.get_cmap("viridis")
+    fig = plt.figure(figsize=(2.9 * len(methods) + 0.8, 2.9 * len(chosen) + 0.9))
+    for i, (mesh_id, category) in enumerate(chosen):
+        sample = samples[mesh_id]
+        vertices = _pca_frame(np.asarray(sample.mesh.vertices, dtype=np.float64))
+        faces = np.asarray(sample.mesh.faces)
+        for j, method in enumerate(methods):
+            ax = fig.add_subplot(len(chosen), len(methods), i * len(methods) + j + 1, projection="3d")
+            path = data.root / "saliency" / method / f"seed{seeds[method]}" / f"{mesh_id}.npy"
+            try:
+                sal = np.load(path).astype(np.float64)
+            except (OSError, ValueError):
+                sal = None
+            if sal is None or sal.shape != (len(vertices),) or not np.isfinite(sal).all():
+                ax.set_axis_off()
+                ax.set_title(f"{method}\n(no saliency stored)", fontsize=8)
+                continue
+            span = sal.max() - sal.min()
+            sal = (sal - sal.min()) / span if span > 0 else np.zeros_like(sal)
+            pred = np.asarray(_unit_points(data, method, seeds[method]).get(mesh_id, []), dtype=np.int64)
+            _draw_mesh(ax, vertices, faces, sal, np.asarray(sample.gt_points, dtype=np.int64), pred, cmap)
+            title = f"{method} | {mesh_id}" if i == 0 else mesh_id
+            ax.set_title(f"{title}\nGT {len(sample.gt_points)}, predicted {len(pred)}", fontsize=8)
+            if j == 0:
+                ax.text2D(-0.08, 0.5, category, transform=ax.transAxes, rotation=90, va="center", fontsize=10)
+    handles = [Line2D([], [], ls="", marker="o", color="red", markeredgecolor="white", ms=8, label="ground truth"),
+               Line2D([], [], ls="", marker="x", color="cyan", mew=2, ms=8, label="predicted (chosen t, d)")]
+    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=9, frameon=False)
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1))
+    cax = fig.add_axes([0.93, 0.2, 0.012, 0.6])
+    fig.colorbar(sm, cax=cax, label="saliency (min-max normalised)")
+    fig.suptitle(f"Stored saliency on {len(chosen)} test meshes ({data.dataset}); columns: methods", fontsize=11)
+    fig.subplots_adjust(left=0.04, right=0.91, top=0.9, bottom=0.07, wspace=0.02, hspace=0.12)
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path, dpi=DPI)
+    plt.close(fig)
+    return out_path
+
+
+# ---------------------------------------------------------------- loss curves
+
+
+def training_logs(run_dir: str | Path) -> list[tuple[str, int, pd.DataFrame]]:
+    out = []
+    for path in sorted(Path(run_dir).glob("models/*/seed*/train_log.csv")):
+        try:
+            log = pd.read_csv(path)
+            seed = int(path.parent.name.removeprefix("seed"))
+        except (OSError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
+            continue
+        if "epoch" in log and "train_loss" in log and len(log):
+            out.append((path.parent.parent.name, seed, log))
+    return out
+
+
+def loss_curves(run, out_path: str | Path) -> Path | None:
+    """One panel per learned method (losses differ in scale between methods); None when no logs."""
+    root = run.root if isinstance(run, RunData) else Path(run)
+    logs = training_logs(root)
+    if not logs:
+        return None
+    methods = list(dict.fromkeys(m for m, _, _ in logs))
+    ncols = min(3, len(methods))
+    nrows = -(-len(methods) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.6 * nrows), squeeze=False)
+    for ax, method in zip(axes.flat, methods):
+        runs = [(seed, log) for m, seed, log in logs if m == method]
+        for k, (seed, log) in enumerate(runs):
+            colour = f"C{k % 10}"
+            ax.plot(log["epoch"], log["train_loss"], color=colour, label=f"seed {seed} train")
+            if "val_loss" in log and log["val_loss"].notna().any():
+                ax.plot(log["epoch"], log["val_loss"], color=colour, ls="--", label=f"seed {seed} val")
+        values = np.concatenate([log[[c for c in ("train_loss", "val_loss") if c in log]].to_numpy(dtype=float).ravel()
+                                 for _, log in runs])
+        values = values[np.isfinite(values)]
+        if len(values) and (values > 0).all() and values.max() / values.min() > 20:
+            ax.set_yscale("log")
+        ax.set_title(method, fontsize=10)
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("loss")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in list(axes.flat)[len(methods):]:
+        ax.set_axis_off()
+    fig.suptitle("Training curves of learned methods (solid: train, dashed: validation)", fontsize=11)
+    fig.tight_layout()
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path, dpi=DPI)
+    plt.close(fig)
+    return out_path

@@ -1,0 +1,228 @@
+"""Golden-number regression checks for a run folder.
+
+A golden file (JSON) holds, per entry, a value and an absolute tolerance, plus the provenance
+of the run it was made from (commit, dirty flag, command, date, dataset, config) and the
+tolerance policy used to make it. Entries:
+
+- ``<method>/<metric>``: mean over test meshes of f1, tpr, fdr, mde (per-mesh values averaged
+  over seeds first, as in `bench.summary.summarise`; MDE over meshes with a match);
+- ``<method>/n_meshes`` and ``<method>/n_mde``: how many test meshes (with a match);
+- ``<method>/seed<k>/top_percent`` and ``.../min_separation``: the chosen t and d per unit;
+- ``split/n_train``, ``split/n_test``: split sizes.
+
+Tolerances (absolute) and how they are chosen, `DEFAULT_TOLERANCES`:
+- ``deterministic`` = 1e-9 for the metrics of deterministic (classical, seeded) methods.
+  results.csv stores every per-mesh value with ``repr`` so it round-trips exactly; what can
+  move across machines is the last bits of the float sums (order of summation, BLAS, heat-method
+  solves around 1e-12) - far below 1e-9 - while the smallest real change, one match gained or
+  lost on one mesh of a 60-mesh test split, moves mean F1 by about 1e-3.
+- ``learned`` = 0.02 for learned methods (registry ``learned``, or a ``models/<method>``
+  folder): CPU float nondeterminism across machines and thread counts (reduction order in
+  torch kernels) perturbs training, which can flip a few matches; 0.02 is a few such flips on
+  a 60-mesh split while still catching a broken model (which moves F1 by far more).
+- ``counts`` = 0 for integer entries (mesh counts, split sizes) and ``extraction`` = 0 for the
+  chosen t and d (grid values: any change is worth seeing, for learned methods too unless
+  overridden).
+- Any entry can be overridden: ``tolerances={"overrides": {"msg/*": 1e-6, "pointnet2/f1": 0.05}}``
+  (fnmatch patterns; the longest matching pattern wins). The policy is stored in the golden
+  file so `--update` keeps it.
+"""
+from __future__ import annotations
+
+import fnmatch
+import json
+import math
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+from bench.summary import HEADLINE, summarise
+from reports.tables import load_run
+
+FORMAT = "schelling-bench-golden/1"
+DEFAULT_TOLERANCES = {"deterministic": 1e-9, "learned": 0.02, "counts": 0.0, "extraction": 0.0,
+                      "overrides": {}}
+# config keys that do not change a number (machine-specific paths, devices)
+CONFIG_IGNORED = ("data_root", "device", "methods")
+
+
+@dataclass(frozen=True)
+class Difference:
+    """One mismatch between a golden file and a run."""
+
+    entry: str
+    kind: str  # "changed", "missing" (in the run), "extra" (not in golden), "config"
+    golden: object = None
+    new: object = None
+    tolerance: float | None = None
+
+    @property
+    def difference(self) -> float | None:
+        if isinstance(self.golden, (int, float)) and isinstance(self.new, (int, float)):
+            return float(self.new) - float(self.golden)
+        return None
+
+    def __str__(self) -> str:
+        if self.kind == "missing":
+            return f"MISSING  {self.entry}: in golden ({_show(self.golden)}) but not in this run"
+        if self.kind == "extra":
+            return f"EXTRA    {self.entry}: in this run ({_show(self.new)}) but not in golden"
+        if self.kind == "config":
+            return f"CONFIG   {self.entry}: golden {_show(self.golden)} -> run {_show(self.new)}"
+        diff = self.difference
+        return (f"CHANGED  {self.entry}: golden {_show(self.golden)}, new {_show(self.new)}, difference "
+                f"{'n/a' if diff is None else f'{diff:+.3g}'}, tolerance {self.tolerance:g}")
+
+
+def _show(v) -> str:
+    if v is None:
+        return "none"
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    return json.dumps(v) if isinstance(v, (dict, list)) else str(v)
+
+
+def format_differences(diffs: list[Difference]) -> str:
+    if not diffs:
+        return "golden check passed"
+    return f"golden check FAILED: {len(diffs)} difference(s)\n" + "\n".join(f"  {d}" for d in diffs)
+
+
+# ---------------------------------------------------------------- entries
+
+
+def _is_learned(method: str, run_dir: Path) -> bool:
+    base = method.split("[", 1)[0]
+    try:
+        from methods.registry import get_spec
+
+        if get_spec(base).learned:
+            return True
+    except Exception:  # unknown name: fall back to what the run folder shows
+        pass
+    return (run_dir / "models" / method).is_dir()
+
+
+def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str]]:
+    """{entry: (value, tolerance class)} of a run folder."""
+    run_dir = Path(run_dir)
+    data = load_run(run_dir)
+    # means only: the CI is not part of the golden check, so a tiny bootstrap is enough
+    summary = summarise(data.results, methods_order=data.methods, n_resamples=10)
+    out: dict = {}
+    for _, row in summary.iterrows():
+        method = row["method"]
+        cls = "learned" if _is_learned(method, run_dir) else "deterministic"
+        for metric in HEADLINE:
+            v = row[metric]
+            out[f"{method}/{metric}"] = (None if v is None or (isinstance(v, float) and math.isnan(v))
+                                         else float(v), cls)
+        out[f"{method}/n_meshes"] = (int(row["n_f1"]), "counts")
+        out[f"{method}/n_mde"] = (int(row["n_mde"]), "counts")
+    for unit, rec in data.info.get("units", {}).items():
+        method, seed = rec.get("method"), rec.get("seed")
+        if method not in data.methods:
+            continue
+        ex = rec.get("extraction", {})
+        for key in ("top_percent", "min_separation"):
+            if key in ex:
+                out[f"{method}/seed{seed}/{key}"] = (float(ex[key]), "extraction")
+    split = data.info.get("split", {})
+    for key in ("n_train", "n_test"):
+        if key in split:
+            out[f"split/{key}"] = (int(split[key]), "counts")
+    return out
+
+
+def tolerance_for(entry: str, cls: str, policy: dict) -> float:
+    overrides = policy.get("overrides") or {}
+    matches = [p for p in overrides if fnmatch.fnmatchcase(entry, p)]
+    if matches:
+        return float(overrides[max(matches, key=len)])
+    return float(policy.get(cls, DEFAULT_TOLERANCES.get(cls, 0.0)))
+
+
+def _policy(tolerances: dict | None) -> dict:
+    policy = {**DEFAULT_TOLERANCES, **(tolerances or {})}
+    policy["overrides"] = dict(policy.get("overrides") or {})
+    return policy
+
+
+def make_golden(run_dir: str | Path, *, tolerances: dict | None = None) -> dict:
+    """The golden record of a run folder (see module docstring for entries and tolerances)."""
+    run_dir = Path(run_dir)
+    info = json.loads((run_dir / "run.json").read_text())
+    policy = _policy(tolerances)
+    entries = {name: {"value": value, "tolerance": tolerance_for(name, cls, policy)}
+               for name, (value, cls) in sorted(run_entries(run_dir).items())}
+    prov = info.get("provenance", {})
+    return {
+        "format": FORMAT,
+        "provenance": {"commit": prov.get("git", {}).get("commit"), "dirty": prov.get("git", {}).get("dirty"),
+                       "command": prov.get("command"), "date": prov.get("started_utc"),
+                       "dataset": info.get("config", {}).get("dataset"), "config": info.get("config", {}),
+                       "run_dir": str(run_dir), "golden_written_utc":
+                           datetime.now(timezone.utc).isoformat(timespec="seconds")},
+        "tolerance_policy": policy,
+        "entries": entries,
+    }
+
+
+def _config_differences(golden_config: dict, run_config: dict) -> list[Difference]:
+    def flat(d: dict, prefix: str = "") -> dict:
+        out = {}
+        for k, v in d.items():
+            if prefix == "" and k in CONFIG_IGNORED:
+                continue
+            if isinstance(v, dict) and v:
+                out.update(flat(v, f"{prefix}{k}."))
+            else:
+                out[f"{prefix}{k}"] = v
+        return out
+
+    old, new = flat(golden_config or {}), flat(run_config or {})
+    return [Difference(f"config.{k}", "config", old.get(k), new.get(k)) for k in sorted(set(old) | set(new))
+            if old.get(k) != new.get(k)]
+
+
+def check_against_golden(run_dir: str | Path, golden: dict) -> list[Difference]:
+    """Every difference between a run folder and a golden record (empty list: passes).
+
+    Values are compared as |new - golden| <= tolerance; None (undefined, e.g. MDE with no
+    match) equals only None. Config differences that change numbers (the eval parameters,
+    dataset, seeds...) are reported too, so a changed metric definition is named as such.
+    """
+    run_dir = Path(run_dir)
+    info = json.loads((run_dir / "run.json").read_text())
+    entries = golden.get("entries", {})
+    current = run_entries(run_dir)
+    diffs = _config_differences(golden.get("provenance", {}).get("config", {}), info.get("config", {}))
+    for name in sorted(set(entries) | set(current)):
+        if name not in current:
+            diffs.append(Difference(name, "missing", golden=entries[name].get("value")))
+            continue
+        if name not in entries:
+            diffs.append(Difference(name, "extra", new=current[name][0]))
+            continue
+        g, tol = entries[name].get("value"), float(entries[name].get("tolerance", 0.0))
+        v = current[name][0]
+        if g is None or v is None:
+            if (g is None) != (v is None):
+                diffs.append(Difference(name, "changed", g, v, tol))
+        elif not abs(float(v) - float(g)) <= tol:
+            diffs.append(Difference(name, "changed", g, v, tol))
+    return diffs
+
+
+def read_golden(path: str | Path) -> dict:
+    data = json.loads(Path(path).read_text())
+    if data.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a golden file of format {FORMAT!r}")
+    return data
+
+
+def write_golden(path: str | Path, golden: dict) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(golden, indent=2, sort_keys=False, default=str) + "\n")
+    return path

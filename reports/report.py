@@ -1,0 +1,152 @@
+"""`write_report(run_dir)`: RUN_DIR/report/ with every table (md, tex, csv), the figures and
+report.md, one page that shows it all with the run's provenance. Reads stored results only.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from reports import figures
+from reports.tables import (NA, TABLE3_CNN, Table, has_ablation_variants, load_run, per_category, table1, table2,
+                            table3)
+
+
+def _fmt_seconds(v) -> str:
+    if v is None:
+        return NA
+    v = float(v)
+    return f"{v * 1000:.1f} ms" if v < 1 else f"{v:.1f} s"
+
+
+def _provenance_section(data) -> list[str]:
+    info, cfg = data.info, data.config
+    prov = info.get("provenance", {})
+    git = prov.get("git", {})
+    split = info.get("split", {})
+    ev = cfg.get("eval", {})
+    lines = ["## Provenance", "",
+             "| field | value |", "|:---|:---|",
+             f"| commit | `{git.get('commit') or NA}` |",
+             f"| dirty working tree | {git.get('dirty') if git.get('dirty') is not None else NA} |",
+             f"| command | `{prov.get('command') or NA}` |",
+             f"| started (UTC) | {prov.get('started_utc') or NA} |",
+             f"| resumed from | {prov.get('resumed_from') or '–'} |",
+             f"| status | {info.get('status', NA)} |",
+             f"| python / platform | {prov.get('python', NA)} / {prov.get('platform', NA)} |",
+             f"| dataset | {cfg.get('dataset', NA)}"
+             + (f" (n_shapes {cfg.get('n_shapes')}, data seed {cfg.get('data_seed')})"
+                if cfg.get("dataset") == "synthetic" else f" ({cfg.get('data_root') or NA})") + " |",
+             f"| split | {split.get('n_train', NA)} train / {split.get('n_test', NA)} test "
+             f"(split seed {split.get('seed', cfg.get('split_seed', NA))}"
+             + (f", limit {cfg['limit']} per category" if cfg.get("limit") else "") + ") |",
+             f"| method seeds | {', '.join(str(s) for s in cfg.get('seeds', [])) or NA} |",
+             f"| profile (learned) | {cfg.get('profile', NA)} |",
+             f"| metric | r = {ev.get('tolerance', NA)}, normalise by {ev.get('normalize', NA)}, geodesics "
+             f"{ev.get('geodesic', NA)}; t grid {ev.get('top_percents', NA)} %, d grid {ev.get('separations', NA)}"
+             f"; bootstrap {ev.get('bootstrap_resamples', NA)} resamples, seed {ev.get('bootstrap_seed', NA)} |",
+             ""]
+    packages = prov.get("packages", {})
+    if packages:
+        lines += ["Package versions: " + ", ".join(f"{k} {v if v else 'not installed'}"
+                                                   for k, v in packages.items()), ""]
+    units = info.get("units", {})
+    if units:
+        lines += ["### Chosen extraction and times per unit", "",
+                  "| unit | method | seed | t (%) | d (×√area) | train F1 at (t, d) | fit | predict | per mesh "
+                  "| tune | score | geodesics |",
+                  "|:---|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---|"]
+        for unit in info.get("unit_order", list(units)):
+            rec = units.get(unit)
+            if not rec:
+                continue
+            ex, t = rec.get("extraction", {}), rec.get("times", {})
+            train_f1 = ex.get("train_f1")
+            lines.append(f"| {unit} | {rec.get('method')} | {rec.get('seed')} | {ex.get('top_percent', NA)} | "
+                         f"{ex.get('min_separation', NA)} | "
+                         f"{f'{train_f1:.3f}' if isinstance(train_f1, (int, float)) else NA} | "
+                         f"{_fmt_seconds(t.get('fit_s'))} | {_fmt_seconds(t.get('predict_s'))} | "
+                         f"{_fmt_seconds(t.get('predict_per_mesh_s'))} | {_fmt_seconds(t.get('tune_s'))} | "
+                         f"{_fmt_seconds(t.get('score_s'))} | "
+                         f"{', '.join(rec.get('geodesic_backends_used', [])) or NA} |")
+        lines.append("")
+    return lines
+
+
+def _table_section(title: str, table: Table, folder: Path, intro: list[str] | None = None) -> list[str]:
+    paths = table.write(folder)
+    links = " · ".join(f"[{ext}]({p.name})" for ext, p in paths.items())
+    return [f"## {title}", "", *(intro or []), table.to_markdown(), f"Files: {links}", ""]
+
+
+def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_meshes: int = 3,
+                 log=None) -> Path:
+    """Write RUN_DIR/report/ and return the path of report.md.
+
+    Args:
+        run_dir: a run folder (run.json, results.csv, saliency/, units/, models/).
+        cache_dir: geometry cache used to rebuild meshes for the saliency figure (default cache).
+        n_meshes: meshes in the saliency figure.
+        log: callable for warnings (default: stderr).
+    """
+    log = log or (lambda m: print(m, file=sys.stderr))
+    run_dir = Path(run_dir)
+    out = run_dir / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    data = load_run(run_dir)
+    lines = [f"# Report: {run_dir.name}", "",
+             f"Dataset **{data.dataset}**, {data.results['mesh_id'].nunique()} test meshes, "
+             f"methods: {', '.join(data.methods) or 'none'}. Generated from the stored results of `{run_dir}` "
+             "(no method was re-run).", ""]
+
+    lines += _table_section("Table 1: detection", table1(data), out)
+
+    t2 = table2(data)
+    intro2 = [] if has_ablation_variants(data) else [
+        "**This run holds no ablation variants** (methods named like "
+        "`schellingformer[features=xyz,laplacian=off]`): the table shows the paper's numbers only.", ""]
+    lines += _table_section("Table 2: SchellingFormer ablation", t2, out, intro2)
+
+    intro3 = [f"CNN row: the suite's `{TABLE3_CNN}` (see the note below)."]
+    if not data.has(TABLE3_CNN):
+        intro3 = [f"**This run holds no CNN row** (`{TABLE3_CNN}` was not run)"
+                  + ("" if data.has("schellingformer") else " and no SchellingFormer row")
+                  + ": the table shows the paper's numbers only."]
+    lines += _table_section("Table 3: CNN vs Transformer backbone", table3(data), out, intro3 + [""])
+    lines += _table_section("Per-category F1", per_category(data), out)
+
+    lines += ["## Figures", ""]
+    try:
+        path = figures.f1_vs_tolerance(data, out / "f1_vs_tolerance.png")
+    except Exception as exc:  # a figure must not stop the report
+        path = None
+        log(f"report: F1-vs-r figure failed: {exc}")
+    lines += [f"![F1 against tolerance r]({path.name})" if path else "No f1@r rows in this run: no F1-vs-r figure.",
+              ""]
+    try:
+        path = figures.saliency_grid(data, out / "saliency_grid.png", n_meshes=n_meshes, cache_dir=cache_dir)
+    except Exception as exc:
+        path = None
+        log(f"report: saliency figure skipped ({type(exc).__name__}: {exc})")
+    if path:
+        chosen = figures.choose_meshes(data, n_meshes)
+        lines += [f"Stored saliency (min-max normalised) on test meshes {', '.join(m for m, _ in chosen)} (the "
+                  "first test mesh of each category, sorted); red circles: ground truth, cyan crosses: "
+                  "predicted points at the method's chosen (t, d).", "",
+                  f"![saliency on test meshes]({path.name})", ""]
+    else:
+        lines += ["Saliency figure not drawn (no stored saliency, or the meshes could not be rebuilt "
+                  "from the dataset).", ""]
+    try:
+        path = figures.loss_curves(data, out / "loss_curves.png")
+    except Exception as exc:
+        path = None
+        log(f"report: loss-curve figure failed: {exc}")
+    lines += [f"![training loss curves]({path.name})" if path else
+              "No learned method in this run stored a training log: no loss curves.", ""]
+
+    lines += _provenance_section(data)
+    lines += ["## Run configuration", "", "```json", json.dumps(data.config, indent=1), "```", ""]
+    target = out / "report.md"
+    target.write_text("\n".join(lines))
+    return target

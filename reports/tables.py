@@ -1,0 +1,502 @@
+"""Tables rendered from a stored run folder (never re-runs a method).
+
+Tables (each as Markdown, LaTeX booktabs tabular and CSV, see `Table`):
+- Table 1: every method's F1 / TPR / FDR / MDE (mean and 95% bootstrap CI over test meshes,
+  from `bench.summary.summarise`), best measured value per column in bold (respecting the
+  arrow), the paper's numbers beside it. Row order: the paper's Table 1 order (rows of methods
+  not in the run are absent; rows without public code appear with reported numbers only,
+  marked "no public code"), then the suite's extra methods (random, curvature, ...) at the
+  END, in the run's method order. Ablation variants (`schellingformer[...]`) go to Table 2.
+  Deltas (ours - reported) appear only when the run's dataset is "schelling2012", the data
+  the paper reports on; otherwise the reported columns are labelled as coming from other data.
+- Table 2: the SchellingFormer ablation (`ABLATION_GRID`, method names from
+  `ablation_variant_name`).
+- Table 3: the suite's CNN-style backbone (`dgcnn-sphm`) vs SchellingFormer.
+- Per-category F1: rows category, columns method.
+With several seeds, per-metric "sd over seeds" columns (std, ddof=1, of the per-seed means over
+test meshes) are added. No cell ever shows NaN: missing values are "n/a" (not measured) or
+"–" (not applicable / not reported).
+"""
+from __future__ import annotations
+
+from methods.ablations import ABLATION_GRID as _PAPER_ABLATION_GRID
+from methods.ablations import ablation_method_name
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from bench.summary import HEADLINE, arrow, load_results, summarise
+from metrics.detection import HIGHER_IS_BETTER
+from reports import reported as rep
+
+NA = "n/a"  # a value the run does not have
+DASH = "–"  # not applicable / not reported
+DIGITS = {"f1": 3, "tpr": 3, "fdr": 3, "mde": 4}
+LABELS = {"f1": "F1", "tpr": "TPR", "fdr": "FDR", "mde": "MDE"}
+NO_CODE = "no public code"
+
+# ---------------------------------------------------------------- ablation naming
+
+ABLATION_BASE = "schellingformer"
+FULL_FEATURES = "xyz+gauss+gaussdiff"
+# The paper's Table 2 rows, in order: (features, laplacian attention on?).
+ABLATION_GRID: tuple[tuple[str, bool], ...] = tuple((f, lap) for _, f, lap in _PAPER_ABLATION_GRID)
+_FEATURE_FLAGS = {"xyz": "Coordinates", "gauss": "Gaussian", "gaussdiff": "GaussDiff"}
+
+
+def ablation_variant_name(features: str, laplacian: bool) -> str:
+    """The method name of one ablation variant of SchellingFormer.
+
+    The full model (all features, Laplacian attention on) is plain ``schellingformer``;
+    every other variant is ``schellingformer[features=<features>,laplacian=<on|off>]``, e.g.
+    ``schellingformer[features=xyz,laplacian=off]``. `features` is a "+"-joined subset of
+    xyz, gauss, gaussdiff.
+    """
+    parts = features.split("+")
+    unknown = [p for p in parts if p not in _FEATURE_FLAGS]
+    if unknown or not parts:
+        raise ValueError(f"unknown ablation features {features!r} (use a '+'-joined subset of "
+                         f"{', '.join(_FEATURE_FLAGS)})")
+    return ablation_method_name(features, laplacian)
+
+
+def _ablation_aliases(features: str, laplacian: bool) -> list[str]:
+    name = ablation_variant_name(features, laplacian)
+    explicit = f"{ABLATION_BASE}[features={features},laplacian={'on' if laplacian else 'off'}]"
+    return list(dict.fromkeys([name, explicit]))
+
+
+def is_ablation_variant(method: str) -> bool:
+    return method.startswith(ABLATION_BASE + "[")
+
+
+# ---------------------------------------------------------------- run data
+
+
+@dataclass
+class RunData:
+    """What the tables need from a run folder: test rows, run.json, summary."""
+
+    root: Path
+    info: dict
+    results: pd.DataFrame  # test split, unperturbed rows only
+    methods: list[str]  # measured methods, run order
+    summary: pd.DataFrame  # bench.summary.summarise output, indexed by method
+    seed_spread: dict = field(default_factory=dict)  # {method: {metric: sd over seed means}}
+
+    @property
+    def config(self) -> dict:
+        return self.info.get("config", {})
+
+    @property
+    def dataset(self) -> str:
+        return str(self.config.get("dataset", "unknown"))
+
+    @property
+    def comparable_with_paper(self) -> bool:
+        return self.dataset == rep.REPORTED_DATASET
+
+    @property
+    def multi_seed(self) -> bool:
+        return bool(len(self.summary)) and int(self.summary["seeds"].max()) > 1
+
+    def has(self, method: str) -> bool:
+        return method in self.summary.index
+
+    def value(self, method: str, metric: str, suffix: str = "") -> float | None:
+        if not self.has(method):
+            return None
+        v = self.summary.loc[method].get(f"{metric}{suffix}")
+        return None if v is None or (isinstance(v, float) and math.isnan(v)) else float(v)
+
+
+def select_test_rows(results: pd.DataFrame) -> pd.DataFrame:
+    part = results[results["split"] == "test"] if "split" in results else results
+    if "perturbation" in part and (part["perturbation"] == "none").any():
+        part = part[part["perturbation"] == "none"]
+    return part
+
+
+def seed_spread(results: pd.DataFrame, metrics=HEADLINE) -> dict:
+    """{method: {metric: std (ddof=1) over seeds of the mean over test meshes}}, >1 seed only."""
+    out: dict = {}
+    for method, part in results.groupby("method", sort=False):
+        if part["seed"].nunique() < 2:
+            continue
+        out[method] = {}
+        for metric in metrics:
+            means = part[part["metric"] == metric].groupby("seed")["value"].mean()
+            out[method][metric] = float(means.std(ddof=1)) if len(means) > 1 else None
+    return out
+
+
+def load_run(run_dir: str | Path) -> RunData:
+    root = Path(run_dir)
+    info = json.loads((root / "run.json").read_text())
+    results = select_test_rows(load_results(root / "results.csv"))
+    configured = list(info.get("config", {}).get("methods", []))
+    methods = [m for m in dict.fromkeys(configured + list(dict.fromkeys(results["method"])))
+               if (results["method"] == m).any()]
+    ev = info.get("config", {}).get("eval", {})
+    summary = summarise(results, methods_order=methods, n_resamples=int(ev.get("bootstrap_resamples", 2000)),
+                        seed=int(ev.get("bootstrap_seed", 0)))
+    summary = summary.set_index("method", drop=False) if len(summary) else pd.DataFrame(
+        columns=["method", "seeds"]).set_index("method", drop=False)
+    return RunData(root=root, info=info, results=results, methods=methods, summary=summary,
+                   seed_spread=seed_spread(results))
+
+
+# ---------------------------------------------------------------- table model
+
+
+@dataclass
+class Cell:
+    text: str
+    bold: bool = False
+
+
+@dataclass
+class Table:
+    """A rendered table: display cells (Markdown / LaTeX) plus machine-readable CSV records."""
+
+    name: str
+    title: str
+    columns: list[str]
+    rows: list[list[Cell]]
+    records: list[dict]  # CSV rows (numbers at full precision, "n/a" where missing)
+    notes: list[str] = field(default_factory=list)
+
+    def column(self, header: str) -> list[Cell]:
+        i = self.columns.index(header)
+        return [row[i] for row in self.rows]
+
+    def row_labels(self) -> list[str]:
+        return [row[0].text for row in self.rows]
+
+    def to_markdown(self, *, with_notes: bool = True) -> str:
+        def md(cell: Cell) -> str:
+            text = cell.text.replace("|", "\\|")
+            return f"**{text}**" if cell.bold and text not in (NA, DASH) else text
+
+        lines = ["| " + " | ".join(self.columns) + " |",
+                 "|" + "|".join(":---" if i == 0 or c == "note" else "---:" for i, c in enumerate(self.columns)) + "|"]
+        lines += ["| " + " | ".join(md(c) for c in row) + " |" for row in self.rows]
+        if with_notes and self.notes:
+            lines.append("")
+            lines += [f"{note}  " for note in self.notes]
+        return "\n".join(lines) + "\n"
+
+    def to_latex(self) -> str:
+        spec = "l" + "c" * (len(self.columns) - 1)
+        out = [f"% {self.title}", "% needs \\usepackage{booktabs} (and amssymb for \\checkmark)",
+               "\\begin{tabular}{" + spec + "}", "\\toprule",
+               " & ".join(latex_escape(c) for c in self.columns) + " \\\\", "\\midrule"]
+        for row in self.rows:
+            cells = [latex_escape(c.text) for c in row]
+            cells = [f"\\textbf{{{t}}}" if c.bold and c.text not in (NA, DASH) else t for c, t in zip(row, cells)]
+            out.append(" & ".join(cells) + " \\\\")
+        out += ["\\bottomrule", "\\end{tabular}"]
+        out += [f"% {note}" for note in self.notes]
+        return "\n".join(out) + "\n"
+
+    def to_csv(self) -> str:
+        keys = list(dict.fromkeys(k for r in self.records for k in r))
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=keys, lineterminator="\n", restval=NA)
+        writer.writeheader()
+        for record in self.records:
+            writer.writerow({k: _csv_value(record.get(k)) for k in keys})
+        return buffer.getvalue()
+
+    def write(self, folder: str | Path) -> dict[str, Path]:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = {}
+        for ext, text in (("md", f"### {self.title}\n\n" + self.to_markdown()), ("tex", self.to_latex()),
+                          ("csv", self.to_csv())):
+            path = folder / f"{self.name}.{ext}"
+            path.write_text(text)
+            paths[ext] = path
+        return paths
+
+
+def _csv_value(v):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return NA
+    if isinstance(v, float):
+        return repr(v)
+    return v
+
+
+_LATEX = {"&": "\\&", "%": "\\%", "_": "\\_", "#": "\\#", "$": "\\$", "{": "\\{", "}": "\\}",
+          "↑": "$\\uparrow$", "↓": "$\\downarrow$", "✓": "$\\checkmark$", "–": "--", "−": "$-$",
+          "Δ": "$\\Delta$", "±": "$\\pm$", "~": "\\textasciitilde{}"}
+
+
+def latex_escape(text: str) -> str:
+    return "".join(_LATEX.get(ch, ch) for ch in str(text))
+
+
+def fmt(v: float | None, digits: int, *, missing: str = NA, signed: bool = False) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return missing
+    s = f"{v:+.{digits}f}" if signed else f"{v:.{digits}f}"
+    return s.replace("-", "−") if signed else s
+
+
+def fmt_ci(data: RunData, method: str, metric: str) -> str:
+    mean = data.value(method, metric)
+    if mean is None:
+        return NA
+    d = DIGITS[metric]
+    low, high = data.value(method, metric, "_low"), data.value(method, metric, "_high")
+    return f"{mean:.{d}f} [{low:.{d}f}, {high:.{d}f}]"
+
+
+def fmt_reported(v: float | None) -> str:
+    """The paper's number with its own digits (at least 4 decimals: 0.016 -> 0.0160)."""
+    if v is None:
+        return DASH
+    decimals = len(repr(float(v)).split(".")[1])
+    return f"{v:.{max(4, decimals)}f}"
+
+
+def best_methods(data: RunData, methods: list[str], metric: str) -> set[str]:
+    """Methods whose mean is the best of `methods` on `metric` (ties all bold)."""
+    values = {m: data.value(m, metric) for m in methods}
+    values = {m: v for m, v in values.items() if v is not None}
+    if len(values) < 2 or max(values.values()) - min(values.values()) <= 1e-12:
+        return set()  # nothing to compare, or all tied: no bold
+    best = max(values.values()) if HIGHER_IS_BETTER.get(metric, True) else min(values.values())
+    return {m for m, v in values.items() if abs(v - best) <= 1e-12}
+
+
+def reported_header(data: RunData, metric: str) -> str:
+    base = f"{LABELS[metric]} reported"
+    return base if data.comparable_with_paper else f"{base} (Chen 2012, not comparable)"
+
+
+def delta_header(metric: str) -> str:
+    return f"Δ{LABELS[metric]} (ours − reported)"
+
+
+def _metric_block(data: RunData, rows_spec: list[tuple[str, str | None, rep.ReportedRow | None, str]],
+                  lead_columns: list[str], lead_cells: list[list[str]], name: str, title: str,
+                  notes: list[str]) -> Table:
+    """Shared layout of Tables 1-3: lead columns, ours (CI), [sd], reported, [delta], note.
+
+    rows_spec: (row label, suite method or None, reported row or None, note text).
+    """
+    measured = [m for _, m, _, _ in rows_spec if m and data.has(m)]
+    best = {metric: best_methods(data, measured, metric) for metric in HEADLINE}
+    multi = data.multi_seed
+    deltas = data.comparable_with_paper
+    any_reported = any(r is not None for _, _, r, _ in rows_spec)
+    columns = list(lead_columns) + [f"{LABELS[m]} {arrow(m)}" for m in HEADLINE]
+    if multi:
+        columns += ["seeds"] + [f"{LABELS[m]} sd over seeds" for m in HEADLINE]
+    if any_reported:
+        columns += [reported_header(data, m) for m in HEADLINE]
+        if deltas:
+            columns += [delta_header(m) for m in HEADLINE]
+    columns.append("note")
+    rows, records = [], []
+    for (label, method, reported_row, note), lead in zip(rows_spec, lead_cells):
+        ran = bool(method) and data.has(method)
+        cells = [Cell(label)] + [Cell(t) for t in lead]
+        record = {"row": label, "method": method if ran else NA}
+        for header, text in zip(lead_columns[1:], lead):
+            record[header] = text == "✓" if text in ("✓", "") else text
+        for metric in HEADLINE:
+            if ran:
+                cells.append(Cell(fmt_ci(data, method, metric), bold=method in best[metric]))
+            else:
+                cells.append(Cell(DASH if method is None else NA))
+            record[metric] = data.value(method, metric) if ran else None
+            record[f"{metric}_low"] = data.value(method, metric, "_low") if ran else None
+            record[f"{metric}_high"] = data.value(method, metric, "_high") if ran else None
+            record[f"n_{metric}"] = int(data.summary.loc[method][f"n_{metric}"]) if ran else None
+        if multi:
+            seeds = int(data.summary.loc[method]["seeds"]) if ran else None
+            cells.append(Cell(str(seeds) if seeds else DASH))
+            record["seeds"] = seeds
+            for metric in HEADLINE:
+                sd = data.seed_spread.get(method, {}).get(metric) if ran else None
+                cells.append(Cell(fmt(sd, DIGITS[metric], missing=DASH)))
+                record[f"{metric}_sd_seeds"] = sd
+        if any_reported:
+            for metric in HEADLINE:
+                v = reported_row.value(metric) if reported_row else None
+                cells.append(Cell(fmt_reported(v)))
+                record[f"{metric}_reported"] = v
+            if deltas:
+                for metric in HEADLINE:
+                    ours = data.value(method, metric) if ran else None
+                    v = reported_row.value(metric) if reported_row else None
+                    delta = ours - v if ours is not None and v is not None else None
+                    cells.append(Cell(fmt(delta, DIGITS[metric], missing=DASH, signed=True)))
+                    record[f"{metric}_delta"] = delta
+        cells.append(Cell(note or ""))
+        record["note"] = note or ""
+        record["reported_data"] = rep.REPORTED_DATASET if reported_row else NA
+        record["run_dataset"] = data.dataset
+        rows.append(cells)
+        records.append(record)
+    base_notes = [f"Ours: mean over {data.dataset} test meshes [95% bootstrap CI]; MDE over meshes with at "
+                  "least one match; bold: best measured value per column (↑ higher is better, ↓ lower)."]
+    if any_reported:
+        if deltas:
+            base_notes.append(f"Reported: {rep.SOURCE}, on the same Chen 2012 data; Δ = ours − reported.")
+        else:
+            base_notes.append(f"Reported: {rep.SOURCE}, measured on the Chen 2012 Schelling data, not on this "
+                              f"run's {data.dataset!r} data: not comparable, so no deltas are shown.")
+    if multi:
+        base_notes.append("sd over seeds: standard deviation (ddof=1) of the per-seed means over test meshes; "
+                          "the CI is over meshes of the seed-averaged per-mesh values.")
+    base_notes.append(f"{DASH}: not reported / not applicable; {NA}: not available in this run.")
+    return Table(name=name, title=title, columns=columns, rows=rows, records=records, notes=base_notes + notes)
+
+
+# ---------------------------------------------------------------- Table 1
+
+
+def table1_rows(data: RunData) -> list[tuple[str, str | None, rep.ReportedRow | None, str]]:
+    """(label, method, reported, note): paper order, then extra suite methods at the end."""
+    out = []
+    for row in rep.TABLE1:
+        if row.suite_method is None:
+            out.append((row.label, None, row, f"{NO_CODE}: reported only"))
+        elif data.has(row.suite_method):
+            out.append((f"{row.label} ({row.suite_method})", row.suite_method, row, ""))
+    paper_methods = {r.suite_method for r in rep.TABLE1 if r.suite_method}
+    for method in data.methods:
+        if method not in paper_methods and not is_ablation_variant(method):
+            out.append((method, method, None, "suite baseline, not in the paper"))
+    return out
+
+
+def table1(data: RunData) -> Table:
+    spec = table1_rows(data)
+    notes = ["Row order: the paper's Table 1 order, then the suite's extra methods at the end (run order); "
+             "methods of the paper that this run did not include are absent; ablation variants are in Table 2."]
+    return _metric_block(data, spec, ["method"], [[] for _ in spec], "table1",
+                         f"Table 1: detection on {data.dataset} (test split)", notes)
+
+
+# ---------------------------------------------------------------- Table 2
+
+
+def ablation_methods(data: RunData) -> list[str | None]:
+    """Per ABLATION_GRID row, the run's method name for it or None."""
+    out = []
+    for features, laplacian in ABLATION_GRID:
+        found = [n for n in _ablation_aliases(features, laplacian) if data.has(n)]
+        out.append(found[0] if found else None)
+    return out
+
+
+def has_ablation_variants(data: RunData) -> bool:
+    return any(m is not None and m != ABLATION_BASE for m in ablation_methods(data))
+
+
+def table2(data: RunData) -> Table:
+    methods = ablation_methods(data)
+    reported_by_key = {(f, l): r for f, l, r in rep.TABLE2}
+    spec, lead = [], []
+    for (features, laplacian), method in zip(ABLATION_GRID, methods):
+        parts = set(features.split("+"))
+        reported_row = reported_by_key.get((features, laplacian))
+        label = reported_row.label if reported_row else ablation_variant_name(features, laplacian)
+        name = ablation_variant_name(features, laplacian)
+        spec.append((label, method or name, reported_row, "" if method else "not in this run"))
+        lead.append(["✓" if "xyz" in parts else "", "✓" if "gauss" in parts else "",
+                     "✓" if "gaussdiff" in parts else "", "✓" if laplacian else ""])
+    notes = [f"Method names: {', '.join(ablation_variant_name(f, l) for f, l in ABLATION_GRID)}."]
+    if not has_ablation_variants(data):
+        notes.append("This run holds no ablation variants"
+                     + (" (only the full schellingformer)" if methods[-1] else "")
+                     + ": the measured columns are n/a; reported numbers only.")
+    return _metric_block(data, spec, ["variant", "Coordinates", "Gaussian", "GaussDiff", "Laplacian"], lead,
+                         "table2", f"Table 2: SchellingFormer ablation on {data.dataset}", notes)
+
+
+# ---------------------------------------------------------------- Table 3
+
+TABLE3_CNN = "dgcnn-sphm"
+
+
+def table3(data: RunData) -> Table:
+    spec = []
+    for row in rep.TABLE3:
+        m = row.suite_method
+        present = bool(m) and data.has(m)
+        spec.append((f"{row.label} ({m})", m, row, "" if present else "not in this run"))
+    notes = [f"CNN row: the suite's {TABLE3_CNN} (DGCNN backbone in the SPHM heat-map framework), trained with the "
+             "same features, region-aware loss and shared extraction as SchellingFormer.",
+             rep.TABLE3_NOTE]
+    if not data.has(TABLE3_CNN):
+        notes.append(f"This run holds no CNN row ({TABLE3_CNN} was not run).")
+    if not data.has("schellingformer"):
+        notes.append("This run holds no SchellingFormer row.")
+    return _metric_block(data, spec, ["backbone"], [[] for _ in spec], "table3",
+                         f"Table 3: CNN vs Transformer backbone on {data.dataset}", notes)
+
+
+# ---------------------------------------------------------------- per category
+
+
+def method_display_order(data: RunData) -> list[str]:
+    """Table 1's measured order, then ablation variants."""
+    first = [m for _, m, _, _ in table1_rows(data) if m]
+    return first + [m for m in data.methods if m not in first]
+
+
+def per_category(data: RunData, metric: str = "f1") -> Table:
+    methods = method_display_order(data)
+    res = data.results[data.results["metric"] == metric]
+    per_mesh = res.groupby(["method", "category", "mesh_id"])["value"].mean().reset_index()
+    cats = sorted(per_mesh["category"].astype(str).unique())
+    multi = data.multi_seed
+    columns = ["category", "n"]
+    for m in methods:
+        columns.append(m)
+        if multi:
+            columns.append(f"{m} sd over seeds")
+    rows, records = [], []
+    groups = [(c, per_mesh[per_mesh["category"] == c], res[res["category"] == c]) for c in cats]
+    groups.append(("all", per_mesh, res))
+    for cat, pm, raw in groups:
+        means = {m: pm[pm["method"] == m]["value"].mean() for m in methods}
+        means = {m: (None if pd.isna(v) else float(v)) for m, v in means.items()}
+        valid = {m: v for m, v in means.items() if v is not None}
+        spread = max(valid.values()) - min(valid.values()) if valid else 0.0
+        best_v = (max if HIGHER_IS_BETTER.get(metric, True) else min)(valid.values()) \
+            if len(valid) > 1 and spread > 1e-12 else None
+        n = int(pm["mesh_id"].nunique())
+        cells, record = [Cell(cat), Cell(str(n))], {"category": cat, "n": n}
+        for m in methods:
+            v = means[m]
+            cells.append(Cell(fmt(v, DIGITS.get(metric, 3)), bold=best_v is not None and v is not None
+                              and abs(v - best_v) <= 1e-12))
+            record[m] = v
+            if multi:
+                seed_means = raw[raw["method"] == m].groupby("seed")["value"].mean()
+                sd = float(seed_means.std(ddof=1)) if len(seed_means) > 1 else None
+                cells.append(Cell(fmt(sd, DIGITS.get(metric, 3), missing=DASH)))
+                record[f"{m}_sd_seeds"] = sd
+        rows.append(cells)
+        records.append(record)
+    notes = [f"Mean {LABELS.get(metric, metric)} over the test meshes of each category (n meshes); 'all': over "
+             "every test mesh; bold: best method per row."]
+    return Table(name="per_category", title=f"Per-category {LABELS.get(metric, metric)} on {data.dataset}",
+                 columns=columns, rows=rows, records=records, notes=notes)
+
+
+def all_tables(data: RunData) -> list[Table]:
+    return [table1(data), table2(data), table3(data), per_category(data)]
