@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup bench test benchmarks clean
+.PHONY: setup bench test benchmarks golden clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -19,12 +19,17 @@ setup: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/bench run --methods all --dataset synthetic --out runs/main
+	$(VENV)/bin/bench report runs/main
 
 test: $(STAMP)
 	$(PY) -m pytest -q
 
 benchmarks: $(STAMP)
 	$(PY) -m pytest tests/benchmarks -o addopts="" --benchmark-only -q --benchmark-columns=median,min,max,rounds
+
+# Explicitly rewrite the golden numbers of tests/test_golden.py (commit the result with a reason).
+golden: $(STAMP)
+	$(PY) -m tests.golden_run --out runs/golden-tiny --update
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
