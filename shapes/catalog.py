@@ -18,7 +18,7 @@ class DatasetSpec:
 
 
 DATASETS: dict[str, DatasetSpec] = {spec.name: spec for spec in (
-    DatasetSpec("synthetic", "embedded default: ~400 generated shapes in 5 categories with landmark GT "
+    DatasetSpec("synthetic", "embedded default: ~400 generated shapes in 6 categories with landmark GT "
                              "(deterministic from a seed, no download)", False),
     DatasetSpec("schelling2012", "Chen et al. 2012 Schelling points on the SHREC 2007 watertight meshes "
                                  "(--data-root: your SchellingData copy)", True),

@@ -4,53 +4,59 @@ Why this set exists
 -------------------
 The real benchmarks (Chen et al. 2012, SHREC 2007 + BIM points) cannot be redistributed, so the
 suite needs a default dataset that anyone can regenerate bit-identically from ``(index, seed)``,
-that is cheap enough for tests and CPU training, and that is *worth benchmarking on*. "Worth
-benchmarking on" means: the landmarks are the points a person would click (tips, ends, corners,
-poles of symmetric parts), but a purely local curvature detector does not solve the task. Every
-category therefore carries **distractors**: features with high local curvature that are not
-landmarks (small sharp bumps and dents, creases, decorative ridges, saddles where parts join),
-and several categories have landmarks in *flat* places (the centre of a vase's base, the floor of
-a cup), which curvature cannot see at all. A detector has to reason about shape at the scale of
-parts, not of one-rings. Measured on 60 shapes with the protocol's extraction (top 2 %, greedy
-spacing 0.1 sqrt(area), tolerance 0.05 sqrt(area)), absolute Gaussian curvature scores F1 in the
-0.3 - 0.6 band and uniform-random saliency about 0.1 - 0.2 (see the numbers in the README).
+that is cheap enough for tests and CPU training, and that is *worth benchmarking on*: the
+landmarks are the points a person would click (tips, free ends, corners, the poles of symmetric
+parts), but a purely local curvature detector must not solve the task. Every category therefore
+carries **distractors**, features of high local curvature that are not landmarks (small sharp
+bumps, knobs and dents, rounded creases, decorative rings, the rim of a lip, saddles where parts
+join), some landmarks are blunt (flat-topped lobes, paws, corners of obtuse polyhedra), and the
+vases and mugs have landmarks in *flat* places (the centre of a base, of a lid, of a cavity floor,
+a point of a lip) that curvature cannot see at all. A detector has to reason at the scale of
+parts. Measured with the protocol's extraction (top 2 %, greedy Euclidean spacing
+0.1 sqrt(area), one-to-one matching within r = 0.05 sqrt(area)) on shapes 0-59 and 200-259 of
+seed 0: absolute angle-deficit curvature F1 0.31-0.35, the same smoothed by two one-ring
+averages 0.37-0.38 (0.40-0.45 with (t, d) tuned on a grid), uniform-random saliency 0.09-0.11:
+the region of the real SHREC 2007 meshes (0.42 and 0.15 there, with about 15 GT points per mesh
+where these have 2-10). Per category curvature does best on creatures, hands, polyhedra and
+stars (0.4-0.55) and poorly on vases (0.15-0.3) and mugs (about 0.1).
 
-Categories (``CATEGORIES``, shape ``i`` has category ``CATEGORIES[i % len(CATEGORIES)]``)
----------------------------------------------------------------------------------------
-``star``        star-like blobs: a densely subdivided icosphere displaced radially by 3 - 7 smooth
-                protrusions (pointed or blunt, of varying length and width) over a wobbly base.
-                Distractors: many short, sharp bumps and dents.  GT: protrusion tips.
-``creature``    four-legged (2 - 6 legs) animals: smooth union of an ellipsoidal body, bent
-                tapered limbs, a neck and head, sometimes a tail.  Distractors: small knobs and
-                dents on the body, saddles at the limb joints.  GT: limb ends, head tip, tail tip.
-``polyhedron``  rounded convex polyhedra (tetrahedron, box, octahedron, prisms, pyramids,
-                bipyramids) with random proportions.  Distractors: the rounded edges (creases)
-                and small dents / studs on the faces.  GT: the corners.
-``vase``        solids of revolution with a wavy profile, closed (with or without a lid knob) or
-                open (thick-walled, with a cavity), sometimes standing on small feet.
-                Distractors: decorative rings (ridges and grooves) and the rounded rims of base
-                and lip.  GT: base centre, top centre / knob tip / cavity floor centre, feet.
-``mug``         thick-walled cups with one or two torus handles (genus 1 or 2).  Distractors:
-                the rounded lip, decorative rings.  GT: outer base centre, inner floor centre,
-                per handle its outermost point and its two junctions with the wall.
-``hand``        a palm (rounded box), 4 - 5 bent fingers of three phalanges, a thumb and a forearm
-                stub.  Distractors: knuckle bumps.  GT: finger tips and the forearm end.
-The exact rule of each category is in ``CATEGORY_DESCRIPTIONS``.
+Categories (``CATEGORIES``; shape ``i`` has category ``CATEGORIES[i % len(CATEGORIES)]``)
+----------------------------------------------------------------------------------------
+``star``        blobs with 3 - 7 smooth protrusions (pointed or blunt).   GT: protrusion tips.
+``creature``    animals: ellipsoid body, 2 - 6 bent legs, neck and head, maybe ears, a tail,
+                paws.   GT: leg ends, head tip, ear tips, tail tip.
+``polyhedron``  rounded convex polyhedra with 4 - 10 corners.   GT: the corners.
+``vase``        solids of revolution, closed / with a lid knob / open, maybe on feet.
+                GT: base centre, top centre / knob tip / cavity floor centre, feet.
+``mug``         thick-walled cups with one handle (genus 1) or two (genus 2).   GT: base centre,
+                lip point opposite a single handle, per handle its apex and its two junctions.
+``hand``        palm, 3 - 4 fingers and a thumb, forearm stub.   GT: finger tips, forearm end.
+Shapes, distractors and the exact GT rule of each category are in ``CATEGORY_DESCRIPTIONS``.
+About 17 % of the shapes (the mugs) are not genus 0 (the real data: 59 of 400).
 
 Construction
 ------------
-``star`` is a radial displacement of an icosphere (regular valence-6 connectivity), the others
-are implicit functions (smooth unions / differences of simple signed distance functions)
-polygonised with ``skimage.measure.marching_cubes``; every mesh is then simplified with
-``fast_simplification`` (quadric edge collapse) to a face count drawn per shape between about 1k
-and 8k, so triangulations and resolutions vary like those of real data. GT points are computed on
-the clean mesh from the construction (anchor points mapped to their nearest vertex), then mild
-normal-direction noise (0.15 - 0.4 % of the bounding-box diagonal, capped by the edge length) is
-added, followed by a uniform random rotation, a uniform scale in [0.5, 2] and a translation.
-Every mesh is checked: watertight, consistently oriented outward, edge-manifold, one component,
-the category's genus, no degenerate faces, no duplicate vertices, GT points 2 - 10 and pairwise at
-least 0.05 sqrt(area) apart. A failed check redraws the shape from the same random stream, so the
-result still depends only on ``(index, seed)``.
+Every shape is an implicit surface (smooth unions and differences of simple signed-distance
+fields; the star is a radial function normalised by a bound on its gradient) polygonised with
+``skimage.measure.marching_cubes`` on a narrow-band grid, then improved by tangential Laplacian
+relaxation with re-projection onto the surface (marching-cubes slivers removed: smallest angles
+of about 10 - 25 degrees). The face count is drawn per shape (log-uniform, about 1.5k - 8k);
+40 % of the stars, creatures, polyhedra and hands are meshed *adaptively* (marching cubes at
+twice the target, quadric simplification with ``fast_simplification``, relaxation again:
+triangles graded by curvature, smallest angles of a few degrees, like decimated scans), the rest
+uniformly. GT anchor points come from the construction, are projected onto the surface and
+mapped to their nearest vertex. Then mild normal-direction Gaussian noise is added (standard
+deviation 0.05 - 0.25 % of the bounding-box diagonal, at most 10 % of the local edge length, so
+nothing folds), followed by a centring, normalisation to bounding-box diagonal 2, a uniform
+random rotation, a uniform scale in [0.5, 2] and a translation in [-1, 1]^3.
+
+Every mesh is checked before it is returned: watertight, consistently oriented (outward, positive
+volume), one component, the category's genus, no degenerate faces, no duplicate vertices, 2 - 10
+GT points pairwise at least 0.06 sqrt(area) apart (the requirement is 0.05) and close to their
+anchors. A failed check redraws the shape from the same random stream, so the result depends only
+on ``(seed, index)`` (``np.random.default_rng(np.random.SeedSequence([seed, index]))``): shapes
+are independent of each other and of the dataset size. Bit-identical on one machine and library
+stack; another BLAS or numpy version may change the last bits.
 """
 
 from __future__ import annotations
@@ -98,58 +104,66 @@ CATEGORIES: tuple[str, ...] = ("star", "creature", "polyhedron", "vase", "mug", 
 
 CATEGORY_DESCRIPTIONS: dict[str, str] = {
     "star": (
-        "Star-like blob: an icosphere (5 subdivisions) whose radius is a wobbly base "
-        "(three random low-frequency waves, amplitude up to 6 %) plus 3-7 smooth protrusions "
-        "r += h exp(-(theta/w)^p), h in [0.35, 1.3], w in [0.2, 0.5] rad, p = 2 (pointed) or "
-        "p = 4 (blunt, flat-topped lobe, 35 % of them), axes at least 45 degrees apart; then "
-        "simplified to 1.5k-8k faces. Distractors: 12-30 short sharp bumps and dents "
-        "(height 0.04-0.11, width 0.05-0.11 rad) kept away from the protrusion tips. GT: one "
-        "point per protrusion, the vertex nearest to where the protrusion axis pierces the "
-        "surface (its tip, the most extreme point along the axis)."
+        "Star-like blob: the surface |p| = r(p/|p|) with r = 1 + three random low-frequency waves "
+        "(amplitude up to 0.06) + 3-7 protrusions h exp(-(theta/w)^q) (theta: angle to the "
+        "protrusion axis; axes at least 45 degrees apart; length h in [0.35, 1.3], width w in "
+        "[0.2, 0.5] rad; q = 2 pointed, or q = 4 blunt flat-topped lobe for 35 % of them). "
+        "Distractors: 10-25 short bumps (60 %) and dents of width 0.06-0.12 rad and height "
+        "0.25-0.6 x width, kept at least 0.8 w + 0.25 rad from every protrusion axis. GT: one "
+        "point per protrusion, its tip: the vertex nearest to where the protrusion axis "
+        "pierces the surface."
     ),
     "creature": (
-        "Limbed creature: smooth union of an ellipsoidal body, 2-6 legs (two bent, tapered "
-        "segments each, in left/right pairs or staggered), a neck with an ellipsoidal head and, "
-        "for 60 %, a thin tail; marching cubes, then simplified to 2k-8k faces. Distractors: "
-        "3-10 small spherical knobs and 0-4 dents on the body, plus the saddles where limbs "
-        "join the body. GT: the free end of every leg and of the tail (the apex of its end "
-        "cap: end point + end radius along the last segment) and the tip of the head (the "
-        "head's most extreme point along the neck direction), each mapped to its nearest vertex."
+        "Limbed creature: smooth union of an ellipsoidal body (semi-axes 0.8-1.25, 0.33-0.5, "
+        "0.3-0.45), 2-6 legs in left/right pairs along the body (two tapered segments each, "
+        "bent at a knee; 30 % of the creatures have flattened ellipsoidal paws), a neck with an "
+        "ellipsoidal head (half of them with two small ears) and, for 60 %, a thin tail. "
+        "Distractors: 3-10 small spherical knobs "
+        "(radius 0.04-0.08) and 0-4 shallow dents on the body, the saddles where parts join, "
+        "the toe and heel of paws. GT: the free end of every leg (the apex of the end cap, end "
+        "point + end radius along the last segment; with paws the lowest point of the paw), "
+        "the tip of the head (its most extreme point along the snout axis), the ear tips and the "
+        "tail tip."
     ),
     "polyhedron": (
-        "Rounded convex polyhedron: tetrahedron, box, octahedron, triangular / pentagonal "
-        "prism, square / pentagonal pyramid or triangular bipyramid, with random per-axis "
-        "proportions (0.7-1.3) and small vertex jitter; the surface is a log-sum-exp smooth "
-        "maximum of the face planes (rounding scale 3-7 % of the size), polygonised and "
-        "simplified to 1.5k-8k faces. Distractors: the rounded edges (creases: curvature along "
-        "lines) and 2-6 small spherical dents or studs inside the faces, away from the corners. "
-        "GT: every corner of the polyhedron (4-10), the vertex nearest to the sharp corner."
+        "Rounded convex polyhedron: tetrahedron, box, octahedron, triangular or pentagonal "
+        "prism, square or pentagonal pyramid, or triangular bipyramid, with random per-axis "
+        "proportions (0.7-1.3) and vertex jitter (sigma 0.04); the surface is the log-sum-exp "
+        "smooth maximum of its face planes with rounding scale 0.03-0.07 (size about 1). "
+        "Distractors: the rounded edges (curvature along lines, and faint creases where jitter "
+        "broke a face into two planes) and 3-9 spherical dents (70 %) or studs of radius "
+        "0.04-0.08 and depth 0.4-0.7 x radius inside the faces, at least 0.3 from any corner. "
+        "GT: every corner (4-10), the vertex nearest to the sharp corner of the polyhedron."
     ),
     "vase": (
-        "Vase: a solid of revolution about z with a smooth random profile (monotone cubic "
-        "through 5 radii) plus 1-4 narrow decorative rings (ridges or grooves), rounded base "
-        "and top rims. Closed (50 %, half of those with a knob on the lid) or open with a "
-        "thick wall and a cavity; 30 % stand on 3-4 small feet. Simplified to 1.5k-8k faces. "
-        "Distractors: the rings and the rims. GT: the centre of the base (the vertex nearest "
-        "to the axis point at the bottom), the top landmark (knob tip if there is a knob, "
-        "else the centre of the closed top, else the centre of the cavity floor), and the "
-        "lowest point of each foot."
+        "Vase: a solid of revolution about its axis, height 1.4-2.4, radius profile a monotone "
+        "cubic through 5 random radii plus 1-4 narrow decorative rings (70 % ridges, 30 % "
+        "grooves; amplitude 0.025-0.05, width 0.015-0.03), base and top rims rounded. One of "
+        "three styles with equal chance: closed, closed with a spherical knob on the lid, or "
+        "open (wall 0.12-0.18 thick, a cavity down to a floor 0.3-0.45 thick); 30 % stand on "
+        "3-4 small spherical feet. Distractors: the rings and the rims. GT: the centre of the "
+        "base (where the axis meets the bottom), the top landmark (the knob tip; else the "
+        "centre of the closed top; else the centre of the cavity floor) and the lowest point "
+        "of each foot."
     ),
     "mug": (
-        "Mug: a thick-walled cup (wall 0.07-0.12, floor 0.1-0.16, nearly cylindrical wavy "
-        "profile, rounded lip) with one handle (75 %, genus 1) or two opposite handles (genus "
-        "2), each an (elliptical) torus tube cut at the middle of the wall. Simplified to "
-        "3k-8k faces. Distractors: the rounded lip (a ring of high curvature), decorative rings "
-        "and the rounded base rim. GT: the centre of the outer base, the centre of the inner "
-        "floor, and per handle its outermost point and the two points where it joins the wall "
-        "(vertex nearest to where the torus centre-line meets the outer wall)."
+        "Mug: a thick-walled cup (height 0.9-1.5, nearly cylindrical slightly tapered profile "
+        "with 0-2 decorative rings, wall 0.09-0.14, floor 0.1-0.16, rounded lip and base rim) "
+        "with one handle (75 %, genus 1) or two opposite handles (genus 2), each an elliptical "
+        "torus tube (tube radius 0.06-0.09) in a plane through the axis, cut at the middle of "
+        "the wall and blended into it. Distractors: the lip (a ring of high curvature), the "
+        "base rim, the rings. GT: the centre of the outer base; with one handle the point of "
+        "the lip opposite the handle; per handle its outermost point and the two junctions "
+        "with the wall (where the tube's centre line meets the outer wall), all projected onto "
+        "the surface and mapped to the nearest vertex."
     ),
     "hand": (
-        "Hand: a flat rounded-box palm, 4 or 5 fingers of three tapered phalanges each with "
-        "random spread and curl, a thumb of three segments from the side of the palm and a "
-        "forearm stub; marching cubes, simplified to 2.5k-8k faces. Distractors: 2-5 knuckle "
-        "bumps on the back of the hand and the finger-palm saddles. GT: every finger tip and "
-        "the thumb tip (apex of the last phalanx's end cap) and the end of the forearm stub."
+        "Hand: a flat rounded-box palm, 4 (80 %) or 3 fingers of three tapered phalanges with "
+        "random spread and curl, a thumb of three segments from the side of the palm, and a "
+        "forearm stub. Distractors: knuckle bumps on the back of the hand (85 % of fingers) and "
+        "over the middle finger joints (60 %), a bracelet ring on the forearm (40 %), the "
+        "saddles between fingers. GT: every finger tip and the thumb tip (apex of the last "
+        "phalanx's end cap) and the end of the forearm stub (centre of its end cap)."
     ),
 }
 
@@ -178,13 +192,6 @@ def _separated_directions(rng: np.random.Generator, n: int, min_angle: float) ->
             if len(out) == n:
                 break
     return np.array(out)
-
-
-def _orthonormal_frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors (3,), (3,) completing ``axis`` (3,) to an orthonormal frame."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = _unit(np.cross(axis, helper))
-    return u, np.cross(axis, u)
 
 
 def _rotate_towards(d: np.ndarray, towards: np.ndarray, angle: float) -> np.ndarray:
@@ -266,8 +273,8 @@ class _Blend:
 
     Every primitive carries a bounding sphere whose distance is a lower bound of the primitive's
     field; a point is only evaluated where that bound says the primitive can change the running
-    value (smin(f, g, k) == f whenever g >= f + k). Same result as the naive fold, much faster
-    for creatures made of many small parts."""
+    value (smin(f, g, k) == f whenever g >= f + k). The same field as the naive fold (up to
+    rounding), several times faster for shapes made of many small parts."""
 
     def __init__(self, base: SDF):
         self.base = base
@@ -279,7 +286,8 @@ class _Blend:
 
     def cone(self, a: np.ndarray, b: np.ndarray, ra: float, rb: float, k: float) -> None:
         """Smooth union with a tapered capsule (see ``_sd_round_cone``)."""
-        self.add(lambda p: _sd_round_cone(p, a, b, ra, rb), k, 0.5 * (a + b), 0.5 * np.linalg.norm(b - a) + max(ra, rb))
+        bound = 0.5 * np.linalg.norm(b - a) + max(ra, rb)
+        self.add(lambda p: _sd_round_cone(p, a, b, ra, rb), k, 0.5 * (a + b), bound)
 
     def sphere(self, c: np.ndarray, r: float, k: float, subtract: bool = False) -> None:
         """Smooth union with (or, subtract=True, smooth difference of) a sphere."""
@@ -287,11 +295,17 @@ class _Blend:
 
     def __call__(self, p: np.ndarray) -> np.ndarray:
         f = np.array(self.base(p), dtype=np.float64)
-        for fn, k, c, r, subtract in self.items:
-            q = p - c
-            lower = np.sqrt(np.einsum("ij,ij->i", q, q)) - r
+        if not self.items:
+            return f
+        centres = np.array([it[2] for it in self.items])  # (M, 3)
+        radii = np.array([it[3] for it in self.items])
+        # Lower bounds of all primitives at once, (N, M): |p - c| - r.
+        d2 = np.einsum("ij,ij->i", p, p)[:, None] - 2.0 * (p @ centres.T)
+        d2 += np.einsum("ij,ij->i", centres, centres)
+        lower = np.sqrt(np.maximum(d2, 0.0)) - radii - 1e-9
+        for j, (fn, k, _, _, subtract) in enumerate(self.items):
             # union changes f only where g < f + k; difference smax(f, -g) only where g < k - f
-            idx = np.nonzero(lower < (k - f if subtract else f + k))[0]
+            idx = np.nonzero(lower[:, j] < (k - f if subtract else f + k))[0]
             if len(idx):
                 g = fn(p[idx])
                 f[idx] = _smax(f[idx], -g, k) if subtract else _smin(f[idx], g, k)
@@ -302,6 +316,7 @@ class _Blend:
 # Meshing: marching cubes, cleaning, simplification, validation
 # --------------------------------------------------------------------------------------------
 _MAX_FACES = 8500  # a uniform mesh above this is simplified to its target
+_MAX_MC_FACES = 60000  # a draw whose thin parts need a finer marching-cubes mesh is redrawn
 _GT_MIN_SPACING = 0.06  # GT points pairwise at least this x sqrt(area) apart (spec: 0.05)
 _GT_MAX_OFFSET = 0.04  # on-surface GT anchor to its vertex: at most this x sqrt(area) (or 1 edge)
 _BLOCK = 4  # narrow-band block size (cells per axis) of the grid evaluation
@@ -329,24 +344,23 @@ def _evaluate_grid(sdf: SDF, lo: np.ndarray, hi: np.ndarray, h: float) -> tuple[
     gx, gy, gz = np.meshgrid(*centres, indexing="ij")
     coarse = sdf(np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)).reshape(nb)
     band = _LIPSCHITZ * 0.5 * np.sqrt(3.0) * c * h
-    near_block = np.abs(coarse) <= band
-    # Node i of an axis belongs to blocks i // c and (i - 1) // c.
-    idx = [np.arange(n[i]) for i in range(3)]
-    b0 = [np.minimum(ii // c, nb[k] - 1) for k, ii in enumerate(idx)]
-    b1 = [np.clip((ii - 1) // c, 0, nb[k] - 1) for k, ii in enumerate(idx)]
-    near = np.zeros(tuple(n), dtype=bool)
-    for ax in (b0, b1):
-        for ay in (b0, b1):
-            for az in (b0, b1):
-                near |= near_block[np.ix_(ax[0], ay[1], az[2])]
-    vol = np.where(coarse[np.ix_(b0[0], b0[1], b0[2])] < 0, -band, band)
+    # Node i of an axis belongs to blocks i // c and (i - 1) // c: a node is near if any block
+    # containing it is (a separable dilation, one axis at a time).
+    near = np.abs(coarse) <= band
+    inside = coarse < 0
+    for axis in range(3):
+        i = np.arange(n[axis])
+        b0 = np.minimum(i // c, nb[axis] - 1)
+        b1 = np.clip((i - 1) // c, 0, nb[axis] - 1)
+        near = np.take(near, b0, axis=axis) | np.take(near, b1, axis=axis)
+        inside = np.take(inside, b0, axis=axis)
+    vol = np.where(inside, -band, band)
     ii = np.nonzero(near)
-    pts = np.stack([lo[k] + h * ii[k] for k in range(3)], axis=1)
-    vol[ii] = sdf(pts)
+    values = sdf(np.stack([lo[k] + h * ii[k] for k in range(3)], axis=1))
     # Keep grid values off the iso-level so that no marching-cubes vertex sits on a grid node
     # (which would create zero-area triangles and, after merging, non-manifold vertices).
     tiny = 1e-7 * h
-    vol = np.where(np.abs(vol) < tiny, np.where(vol < 0, -tiny, tiny), vol)
+    vol[ii] = np.where(np.abs(values) < tiny, np.where(values < 0, -tiny, tiny), values)
     return vol, lo
 
 
@@ -374,9 +388,8 @@ def _clean(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
     faces = np.asarray(faces, dtype=np.int64)
     faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
     n = len(vertices)
-    graph = sp.csr_matrix(
-        (np.ones(2 * len(faces)), (np.r_[faces[:, 0], faces[:, 1]], np.r_[faces[:, 1], faces[:, 2]])), shape=(n, n)
-    )
+    rows, cols = np.r_[faces[:, 0], faces[:, 1]], np.r_[faces[:, 1], faces[:, 2]]
+    graph = sp.csr_matrix((np.ones(2 * len(faces)), (rows, cols)), shape=(n, n))
     n_comp, label = connected_components(graph, directed=False)
     if n_comp > 1:
         face_label = label[faces[:, 0]]
@@ -413,7 +426,7 @@ def _simplify(mesh: trimesh.Trimesh, target_faces: int, genus: int) -> trimesh.T
         if _is_valid(mesh, genus):
             return mesh
         raise _Reject("input mesh invalid")
-    for factor in (1.0, 1.07, 0.93, 1.15):
+    for factor in (1.0, 0.95, 1.05, 0.9):
         v, f = fast_simplification.simplify(
             np.ascontiguousarray(mesh.vertices),
             np.ascontiguousarray(mesh.faces, dtype=np.int32),
@@ -443,7 +456,8 @@ def _check_anchors(sdf: SDF, anchors: np.ndarray, area: float, on_surface: bool)
 
 def _vertex_normals(vertices: np.ndarray, faces: np.ndarray, incidence) -> np.ndarray:
     """Area-weighted unit vertex normals (V, 3); incidence is the (V, F) vertex-face matrix."""
-    fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    v0 = vertices[faces[:, 0]]
+    fn = np.cross(vertices[faces[:, 1]] - v0, vertices[faces[:, 2]] - v0)
     n = incidence @ fn
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
@@ -483,9 +497,9 @@ def _relax(sdf: SDF, mesh: trimesh.Trimesh, iters: int) -> trimesh.Trimesh:
     f = np.asarray(mesh.faces)
     n_v = len(v)
     e = np.asarray(mesh.edges_unique)
-    adj = sp.csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n_v, n_v))
+    adj = sp.csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n_v, n_v))
     avg = sp.diags(1.0 / np.asarray(adj.sum(1)).ravel()) @ adj
-    inc = sp.csr_matrix((np.ones(3 * len(f)), (f.ravel(), np.repeat(np.arange(len(f)), 3))), shape=(n_v, len(f)))
+    inc = sp.csr_matrix((np.ones(3 * len(f)), (f.ravel(), np.repeat(np.arange(len(f)), 3))), (n_v, len(f)))
     def unit_face_normals(x: np.ndarray) -> np.ndarray:
         c = np.cross(x[f[:, 1]] - x[f[:, 0]], x[f[:, 2]] - x[f[:, 0]])
         return c / np.maximum(np.linalg.norm(c, axis=1, keepdims=True), 1e-300)
@@ -533,7 +547,8 @@ def _implicit_mesh(
 
     The grid spacing h comes from a coarse area estimate A (marching cubes gives about
     3 A / h^2 faces), capped by h_max so that thin parts (walls, fingers) stay resolved; a
-    uniform mesh that the cap makes larger than ``_MAX_FACES`` is simplified too. The GT anchors (K, 3) are checked on the coarse estimate first, to reject a bad draw
+    uniform mesh that the cap makes larger than ``_MAX_FACES`` is simplified too. The GT
+    anchors (K, 3) are checked on the coarse estimate first, to reject a bad draw
     cheaply, and (with on_surface) projected onto the surface.
 
     Returns (mesh, anchors (K, 3))."""
@@ -541,6 +556,8 @@ def _implicit_mesh(
     _check_anchors(sdf, anchors, area, on_surface)
     n_faces = spec.target_faces * (2 if spec.adaptive else 1)
     h = min(float(np.sqrt(3.0 * area / n_faces)), h_max)
+    if 3.0 * area / h**2 > _MAX_MC_FACES:
+        raise _Reject("thin parts need too fine a grid")
     v, f = _marching_cubes(sdf, lo, hi, h)
     mesh = _clean(v, f)
     if mesh.euler_number != 2 - 2 * genus or not mesh.is_watertight:
@@ -555,7 +572,7 @@ def _implicit_mesh(
 
 
 # --------------------------------------------------------------------------------------------
-# Category builders. Each takes (rng, target face count) and returns (mesh, GT anchor points
+# Category builders. Each takes (rng, _MeshSpec) and returns (mesh, GT anchor points
 # (K, 3), whether the anchors lie on the surface), in a canonical frame; GT mapping, noise,
 # pose and checks are applied by generate_shape.
 # --------------------------------------------------------------------------------------------
@@ -565,9 +582,15 @@ def _build_star(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
     # with t the angle to the axis, plus three low-frequency waves (amp, freq, phase, direction).
     n_main = int(rng.integers(3, 8))
     axes = _separated_directions(rng, n_main, np.deg2rad(45.0))
-    waves = [(rng.uniform(0.0, 0.06), rng.uniform(1.0, 3.0), rng.uniform(0, 2 * np.pi), _random_directions(rng, 1)[0]) for _ in range(3)]
-    widths = rng.uniform(0.2, 0.5, len(axes))
-    bumps = [(axes[k], rng.uniform(0.35, 1.3), widths[k], 4.0 if rng.random() < 0.35 else 2.0) for k in range(len(axes))]
+    n_main = len(axes)
+    waves = [
+        (rng.uniform(0.0, 0.06), rng.uniform(1.0, 3.0), rng.uniform(0, 2 * np.pi), _random_directions(rng, 1)[0])
+        for _ in range(3)
+    ]
+    widths = rng.uniform(0.2, 0.5, n_main)
+    bumps = [
+        (axes[k], rng.uniform(0.35, 1.3), widths[k], 4.0 if rng.random() < 0.35 else 2.0) for k in range(n_main)
+    ]
     # Distractors: short sharp bumps and dents away from the protrusion tips.
     n_small = int(rng.integers(10, 26))
     placed = 0
@@ -581,6 +604,12 @@ def _build_star(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
         bumps.append((d, w * rng.uniform(0.25, 0.6) * (1.0 if rng.random() < 0.6 else -0.7), w, 2.0))
         placed += 1
 
+    b_dir = np.array([b[0] for b in bumps])  # (B, 3)
+    b_h = np.array([b[1] for b in bumps])
+    b_w = np.array([b[2] for b in bumps])
+    b_blunt = np.array([b[3] == 4.0 for b in bumps])
+    b_cut = np.cos(np.minimum(3.5 * b_w, np.pi))
+
     def radius(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """r(u) (N,) at unit directions u (N, 3), and a bound (N,) on its angular gradient."""
         r = np.ones(len(u))
@@ -588,11 +617,15 @@ def _build_star(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
         for amp, freq, phase, d in waves:
             r += amp * np.cos(freq * (u @ d) + phase)
             g += amp * freq
-        for d, h, w, p in bumps:
-            t = np.arccos(np.clip(u @ d, -1.0, 1.0)) / w
-            e = np.exp(-(t**p))
-            r += h * e
-            g += np.abs(h) * e * p * t ** (p - 1.0) / w
+        # Only (point, bump) pairs within 3.5 widths of the bump axis (the rest add < 1e-5 h).
+        rows, cols = np.nonzero(u @ b_dir.T > b_cut)
+        t = np.arccos(np.clip(np.einsum("ij,ij->i", u[rows], b_dir[cols]), -1.0, 1.0)) / b_w[cols]
+        t2 = t * t
+        blunt = b_blunt[cols]
+        e = np.exp(-np.where(blunt, t2 * t2, t2))
+        r += np.bincount(rows, weights=e * b_h[cols], minlength=len(u))
+        slope = e * np.where(blunt, 4.0 * t2 * t, 2.0 * t) * np.abs(b_h[cols]) / b_w[cols]
+        g += np.bincount(rows, weights=slope, minlength=len(u))
         return r, g
 
     def sdf(p: np.ndarray) -> np.ndarray:
@@ -602,12 +635,13 @@ def _build_star(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
 
     tips = axes * radius(axes)[0][:, None]
     ext = float(np.abs(tips).max()) + 0.3
-    mesh, tips = _implicit_mesh(sdf, np.full(3, -ext), np.full(3, ext), spec, genus=0, h_max=0.06, anchors=tips)
+    lo, hi = np.full(3, -ext), np.full(3, ext)
+    mesh, tips = _implicit_mesh(sdf, lo, hi, spec, genus=0, h_max=0.06, anchors=tips)
     return mesh, tips, True
 
 
 def _build_creature(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trimesh, np.ndarray, bool]:
-    """Limbed creature (body along x, up = z). Returns (mesh, gt anchor points (K, 3), genus 0)."""
+    """Limbed creature (body along x, up = z), genus 0. Returns (mesh, GT anchors (K, 3), True)."""
     body = np.array([rng.uniform(0.8, 1.25), rng.uniform(0.33, 0.5), rng.uniform(0.3, 0.45)])
     sdf = _Blend(lambda p: _sd_ellipsoid(p, np.zeros(3), body))
     gt: list[np.ndarray] = []
@@ -655,8 +689,21 @@ def _build_creature(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.
     e2 = np.array([0.0, 1.0, 0.0])
     e3 = np.cross(e1, e2)
     rot = np.stack([e1, e2, e3])  # rows: local axes
-    sdf.add(lambda p: _sd_ellipsoid((p - head_c) @ rot.T, np.zeros(3), head_r), 0.08, head_c, 1.5 * head_r.max())
+    def head(p: np.ndarray) -> np.ndarray:
+        return _sd_ellipsoid((p - head_c) @ rot.T, np.zeros(3), head_r)
+
+    sdf.add(head, 0.08, head_c, 1.5 * head_r.max())
     gt.append(head_c + head_r[0] * snout)
+    h_max = min(r_leg * 0.6, 0.05)
+    # Ears (half of the creatures): two small tapered horns on top of the head.
+    if rng.random() < 0.5:
+        length, r_ear = rng.uniform(0.12, 0.22), rng.uniform(0.04, 0.055)
+        for side in (1.0, -1.0):
+            base = head_c - 0.3 * head_r[0] * snout + side * 0.55 * head_r[1] * e2 + 0.75 * head_r[2] * e3
+            d = _unit(e3 + side * rng.uniform(0.3, 0.8) * e2 - rng.uniform(0.1, 0.5) * snout)
+            sdf.cone(base, base + length * d, r_ear, 0.5 * r_ear, 0.03)
+            gt.append(base + (length + 0.5 * r_ear) * d)
+        h_max = min(h_max, 0.8 * r_ear)
     # Tail.
     if rng.random() < 0.6:
         tb = np.array([-0.92 * body[0], 0.0, 0.2 * body[2]])
@@ -665,6 +712,7 @@ def _build_creature(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.
         rt = rng.uniform(0.035, 0.06)
         sdf.cone(tb, te, rt * 1.6, rt, 0.05)
         gt.append(te + rt * td)
+        h_max = min(h_max, 1.1 * rt)
     # Distractors: knobs and dents on the upper body.
     for _ in range(int(rng.integers(3, 11))):
         d = _unit(rng.normal(size=3) * np.array([1.0, 1.0, 0.6]) + np.array([0, 0, 0.5]))
@@ -677,17 +725,19 @@ def _build_creature(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.
     gt_arr = np.array(gt)
     lo = np.minimum(gt_arr.min(0), -body) - 0.4
     hi = np.maximum(gt_arr.max(0), body) + 0.4
-    h_max = min(r_leg * 0.6, 0.05)
     mesh, gt_arr = _implicit_mesh(sdf, lo, hi, spec, genus=0, h_max=h_max, anchors=gt_arr)
     return mesh, gt_arr, True
+
+
+def _ring(n: int, z: float, phase: float = 0.0) -> np.ndarray:
+    """n points (n, 3) evenly spaced on the unit circle at height z."""
+    a = phase + 2.0 * np.pi * np.arange(n) / n
+    return np.stack([np.cos(a), np.sin(a), np.full(n, z)], axis=1)
 
 
 def _polyhedron_vertices(rng: np.random.Generator) -> np.ndarray:
     """Corners (K, 3), 4 <= K <= 10, of a random convex polyhedron of size about 1."""
     kind = rng.choice(["tetra", "box", "octa", "prism3", "prism5", "pyramid4", "pyramid5", "bipyramid3"])
-    ring = lambda n, z, r=1.0, ph=0.0: np.stack(  # noqa: E731
-        [r * np.cos(ph + 2 * np.pi * np.arange(n) / n), r * np.sin(ph + 2 * np.pi * np.arange(n) / n), np.full(n, z)], 1
-    )
     if kind == "tetra":
         v = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float) / np.sqrt(3)
     elif kind == "box":
@@ -695,21 +745,22 @@ def _polyhedron_vertices(rng: np.random.Generator) -> np.ndarray:
     elif kind == "octa":
         v = np.concatenate([np.eye(3), -np.eye(3)])
     elif kind == "prism3":
-        v = np.concatenate([ring(3, -0.6), ring(3, 0.6)])
+        v = np.concatenate([_ring(3, -0.6), _ring(3, 0.6)])
     elif kind == "prism5":
-        v = np.concatenate([ring(5, -0.55), ring(5, 0.55)])
+        v = np.concatenate([_ring(5, -0.55), _ring(5, 0.55)])
     elif kind == "pyramid4":
-        v = np.concatenate([ring(4, -0.5, ph=np.pi / 4), [[0, 0, 0.9]]])
+        v = np.concatenate([_ring(4, -0.5, phase=np.pi / 4), [[0, 0, 0.9]]])
     elif kind == "pyramid5":
-        v = np.concatenate([ring(5, -0.5), [[0, 0, 0.9]]])
+        v = np.concatenate([_ring(5, -0.5), [[0, 0, 0.9]]])
     else:  # bipyramid3
-        v = np.concatenate([ring(3, 0.0), [[0, 0, 1.0], [0, 0, -1.0]]])
+        v = np.concatenate([_ring(3, 0.0), [[0, 0, 1.0], [0, 0, -1.0]]])
     v = v * rng.uniform(0.7, 1.3, 3) + rng.normal(scale=0.04, size=v.shape)
     return v - v.mean(0)
 
 
 def _build_polyhedron(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trimesh, np.ndarray, bool]:
-    """Rounded polyhedron. Returns (mesh, gt anchor points (K, 3) = corners, genus 0)."""
+    """Rounded polyhedron, genus 0. Returns (mesh, sharp corners (K, 3), False): the corners lie
+    off the rounded surface, their GT vertex is simply the nearest one."""
     corners = _polyhedron_vertices(rng)
     hull = trimesh.convex.convex_hull(corners)
     if len(hull.vertices) != len(corners):
@@ -722,8 +773,13 @@ def _build_polyhedron(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimes
     normals, offsets = normals[first], offsets[first]
     rho = rng.uniform(0.03, 0.07)
 
-    # Distractors on the faces: small dents (or studs), away from corners and edges.
-    feats = []
+    def planes(p: np.ndarray) -> np.ndarray:
+        z = (p @ normals.T - offsets) / rho
+        zmax = z.max(axis=1, keepdims=True)
+        return rho * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(axis=1)))
+
+    # Distractors on the faces: small dents (or studs), away from the corners.
+    sdf = _Blend(planes)
     tri_area = hull.area_faces / hull.area_faces.sum()
     for _ in range(int(rng.integers(3, 10))):
         for _try in range(30):
@@ -735,17 +791,8 @@ def _build_polyhedron(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimes
                 r = rng.uniform(0.04, 0.08)
                 dent = rng.random() < 0.7
                 depth = rng.uniform(0.4, 0.7) * r  # how deep the pit / how high the stud
-                feats.append((pt + n * (r - depth if dent else depth - r), r, dent))
+                sdf.sphere(pt + n * (r - depth if dent else depth - r), r, 0.02, subtract=dent)
                 break
-
-    def sdf(p: np.ndarray) -> np.ndarray:
-        z = (p @ normals.T - offsets) / rho
-        zmax = z.max(axis=1, keepdims=True)
-        f = rho * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(axis=1)))
-        for c, r, dent in feats:
-            s = _sd_sphere(p, c, r)
-            f = _smax(f, -s, 0.02) if dent else _smin(f, s, 0.02)
-        return f
 
     lo, hi = corners.min(0) - 0.2, corners.max(0) + 0.2
     mesh, corners = _implicit_mesh(sdf, lo, hi, spec, genus=0, h_max=0.04, anchors=corners, on_surface=False)
@@ -763,7 +810,11 @@ class _Profile:
         self.base = PchipInterpolator(np.linspace(0.0, height, len(radii)), radii)
         self.slope = self.base.derivative()
         self.rings = [
-            (rng.uniform(0.15, 0.9) * height, rng.uniform(0.025, 0.05) * (1 if rng.random() < 0.7 else -1), rng.uniform(0.015, 0.03))
+            (
+                rng.uniform(0.15, 0.9) * height,
+                rng.uniform(0.025, 0.05) * (1 if rng.random() < 0.7 else -1),
+                rng.uniform(0.015, 0.03),
+            )
             for _ in range(n_rings)
         ]
 
@@ -792,7 +843,7 @@ def _revolved_sdf(rho: np.ndarray, r: np.ndarray, slope: np.ndarray) -> np.ndarr
 
 
 def _build_vase(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trimesh, np.ndarray, bool]:
-    """Vase about the z axis, base at z = 0. Returns (mesh, gt anchor points (K, 3), genus 0)."""
+    """Vase about the z axis, base at z = 0, genus 0. Returns (mesh, GT anchors (K, 3), True)."""
     H = rng.uniform(1.4, 2.4)
     radii = np.concatenate([[rng.uniform(0.3, 0.55)], rng.uniform(0.25, 0.8, 3), [rng.uniform(0.15, 0.5)]])
     r = _Profile(rng, H, radii, int(rng.integers(1, 5)))
@@ -805,10 +856,7 @@ def _build_vase(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
     foot_r = rng.uniform(0.07, 0.11)
     foot_ph = rng.uniform(0, 2 * np.pi)
     r0 = float(r(np.array([0.0]))[0])
-    feet = [
-        np.array([0.8 * r0 * np.cos(foot_ph + 2 * np.pi * i / n_feet), 0.8 * r0 * np.sin(foot_ph + 2 * np.pi * i / n_feet), 0.0])
-        for i in range(n_feet)
-    ]
+    feet = list(0.8 * r0 * _ring(n_feet, 0.0, phase=foot_ph) * np.array([1.0, 1.0, 0.0])) if n_feet else []
     r_top = float(r(np.array([H]))[0])
     if style == "open" and r_top - wall < 0.12:
         raise _Reject("mouth too narrow for an open vase")
@@ -845,7 +893,7 @@ def _build_vase(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
 
 
 def _build_mug(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trimesh, np.ndarray, bool]:
-    """Mug with 1 or 2 handles. Returns (mesh, gt anchor points (K, 3), genus)."""
+    """Mug with 1 or 2 handles (genus 1 or 2). Returns (mesh, GT anchors (K, 3), True)."""
     H = rng.uniform(0.9, 1.5)
     r_mid = rng.uniform(0.35, 0.55)
     taper = rng.uniform(-0.12, 0.12)
@@ -865,7 +913,8 @@ def _build_mug(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trime
     handles = []
     for i in range(n_handles):
         phi = phi0 + np.pi * i
-        handles.append((np.array([np.cos(phi), np.sin(phi), 0.0]), np.array([-np.sin(phi), np.cos(phi), 0.0])))
+        e_r, e_t = np.array([np.cos(phi), np.sin(phi), 0.0]), np.array([-np.sin(phi), np.cos(phi), 0.0])
+        handles.append((e_r, e_t))
 
     def handle_sdf(p: np.ndarray, e_r: np.ndarray, e_t: np.ndarray, mid_wall: np.ndarray) -> np.ndarray:
         x = p @ e_r - r_wall  # radial offset from the wall
@@ -901,20 +950,22 @@ def _build_mug(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trime
     lo = np.array([-rmax, -rmax, 0.0]) - 0.1
     hi = np.array([rmax, rmax, H]) + 0.1
     gt_arr = np.array(gt)
-    mesh, gt_arr = _implicit_mesh(sdf, lo, hi, spec, genus=n_handles, h_max=min(wall / 2.2, rt / 1.4), anchors=gt_arr)
+    h_max = min(wall / 2.2, rt / 1.4)
+    mesh, gt_arr = _implicit_mesh(sdf, lo, hi, spec, genus=n_handles, h_max=h_max, anchors=gt_arr)
     return mesh, gt_arr, True
 
 
 def _build_hand(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trimesh, np.ndarray, bool]:
     """Hand: palm in the x-y plane (fingers along +y, back of hand +z).
 
-    Returns (mesh, gt anchor points (K, 3), genus 0)."""
+    Genus 0. Returns (mesh, GT anchors (K, 3), True)."""
     half = np.array([rng.uniform(0.38, 0.48), rng.uniform(0.42, 0.52), rng.uniform(0.1, 0.13)])
     sdf = _Blend(lambda p: _sd_round_box(p, half, 0.08))
     gt: list[np.ndarray] = []
     n_fingers = 4 if rng.random() < 0.8 else 3
     r_f = rng.uniform(0.07, 0.09)
     xs = np.linspace(-1, 1, n_fingers) * (half[0] - r_f * 1.1)
+    r_f = min(r_f, 0.36 * (xs[1] - xs[0]))  # keep a gap of at least 0.28 x spacing between fingers
     spread = rng.uniform(0.05, 0.25)
     up = np.array([0.0, 0.0, 1.0])
     joints_all = []
@@ -947,7 +998,7 @@ def _build_hand(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
     gt.append(pts[-1] + rads[-1] * last)
     # Forearm stub.
     fl = rng.uniform(0.35, 0.8)
-    fr = rng.uniform(0.2, 0.26)
+    fr = rng.uniform(0.17, 0.23)
     a, b = np.array([0.0, -half[1] + 0.1, 0.0]), np.array([0.0, -half[1] - fl, 0.0])
     sdf.cone(a, b, fr, fr * 0.9, 0.12)
     gt.append(b + np.array([0.0, -fr * 0.9, 0.0]))
@@ -962,9 +1013,10 @@ def _build_hand(rng: np.random.Generator, spec: _MeshSpec) -> tuple[trimesh.Trim
             sdf.sphere(pts[1] + 0.75 * rads[1] * dorsal, rng.uniform(0.35, 0.5) * rads[1], 0.015)
     if rng.random() < 0.4:
         yb, rb, tb = b[1] + rng.uniform(0.25, 0.6) * fl, fr * 0.93, rng.uniform(0.025, 0.04)
-        sdf.add(
-            lambda p: np.hypot(np.hypot(p[:, 0], p[:, 2]) - rb, p[:, 1] - yb) - tb, 0.01, np.array([0.0, yb, 0.0]), rb + tb
-        )
+        def bracelet(p: np.ndarray) -> np.ndarray:
+            return np.hypot(np.hypot(p[:, 0], p[:, 2]) - rb, p[:, 1] - yb) - tb
+
+        sdf.add(bracelet, 0.01, np.array([0.0, yb, 0.0]), rb + tb)
 
     gt_arr = np.array(gt)
     lo = np.minimum(gt_arr.min(0), -half) - 0.3
@@ -1043,7 +1095,8 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400) -> Synthet
     build, (f_lo, f_hi), adaptive_share = _BUILDERS[category]
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
     for _attempt in range(50):
-        spec = _MeshSpec(int(np.exp(rng.uniform(np.log(f_lo), np.log(f_hi)))), bool(rng.random() < adaptive_share))
+        n_faces = int(np.exp(rng.uniform(np.log(f_lo), np.log(f_hi))))
+        spec = _MeshSpec(n_faces, bool(rng.random() < adaptive_share))
         try:
             mesh, anchors, on_surface = build(rng, spec)
             gt_idx = _gt_indices(mesh, np.asarray(anchors, dtype=np.float64), on_surface)

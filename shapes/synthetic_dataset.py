@@ -8,7 +8,7 @@ import numpy as np
 from geometry.mesh import Mesh
 from shapes.sample import Sample
 
-GENERATOR_VERSION = 1  # bump when shapes/synthetic.py changes its output
+GENERATOR_VERSION = 2  # bump when shapes/synthetic.py changes its output
 
 
 def load_synthetic(*, n_shapes: int = 400, seed: int = 0, cache=None, progress: Callable | None = None
