@@ -1,9 +1,15 @@
 """Mesh decimation and the transfer of per-vertex fields back to the full mesh.
 
-`decimate` simplifies with fast-simplification (Sp4cerat's Fast-Quadric-Mesh-Simplification,
-a quadric error metric edge collapser in the manner of Garland and Heckbert's QSlim, which
-Song et al. 2014 use). The result is cleaned like a loaded file (`geometry.io.clean_arrays`:
-merged duplicates, dropped degenerate faces and unreferenced vertices).
+`decimate` simplifies with libigl's QSlim (Garland and Heckbert's quadric error metric, which
+Song et al. 2014 use), falling back to fast-simplification (Sp4cerat's
+Fast-Quadric-Mesh-Simplification) on meshes QSlim cannot take (see `simplify`). The result is
+cleaned like a loaded file (`geometry.io.clean_arrays`: merged duplicates, dropped degenerate
+faces and unreferenced vertices).
+
+Decimation runs in the mesh's principal frame (`principal_frame`: centred, rotated onto the
+principal axes, divided by the principal box diagonal) and the result is mapped back, so that
+a rigid motion or a uniform scaling of the input moves the output along with it: the
+simplifier's stopping thresholds are absolute, and would otherwise depend on the units.
 
 Transfers from a simplified mesh (V_s vertices) to N query points (usually the original
 vertices):
@@ -22,57 +28,142 @@ from scipy.spatial import cKDTree
 from geometry.mesh import Mesh
 
 
+def principal_frame(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid and principal axes of a point set, with deterministic signs.
+
+    Axes are the covariance eigenvectors by decreasing variance; each is signed so that the
+    third moment of the coordinates along it is >= 0, and the last is flipped if needed to
+    make a right-handed frame. Rotating or scaling the points rotates the frame along with
+    them, except where the signs are ambiguous (a zero third moment).
+
+    Args:
+        vertices: (N, 3) float.
+    Returns:
+        centre (3,), axes (3, 3) with the axes as columns (local = (x - centre) @ axes).
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    centre = vertices.mean(axis=0)
+    offsets = vertices - centre
+    _, axes = np.linalg.eigh(offsets.T @ offsets / max(len(vertices), 1))
+    axes = axes[:, ::-1].copy()
+    skew = np.sum((offsets @ axes) ** 3, axis=0)
+    axes *= np.where(skew < 0, -1.0, 1.0)
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1.0
+    return centre, axes
+
+
+def principal_box_diagonal(vertices: np.ndarray) -> float:
+    """Diagonal of the bounding box in the principal frame: a rotation-invariant size.
+
+    The paper-style axis-aligned bounding-box diagonal changes when the mesh rotates; this
+    box, aligned with the principal axes, does not (and equals it for a mesh already in its
+    principal pose). (N, 3) -> float.
+    """
+    centre, axes = principal_frame(vertices)
+    local = (np.asarray(vertices, dtype=np.float64) - centre) @ axes
+    return float(np.linalg.norm(local.max(axis=0) - local.min(axis=0)))
+
+
 def _target_faces(mesh: Mesh, target_vertices: int) -> int:
     """Face count to ask the face-driven simplifier for, keeping the mesh's F/V ratio."""
     return max(4, int(round(target_vertices * mesh.n_faces / mesh.n_vertices)))
 
 
+BACKENDS = ("qslim", "fast_simplification")
 AGGRESSIVENESS_LADDER = (2.0, 3.0, 5.0, 7.0)
 TARGET_SLACK = 1.1  # a result with at most 1.1 * target vertices counts as reaching the target
 
 
-def _simplify_once(mesh: Mesh, target_vertices: int, aggressiveness: float, preserve_border: bool) -> Mesh:
-    import fast_simplification
-
+def _in_principal_frame(mesh: Mesh, simplifier) -> Mesh:
+    """Run simplifier(local vertices (V, 3), faces (F, 3)) -> (points, faces) in the
+    principal frame of `mesh` (unit principal diagonal), map back and clean the result."""
     from geometry.io import clean_arrays
 
-    points, faces = fast_simplification.simplify(
-        np.array(mesh.vertices, dtype=np.float64, order="C"),
-        np.array(mesh.faces, dtype=np.int64, order="C"),
-        target_count=min(_target_faces(mesh, target_vertices), mesh.n_faces),
-        agg=aggressiveness, preserve_border=preserve_border)
+    centre, axes = principal_frame(mesh.vertices)
+    size = principal_box_diagonal(mesh.vertices) or 1.0
+    points, faces = simplifier((mesh.vertices - centre) @ axes / size, mesh.faces)
+    points = np.asarray(points, dtype=np.float64) * size @ axes.T + centre
     vertices, faces, _, _ = clean_arrays(points, np.asarray(faces, np.int64),
                                          source=f"{mesh.name or 'mesh'} (decimated)")
     return Mesh(vertices, faces, name=f"{mesh.name}-dec{len(vertices)}")
 
 
-def simplify(mesh: Mesh, target_vertices: int, *, aggressiveness: float | None = None,
+def _qslim(mesh: Mesh, target_vertices: int) -> Mesh:
+    """libigl's QSlim (Garland and Heckbert 1997: quadric cost, optimal placement)."""
+    import igl
+
+    def run(local, faces):
+        out = igl.qslim(np.asfortranarray(local, dtype=np.float64), np.asfortranarray(faces, dtype=np.int32),
+                        min(_target_faces(mesh, target_vertices), mesh.n_faces))
+        return out[0], out[1]
+
+    return _in_principal_frame(mesh, run)
+
+
+def _fast_simplification(mesh: Mesh, target_vertices: int, aggressiveness: float, preserve_border: bool) -> Mesh:
+    """fast-simplification (Fast-Quadric-Mesh-Simplification: quadric cost, threshold schedule)."""
+    import fast_simplification
+
+    def run(local, faces):
+        return fast_simplification.simplify(
+            np.ascontiguousarray(local, dtype=np.float64), np.array(faces, dtype=np.int64, order="C"),
+            target_count=min(_target_faces(mesh, target_vertices), mesh.n_faces),
+            agg=aggressiveness, preserve_border=preserve_border)
+
+    return _in_principal_frame(mesh, run)
+
+
+def is_edge_manifold(faces: np.ndarray) -> bool:
+    """Every edge in one or two faces, oppositely oriented (libigl). (F, 3) -> bool."""
+    import igl
+
+    return bool(igl.is_edge_manifold(np.ascontiguousarray(faces, dtype=np.int64))[0])
+
+
+def simplify(mesh: Mesh, target_vertices: int, *, backend: str = "qslim", aggressiveness: float | None = None,
              preserve_border: bool = False) -> Mesh:
     """Quadric-error simplification to about `target_vertices` vertices.
 
     A mesh with at most `target_vertices` vertices is returned unchanged (the same object).
-    The simplifier counts faces: it is asked for round(target_vertices * F / V) faces, so
+    Both simplifiers count faces: they are asked for round(target_vertices * F / V) faces, so
     the vertex count lands near the target (within a few percent on closed meshes).
+
+    Backends:
+    - "qslim" (default): libigl's QSlim, the simplifier Song et al. 2014 use; its triangles are
+      well shaped (shortest edge 0.13 - 0.21 of the mean on the real test meshes). It needs an
+      edge-manifold mesh: otherwise, or when it fails or stops above TARGET_SLACK * target,
+      fast-simplification is used instead.
+    - "fast_simplification": faster on big meshes but leaves sliver edges (down to 0.004 of the
+      mean at its default agg = 7). With `aggressiveness=None` it tries AGGRESSIVENESS_LADDER
+      in order and keeps the first result with at most TARGET_SLACK * target vertices (low agg
+      leaves fewer slivers but can stop short of the target).
 
     Args:
         mesh: (V, 3) vertices, (F, 3) faces.
         target_vertices: wanted vertex count V_s.
-        aggressiveness: fast-simplification's `agg` (0-10; higher: faster, more slivers, but
-            sure to reach the target). None (default): try AGGRESSIVENESS_LADDER in order and
-            keep the first result with at most TARGET_SLACK * target vertices (on real meshes
-            agg = 2 avoids the near-zero edges that agg = 7, the library default, leaves,
-            but it can stop short of the target on fine meshes).
-        preserve_border: forbid collapsing edges that touch an open boundary.
+        backend: one of BACKENDS.
+        aggressiveness: fast-simplification's `agg` (0-10), None for the ladder.
+        preserve_border: fast-simplification only: never collapse an edge touching a boundary.
     Returns:
         the simplified `Mesh` named "<name>-dec<V_s>".
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if target_vertices < 4:
         raise ValueError(f"target_vertices must be at least 4, got {target_vertices}")
     if mesh.n_vertices <= target_vertices:
         return mesh
+    if backend == "qslim" and not preserve_border and is_edge_manifold(mesh.faces):
+        try:
+            result = _qslim(mesh, target_vertices)
+        except Exception:  # noqa: BLE001 - any failure of the C++ simplifier: fall back
+            result = None
+        if result is not None and 4 <= result.n_vertices <= TARGET_SLACK * target_vertices:
+            return result
     ladder = AGGRESSIVENESS_LADDER if aggressiveness is None else (float(aggressiveness),)
     for level in ladder:
-        result = _simplify_once(mesh, target_vertices, level, preserve_border)
+        result = _fast_simplification(mesh, target_vertices, level, preserve_border)
         if result.n_vertices <= TARGET_SLACK * target_vertices:
             break
     return result
@@ -123,7 +214,7 @@ def decimate(mesh: Mesh, target_vertices: int, **options) -> tuple[Mesh, np.ndar
     Args:
         mesh: the full mesh (V vertices).
         target_vertices: wanted vertex count (see `simplify`; no-op if V <= target).
-        **options: passed to `simplify` (aggressiveness, preserve_border).
+        **options: passed to `simplify` (backend, aggressiveness, preserve_border).
     Returns:
         (simplified Mesh with V_s vertices, (V,) int64 `nearest_vertex_map` of the original
         vertices); a per-vertex field f_s (V_s,) on the simplified mesh becomes f_s[map] (V,).

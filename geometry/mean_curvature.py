@@ -60,7 +60,9 @@ def mean_curvature_normal(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray
     vertices = np.ascontiguousarray(vertices, np.float64)
     faces = np.ascontiguousarray(faces, np.int64)
     laplacian = igl.cotmatrix(vertices, faces)
-    mass = igl.massmatrix(vertices, faces, igl.MASSMATRIX_TYPE_VORONOI).diagonal()
+    mass = np.zeros(len(vertices))
+    voronoi = igl.massmatrix(vertices, faces, igl.MASSMATRIX_TYPE_VORONOI).diagonal()
+    mass[:len(voronoi)] = voronoi  # libigl sizes it by the largest index used
     mean_mass = float(np.mean(mass[mass > 0])) if np.any(mass > 0) else 1.0
     mass = np.maximum(mass, 1e-12 * mean_mass)
     normal = np.asarray(laplacian @ vertices) / mass[:, None]

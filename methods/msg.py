@@ -6,8 +6,8 @@ the paper):
     G(v, s) = sum_{x in N(v, 2s)} C(x) exp(-|x - v|^2 / (2 s^2)) / sum_{x in N(v, 2s)} exp(...)
                                                                                (paper eq. 1)
     N(v, r) = {x vertex : |x - v| <= r}        (Euclidean ball, v itself included)
-    S_i(v) = |G(v, s_i) - G(v, 2 s_i)|,  s_i in {2, 3, 4, 5, 6} * eps,
-    eps = 0.003 * bounding-box diagonal                                        (paper eq. 2)
+    S_i(v) = |G(v, s_i) - G(v, 2 s_i)|                                         (paper eq. 2)
+    s_i in {2, 3, 4, 5, 6} * eps,  eps = 0.003 * bounding-box diagonal
 
 Non-linear suppression (paper section 3, after Itti et al. 1998): each S_i is normalised to
 [0, 1], then multiplied by (M_i - m_i)^2 with M_i its maximum (1 after normalisation) and m_i
@@ -15,22 +15,30 @@ the mean of its local maxima other than the global maximum. The final map is sum
 suppressed S_i.
 
 What the paper leaves open, and what this module does [suite choices, all parameters]:
+- the bounding box: aligned with the principal axes (`diagonal="principal"`,
+  `geometry.decimation.principal_box_diagonal`), so that eps, and the map, do not change
+  when the mesh is rotated; `diagonal="axis_aligned"` is the literal axis-aligned box;
 - normalisation to the fixed range: min-max, (S - min S) / (max S - min S); a constant
   level becomes 0;
 - local maximum: a vertex whose value is >= every one-ring (edge) neighbour's and > at least
-  one of them (so the inside of a flat plateau does not count); the global maximum excluded
-  is the single vertex `argmax` picks; with no local maximum left, m = 0;
+  one of them (so the inside of a flat plateau does not count), both up to a tie tolerance of
+  1e-9 on the normalised level (`tie_tolerance`); the global maximum excluded is the single
+  vertex `argmax` picks; with no local maximum left, m = 0;
 - the ball is Euclidean, over vertices (not area-weighted), so it can reach across thin
   parts and between components, as in the paper;
 - C is the signed mean curvature (`absolute_curvature=False`); the boundary treatment of C is
   `geometry.mean_curvature`'s (boundary vertices take the mean of interior neighbours).
 
 Computation of G: one KD-tree `query_pairs` at the largest radius (2 * 2 * 6 eps = 0.072 *
-diagonal) gives every unordered pair within it once; the pairs are bucketed by the smallest
-radius that contains them and ordered by bucket, so the pairs inside the ball of any smaller
-radius are a prefix of the arrays. Each of the 8 distinct scales then costs one exp and four
-`bincount`s over its prefix (no dense V x V matrix). Memory: about 40 bytes per pair
-(rocker-arm, 10k vertices: 1.2M pairs; a 41k-vertex icosphere: 13M pairs).
+diagonal) lists every unordered vertex pair within it once, as a (P, 2) int64 array (16 bytes
+a pair; the only array that grows with P). The pairs are then processed in chunks of 2^20:
+within a chunk they are bucketed by the smallest cut-off radius that contains them and
+ordered by bucket, so the pairs inside the ball of any scale are a prefix; each of the 8
+distinct scales costs one exp and four `bincount`s over its prefix, in both directions of
+each pair. So one neighbour search serves all scales, the work per scale is proportional to
+its ball, and no V x V matrix, dense or sparse, is built. Measured on 2 shared cores, whole
+method: rocker-arm (10k vertices, 1.2M pairs) 0.25 s; a 25k-vertex mesh (7.9M pairs) 1.1 s
+(2 s under heavy load); a 41k icosphere (13M pairs) 1.7 s.
 """
 from __future__ import annotations
 
@@ -38,10 +46,23 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
+from geometry.decimation import principal_box_diagonal
 from geometry.mean_curvature import mean_curvature
 from geometry.mesh import Mesh
 from geometry.smoothing import vertex_adjacency
 from methods.base import ClassicalMethod
+
+
+DIAGONALS = ("principal", "axis_aligned")
+
+
+def mesh_diagonal(mesh: Mesh, kind: str = "principal") -> float:
+    """Bounding-box diagonal: "principal" (rotation-invariant) or "axis_aligned" (literal)."""
+    if kind == "principal":
+        return principal_box_diagonal(mesh.vertices)
+    if kind == "axis_aligned":
+        return mesh.bbox_diagonal
+    raise ValueError(f"diagonal must be one of {DIAGONALS}, got {kind!r}")
 
 
 def neighbour_pairs(points: np.ndarray, radius: float) -> np.ndarray:
@@ -83,7 +104,7 @@ def _accumulate_chunk(columns: list[np.ndarray], values: np.ndarray, pairs: np.n
     # Bucket k: inside radius k, outside radius k - 1 (pairs beyond the last radius, possible
     # by rounding, get bucket S and are never used). Ordered by bucket, the pairs within
     # radius k are the prefix [:ends[k]].
-    bucket = np.zeros(len(d2), dtype=np.int8)
+    bucket = np.zeros(len(d2), dtype=np.int8 if len(radii_squared) < 127 else np.int32)
     for radius_squared in radii_squared:
         bucket += d2 > radius_squared
     order = np.argsort(bucket, kind="stable")
@@ -145,12 +166,17 @@ def minmax_normalise(values: np.ndarray, *, atol: float = 0.0) -> np.ndarray:
     return (values - low) / (high - low)
 
 
-def local_maxima(values: np.ndarray, adjacency: sp.csr_matrix) -> np.ndarray:
+def local_maxima(values: np.ndarray, adjacency: sp.csr_matrix, *, tolerance: float = 0.0) -> np.ndarray:
     """(V,) bool: value >= every one-ring neighbour's and > at least one (module docstring).
+
+    Comparisons are made with a tolerance, value >= max(neighbours) - tolerance and
+    value > min(neighbours) + tolerance, so that values equal up to rounding count as ties
+    (and a rigid motion, which changes the rounding, does not change the set).
 
     Args:
         values: (V,) float64.
         adjacency: (V, V) CSR 0/1 one-ring adjacency without the diagonal.
+        tolerance: absolute tie tolerance.
     """
     adjacency = sp.csr_matrix(adjacency)
     counts = np.diff(adjacency.indptr)
@@ -161,21 +187,23 @@ def local_maxima(values: np.ndarray, adjacency: sp.csr_matrix) -> np.ndarray:
     lowest = np.full(len(values), np.inf)
     highest[has] = np.maximum.reduceat(neighbour_values, starts)
     lowest[has] = np.minimum.reduceat(neighbour_values, starts)
-    return has & (values >= highest) & (values > lowest)
+    return has & (values >= highest - tolerance) & (values > lowest + tolerance)
 
 
-def suppress(level: np.ndarray, adjacency: sp.csr_matrix, *, atol: float = 0.0) -> np.ndarray:
+def suppress(level: np.ndarray, adjacency: sp.csr_matrix, *, atol: float = 0.0,
+             tie_tolerance: float = 1e-9) -> np.ndarray:
     """The paper's non-linear suppression of one level (module docstring).
 
     Args:
         level: (V,) saliency S_i.
         adjacency: (V, V) CSR one-ring adjacency.
         atol: a level whose range is <= atol counts as constant (becomes 0).
+        tie_tolerance: `local_maxima` tolerance on the normalised level.
     Returns:
         (V,) normalised S_i times (M - m)^2.
     """
     normalised = minmax_normalise(level, atol=atol)
-    maxima = local_maxima(normalised, adjacency)
+    maxima = local_maxima(normalised, adjacency, tolerance=tie_tolerance)
     maxima[int(np.argmax(normalised))] = False
     global_max = float(normalised.max())
     mean_local_max = float(normalised[maxima].mean()) if maxima.any() else 0.0
@@ -194,9 +222,11 @@ class MeshSaliency(ClassicalMethod):
             normalised levels, for ablation).
         absolute_curvature: use |C| instead of the signed mean curvature.
         curvature_boundary: boundary mode of `geometry.mean_curvature.mean_curvature`.
+        diagonal: "principal" (rotation-invariant box) or "axis_aligned" (the literal box).
         flat_tolerance: a level whose range is <= flat_tolerance / diagonal counts as
             constant and contributes 0 (a planar mesh has C = 0 up to rounding, and min-max
             normalising rounding noise would invent saliency).
+        tie_tolerance: see `local_maxima` (on levels normalised to [0, 1]).
     """
 
     name = "msg"
@@ -204,7 +234,10 @@ class MeshSaliency(ClassicalMethod):
     def __init__(self, scale_factors=(2.0, 3.0, 4.0, 5.0, 6.0), eps_fraction: float = 0.003,
                  surround_factor: float = 2.0, cutoff: float = 2.0, suppression: bool = True,
                  absolute_curvature: bool = False, curvature_boundary: str = "interior_mean",
-                 flat_tolerance: float = 1e-9) -> None:
+                 diagonal: str = "principal", flat_tolerance: float = 1e-9,
+                 tie_tolerance: float = 1e-9) -> None:
+        if diagonal not in DIAGONALS:
+            raise ValueError(f"diagonal must be one of {DIAGONALS}, got {diagonal!r}")
         self.scale_factors = tuple(float(s) for s in scale_factors)
         self.eps_fraction = float(eps_fraction)
         self.surround_factor = float(surround_factor)
@@ -212,13 +245,20 @@ class MeshSaliency(ClassicalMethod):
         self.suppression = bool(suppression)
         self.absolute_curvature = bool(absolute_curvature)
         self.curvature_boundary = curvature_boundary
+        self.diagonal = diagonal
         self.flat_tolerance = float(flat_tolerance)
+        self.tie_tolerance = float(tie_tolerance)
 
     def config(self) -> dict:
         return {"scale_factors": list(self.scale_factors), "eps_fraction": self.eps_fraction,
                 "surround_factor": self.surround_factor, "cutoff": self.cutoff,
                 "suppression": self.suppression, "absolute_curvature": self.absolute_curvature,
-                "curvature_boundary": self.curvature_boundary, "flat_tolerance": self.flat_tolerance}
+                "curvature_boundary": self.curvature_boundary, "diagonal": self.diagonal,
+                "flat_tolerance": self.flat_tolerance, "tie_tolerance": self.tie_tolerance}
+
+    def size(self, mesh: Mesh) -> float:
+        """The bounding-box diagonal that eps is a fraction of."""
+        return mesh_diagonal(mesh, self.diagonal)
 
     def curvature(self, mesh: Mesh) -> np.ndarray:
         """(V,) the field C that is averaged."""
@@ -227,7 +267,7 @@ class MeshSaliency(ClassicalMethod):
 
     def levels(self, mesh: Mesh) -> np.ndarray:
         """(L, V) the level saliencies S_i = |G(s_i) - G(surround_factor * s_i)| before suppression."""
-        eps = self.eps_fraction * mesh.bbox_diagonal
+        eps = self.eps_fraction * self.size(mesh)
         centre = np.asarray(self.scale_factors) * eps
         averages = gaussian_weighted_averages(mesh.vertices, self.curvature(mesh),
                                               np.concatenate([centre, self.surround_factor * centre]),
@@ -236,9 +276,10 @@ class MeshSaliency(ClassicalMethod):
 
     def predict(self, mesh: Mesh) -> np.ndarray:
         adjacency = vertex_adjacency(mesh)
-        atol = self.flat_tolerance / mesh.bbox_diagonal
+        atol = self.flat_tolerance / self.size(mesh)
         total = np.zeros(mesh.n_vertices, dtype=np.float64)
         for level in self.levels(mesh):
-            total += (suppress(level, adjacency, atol=atol) if self.suppression
+            total += (suppress(level, adjacency, atol=atol, tie_tolerance=self.tie_tolerance)
+                      if self.suppression
                       else minmax_normalise(level, atol=atol))
         return np.where(np.isfinite(total), total, 0.0)

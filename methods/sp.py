@@ -1,6 +1,6 @@
 """SP: Song, Liu, Martin, Rosin, "Mesh Saliency via Spectral Processing", ACM TOG 33(1), 2014.
 
-Single-scale saliency (paper section 3), on a mesh simplified to about 3,000 vertices:
+Single-scale saliency, on a mesh simplified to about 3,000 vertices:
 
     W_ij = 1 / |v_i - v_j|^2 for each edge (i, j), 0 otherwise;  L = D - W, D = diag(W 1)
     L = B Lambda B^T                                   (full eigen-decomposition, ascending)
@@ -11,7 +11,7 @@ Single-scale saliency (paper section 3), on a mesh simplified to about 3,000 ver
 
 and s is carried back to every vertex of the full mesh.
 
-Multi-scale saliency (paper section 3.3, as we read it; `scales=(1, 2, 3, 4, 5)`): the
+Multi-scale saliency (the paper's multi-scale extension as we read it; `scales=(1, 2, 3, 4, 5)`): the
 mesh geometry is Gaussian-filtered at t = scale * eps^2, eps = 0.002 * diagonal, giving M_t,
 and at k(v) * t with the per-vertex factor of eq. 17, k(v) = c / (mean length of v's edges) + 1
 (c: mean edge length of the mesh), giving M_kt; the saliency of a scale is |s(M_kt) - s(M_t)|
@@ -20,7 +20,9 @@ and the map is the sum over scales.
 What the paper leaves open, and what this module does [suite choices, all parameters]:
 - scale: positions are divided by the bounding-box diagonal before W is built, so that W, the
   spectrum and lambda_0 := 1 do not depend on the mesh's units (without it, log|lambda| shifts
-  by -2 log s under a scaling by s except at f = 0, and the map would change);
+  by -2 log s under a scaling by s except at f = 0, and the map would change); the box is
+  aligned with the principal axes (`diagonal="principal"`), so that a rotation changes
+  nothing either; `diagonal="axis_aligned"` is the literal box (eps uses the same box);
 - zero eigenvalues: a mesh with c components has c zero eigenvalues; every eigenvalue with
   |lambda| <= zero_tolerance * max |lambda| is set to 1 (the paper's lambda_0 := 1, for each
   component);
@@ -34,19 +36,34 @@ What the paper leaves open, and what this module does [suite choices, all parame
   `average_degenerate=True` exp(R) is averaged over each group of equal eigenvalues (relative
   gap <= degenerate_tolerance), which makes S a function of L alone; on real meshes no group
   has more than one member and nothing changes;
-- simplification: `geometry.decimation.simplify` (quadric error metric, as QSlim in the paper)
-  to `target_vertices`, skipped when the mesh is no larger; the map back is barycentric on the
-  closest point of the simplified surface (`transfer="barycentric"`) or the nearest
-  simplified vertex (`transfer="nearest"`);
+- simplification: `geometry.decimation.simplify` to `target_vertices` with libigl's QSlim, the
+  paper's simplifier (`simplifier="qslim"`; fast-simplification where QSlim cannot run, e.g.
+  non-manifold meshes), in the mesh's principal frame; skipped when the mesh is no larger;
+  the map back is barycentric on the closest point of the simplified surface
+  (`transfer="barycentric"`) or the nearest simplified vertex (`transfer="nearest"`);
 - multi-scale filter: Gaussian weights exp(-|x - v|^2 / (2 t)) over the vertices x of the
   full mesh within radius 2.5 sqrt(t) of the simplified vertex v (v moves to the weighted
   mean; v itself is not a sample unless it is a vertex of the full mesh). Filtering with the
   full mesh's vertices matters: at these t the radius (0.005 - 0.011 * diagonal) is below the
   simplified mesh's edge length, so filtering the simplified mesh with its own vertices would
   change nothing. k and c come from the simplified mesh. No final smoothing of the sum.
+  Even so the filter moves vertices little (2 to 8 full-mesh vertices per ball on the 10k
+  rocker-arm): the variant follows the paper as read, and `eps_fraction` is exposed.
 
-Cost: one dense symmetric eigen-decomposition of n x n (scipy.linalg.eigh): about 4 s at
-n = 3,000 on this machine's 2 shared cores; the multi-scale variant needs 2 per scale.
+Behaviour worth knowing: the constant eigenvector (lambda_0 := 1 gives R(0) = 2.5 - 3.0 on
+real meshes, against R < 1 and a median of 5e-4 elsewhere) contributes exp(R(0)) / n * W_ij
+to every edge, so s is close to a multiple of the weighted degree D_ii = sum_j W_ij (rank
+correlation 0.98 - 0.99 on homer, spot, cow, rocker-arm, fandisk): SP marks where the
+simplified mesh has short edges, i.e. where the quadric simplifier kept detail. That is the
+method as published; it is why sliver edges from the simplifier must be avoided (QSlim leaves
+none on the real test meshes: shortest edge 0.13 - 0.21 of the mean; fast-simplification's
+default leaves edges of 0.004 of the mean, which then dominate the map), and why on an
+undecimated, near-uniform mesh SP finds little.
+
+Cost: one dense symmetric eigen-decomposition of n x n (scipy.linalg.eigh, LAPACK syevd) per
+map: at n = 3,000, 4 s on this machine's 2 cores when they are free, 6 - 9 s with one BLAS
+thread and 15 - 19 s with two when other jobs share the cores; decimation 0.2 - 0.3 s. The
+multi-scale variant needs 2 decompositions per scale.
 """
 from __future__ import annotations
 
@@ -54,9 +71,11 @@ import numpy as np
 import scipy.linalg
 from scipy.spatial import cKDTree
 
-from geometry.decimation import barycentric_transfer, nearest_vertex_map, simplify
+from geometry.decimation import (BACKENDS, barycentric_transfer, nearest_vertex_map, principal_box_diagonal,
+                                 simplify)
 from geometry.mesh import Mesh
 from methods.base import ClassicalMethod
+from methods.msg import DIAGONALS, mesh_diagonal
 
 TRANSFERS = ("barycentric", "nearest")
 
@@ -67,15 +86,27 @@ def unique_edges(faces: np.ndarray) -> np.ndarray:
     return np.unique(edges, axis=0)
 
 
-def scale_normalised(vertices: np.ndarray) -> np.ndarray:
-    """(V, 3) positions centred on the bounding-box centre and divided by its diagonal."""
-    low, high = vertices.min(axis=0), vertices.max(axis=0)
-    diagonal = float(np.linalg.norm(high - low)) or 1.0
-    return (vertices - 0.5 * (low + high)) / diagonal
+def scale_normalised(vertices: np.ndarray, diagonal: str = "principal") -> np.ndarray:
+    """(V, 3) positions minus their centroid, divided by the bounding-box diagonal.
+
+    Args:
+        vertices: (V, 3).
+        diagonal: "principal" (`principal_box_diagonal`) or "axis_aligned".
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    if diagonal == "principal":
+        size = principal_box_diagonal(vertices)
+    elif diagonal == "axis_aligned":
+        size = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    else:
+        raise ValueError(f"diagonal must be one of {DIAGONALS}, got {diagonal!r}")
+    return (vertices - vertices.mean(axis=0)) / (size or 1.0)
 
 
 def edge_weights(vertices: np.ndarray, edges: np.ndarray, *, floor: float = 1e-12) -> np.ndarray:
-    """(E,) W_ij = 1 / max(|v_i - v_j|^2, floor) (paper section 3)."""
+    """(E,) W_ij = 1 / max(|v_i - v_j|^2, floor): the paper's weights, floored against
+    coincident vertices (floor in the units of `vertices`, i.e. of the diagonal after
+    `scale_normalised`)."""
     d2 = np.sum((vertices[edges[:, 0]] - vertices[edges[:, 1]]) ** 2, axis=1)
     return 1.0 / np.maximum(d2, floor)
 
@@ -115,7 +146,7 @@ def moving_average(values: np.ndarray, taps: int = 9) -> np.ndarray:
 
 
 def spectral_irregularity(log_values: np.ndarray, taps: int = 9) -> np.ndarray:
-    """(n,) R(f) = |Lg(f) - A(f)| (paper section 3)."""
+    """(n,) R(f) = |Lg(f) - A(f)| (spectral irregularity)."""
     return np.abs(log_values - moving_average(log_values, taps))
 
 
@@ -132,7 +163,7 @@ def degenerate_group_mean(values: np.ndarray, eigenvalues: np.ndarray, tolerance
 def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
                       zero_tolerance: float = 1e-9, average_degenerate: bool = True,
                       degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
-                      chunk_edges: int = 1024) -> np.ndarray:
+                      diagonal: str = "principal", chunk_edges: int = 1024) -> np.ndarray:
     """Single-scale spectral saliency s (module docstring) of the mesh as given (no decimation).
 
     Args:
@@ -142,28 +173,47 @@ def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
         zero_tolerance: see `log_spectrum`.
         average_degenerate, degenerate_tolerance: see the module docstring.
         normalise_scale: divide positions by the bounding-box diagonal first.
+        diagonal: which box, see `scale_normalised`.
         chunk_edges: edges per block when reading the edge entries of B diag(exp R) B^T.
     Returns:
         (n,) float64, >= 0.
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     if normalise_scale:
-        vertices = scale_normalised(vertices)
+        vertices = scale_normalised(vertices, diagonal)
     n = len(vertices)
     edges = unique_edges(np.asarray(faces, dtype=np.int64))
     weights = edge_weights(vertices, edges)
-    eigenvalues, basis = scipy.linalg.eigh(dense_laplacian(n, edges, weights), check_finite=False,
-                                              driver="evd")
+    eigenvalues, basis = scipy.linalg.eigh(dense_laplacian(n, edges, weights), check_finite=False, driver="evd")
+    gain = spectral_gain(eigenvalues, taps=taps, zero_tolerance=zero_tolerance,
+                         degenerate_tolerance=degenerate_tolerance if average_degenerate else None)
+    contribution = np.abs(edge_entries(basis, gain, edges, chunk_edges=chunk_edges) * weights)
+    return (np.bincount(edges[:, 0], contribution, minlength=n)
+            + np.bincount(edges[:, 1], contribution, minlength=n))
+
+
+def spectral_gain(eigenvalues: np.ndarray, *, taps: int = 9, zero_tolerance: float = 1e-9,
+                  degenerate_tolerance: float | None = 1e-8) -> np.ndarray:
+    """(n,) exp(R(f)) from the (n,) ascending eigenvalues, averaged over equal eigenvalues
+    unless `degenerate_tolerance` is None (module docstring)."""
     gain = np.exp(spectral_irregularity(log_spectrum(eigenvalues, zero_tolerance=zero_tolerance), taps))
-    if average_degenerate:
+    if degenerate_tolerance is not None:
         gain = degenerate_group_mean(gain, eigenvalues, degenerate_tolerance)
+    return gain
+
+
+def edge_entries(basis: np.ndarray, gain: np.ndarray, edges: np.ndarray, *, chunk_edges: int = 1024) -> np.ndarray:
+    """(E,) entries (B diag(gain) B^T)_ij at the (E, 2) edges, block by block (O(E n), no n x n product).
+
+    Args:
+        basis: (n, n) eigenvectors as columns; gain: (n,); edges: (E, 2).
+    """
     scaled = basis * gain[None, :]
     entries = np.empty(len(edges), dtype=np.float64)
     for start in range(0, len(edges), chunk_edges):
         block = edges[start:start + chunk_edges]
         entries[start:start + chunk_edges] = np.einsum("ef,ef->e", scaled[block[:, 0]], basis[block[:, 1]])
-    contribution = np.abs(entries * weights)
-    return np.bincount(edges[:, 0], contribution, minlength=n) + np.bincount(edges[:, 1], contribution, minlength=n)
+    return entries
 
 
 def adaptive_factor(vertices: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -216,8 +266,9 @@ class SpectralSaliency(ClassicalMethod):
         eps_fraction: eps / bounding-box diagonal for the multi-scale filter (the paper: 0.002).
         filter_cutoff: multi-scale filter radius in units of sqrt(t).
         transfer: "barycentric" or "nearest", how values reach the full mesh.
-        zero_tolerance, average_degenerate, degenerate_tolerance, normalise_scale: see
-            `spectral_saliency`.
+        simplifier: `geometry.decimation.simplify` backend, "qslim" or "fast_simplification".
+        zero_tolerance, average_degenerate, degenerate_tolerance, normalise_scale, diagonal:
+            see `spectral_saliency` (`diagonal` also sizes eps).
     """
 
     name = "sp"
@@ -225,7 +276,12 @@ class SpectralSaliency(ClassicalMethod):
     def __init__(self, target_vertices: int | None = 3000, taps: int = 9, scales=None,
                  eps_fraction: float = 0.002, filter_cutoff: float = 2.5, transfer: str = "barycentric",
                  zero_tolerance: float = 1e-9, average_degenerate: bool = True,
-                 degenerate_tolerance: float = 1e-8, normalise_scale: bool = True) -> None:
+                 degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
+                 diagonal: str = "principal", simplifier: str = "qslim") -> None:
+        if simplifier not in BACKENDS:
+            raise ValueError(f"simplifier must be one of {BACKENDS}, got {simplifier!r}")
+        if diagonal not in DIAGONALS:
+            raise ValueError(f"diagonal must be one of {DIAGONALS}, got {diagonal!r}")
         if transfer not in TRANSFERS:
             raise ValueError(f"transfer must be one of {TRANSFERS}, got {transfer!r}")
         self.target_vertices = None if target_vertices is None else int(target_vertices)
@@ -238,6 +294,8 @@ class SpectralSaliency(ClassicalMethod):
         self.average_degenerate = bool(average_degenerate)
         self.degenerate_tolerance = float(degenerate_tolerance)
         self.normalise_scale = bool(normalise_scale)
+        self.diagonal = diagonal
+        self.simplifier = simplifier
 
     def config(self) -> dict:
         return {"target_vertices": self.target_vertices, "taps": self.taps,
@@ -246,23 +304,24 @@ class SpectralSaliency(ClassicalMethod):
                 "transfer": self.transfer, "zero_tolerance": self.zero_tolerance,
                 "average_degenerate": self.average_degenerate,
                 "degenerate_tolerance": self.degenerate_tolerance,
-                "normalise_scale": self.normalise_scale, "simplifier": "fast_simplification"}
+                "normalise_scale": self.normalise_scale, "diagonal": self.diagonal,
+                "simplifier": self.simplifier}
 
     def _saliency(self, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
         return spectral_saliency(vertices, faces, taps=self.taps, zero_tolerance=self.zero_tolerance,
                                  average_degenerate=self.average_degenerate,
                                  degenerate_tolerance=self.degenerate_tolerance,
-                                 normalise_scale=self.normalise_scale)
+                                 normalise_scale=self.normalise_scale, diagonal=self.diagonal)
 
     def coarse_mesh(self, mesh: Mesh) -> Mesh:
         """The mesh the spectrum is taken on (simplified, or `mesh` itself)."""
         if self.target_vertices is None:
             return mesh
-        return simplify(mesh, self.target_vertices)
+        return simplify(mesh, self.target_vertices, backend=self.simplifier)
 
     def multiscale_saliency(self, coarse: Mesh, full: Mesh) -> np.ndarray:
         """(V_s,) sum over scales of |s(M_kt) - s(M_t)| on the coarse mesh (module docstring)."""
-        eps = self.eps_fraction * full.bbox_diagonal
+        eps = self.eps_fraction * mesh_diagonal(full, self.diagonal)
         k = adaptive_factor(coarse.vertices, unique_edges(coarse.faces))
         total = np.zeros(coarse.n_vertices, dtype=np.float64)
         for scale in self.scales:

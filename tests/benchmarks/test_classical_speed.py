@@ -1,0 +1,85 @@
+"""Speed of the classical baselines MSG and SP on a 10k-vertex mesh (run with `make benchmarks`).
+
+Also times their expensive pieces: MSG's Gaussian-weighted averages (one KD-tree pair query,
+eight scales) against the dense V x V formula on a 3k-vertex mesh, and SP's decimation and
+3,000 x 3,000 eigen-decomposition. Rounds are kept low: SP costs seconds per call.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from geometry.decimation import simplify
+from geometry.mesh import Mesh
+from methods.msg import MeshSaliency, gaussian_weighted_averages
+from methods.sp import SpectralSaliency, spectral_saliency
+
+SIGMA_FACTORS = np.array([2, 3, 4, 5, 6, 8, 10, 12]) * 0.003
+
+
+@pytest.fixture(scope="module")
+def mesh10k() -> Mesh:
+    sphere = trimesh.creation.icosphere(subdivisions=5)  # 10,242 vertices, 20,480 faces
+    rng = np.random.default_rng(0)
+    vertices = sphere.vertices * (1 + 0.02 * rng.standard_normal((len(sphere.vertices), 1)))
+    return Mesh(vertices, sphere.faces, name="bumpy-icosphere-10k")
+
+
+@pytest.fixture(scope="module")
+def coarse3k(mesh10k) -> Mesh:
+    return simplify(mesh10k, 3000)
+
+
+def dense_gaussian_averages(points, values, sigmas):
+    d2 = ((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=-1)
+    out = []
+    for sigma in sigmas:
+        weights = np.exp(-d2 / (2 * sigma**2)) * (d2 <= (2 * sigma) ** 2)
+        out.append(weights @ values / weights.sum(axis=1))
+    return np.array(out)
+
+
+@pytest.mark.benchmark
+def test_msg_10k(benchmark, mesh10k):
+    benchmark.group = "classical-10k"
+    out = benchmark.pedantic(MeshSaliency().predict, args=(mesh10k,), rounds=3, warmup_rounds=1)
+    assert out.shape == (mesh10k.n_vertices,)
+
+
+@pytest.mark.benchmark
+def test_sp_10k(benchmark, mesh10k):
+    benchmark.group = "classical-10k"
+    out = benchmark.pedantic(SpectralSaliency().predict, args=(mesh10k,), rounds=2)
+    assert out.shape == (mesh10k.n_vertices,)
+
+
+@pytest.mark.benchmark
+def test_msg_averages_kdtree_3k(benchmark, coarse3k):
+    benchmark.group = "msg-averages-3k"
+    values = np.random.default_rng(0).standard_normal(coarse3k.n_vertices)
+    sigmas = SIGMA_FACTORS * coarse3k.bbox_diagonal
+    out = benchmark(gaussian_weighted_averages, coarse3k.vertices, values, sigmas)
+    np.testing.assert_allclose(out, dense_gaussian_averages(coarse3k.vertices, values, sigmas), rtol=1e-10)
+
+
+@pytest.mark.benchmark
+def test_msg_averages_dense_3k(benchmark, coarse3k):
+    benchmark.group = "msg-averages-3k"
+    values = np.random.default_rng(0).standard_normal(coarse3k.n_vertices)
+    sigmas = SIGMA_FACTORS * coarse3k.bbox_diagonal
+    benchmark.pedantic(dense_gaussian_averages, args=(coarse3k.vertices, values, sigmas), rounds=2)
+
+
+@pytest.mark.benchmark
+def test_sp_decimation_10k_to_3k(benchmark, mesh10k):
+    benchmark.group = "sp-parts"
+    coarse = benchmark(simplify, mesh10k, 3000)
+    assert 2700 <= coarse.n_vertices <= 3300
+
+
+@pytest.mark.benchmark
+def test_sp_spectrum_3k(benchmark, coarse3k):
+    benchmark.group = "sp-parts"
+    out = benchmark.pedantic(spectral_saliency, args=(coarse3k.vertices, coarse3k.faces), rounds=2)
+    assert out.shape == (coarse3k.n_vertices,)

@@ -1,0 +1,215 @@
+"""MSG (Lee, Varshney, Jacobs 2005) and the mean curvature it is built on.
+
+Tolerances: invariance to rigid motion and uniform scaling is checked on the map min-max
+normalised to [0, 1], max abs difference < 1e-8 (measured: about 1e-14); the sparse Gaussian
+averages match the dense brute force to 1e-12 relative.
+"""
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import trimesh
+
+from geometry.mean_curvature import boundary_vertices, mean_curvature
+from geometry.mesh import Mesh
+from methods.msg import (MeshSaliency, gaussian_weighted_average, gaussian_weighted_averages, local_maxima,
+                         minmax_normalise, suppress)
+
+MESH_DIR = Path(__file__).resolve().parents[2] / "shared" / "meshes"
+
+
+def noisy_ellipsoid(subdivisions: int = 3, seed: int = 1) -> Mesh:
+    """Icosphere with radial noise, stretched to axes (1, 0.7, 0.5): no symmetry left."""
+    ico = trimesh.creation.icosphere(subdivisions)
+    rng = np.random.default_rng(seed)
+    radial = 1.0 + 0.05 * rng.standard_normal((len(ico.vertices), 1))
+    return Mesh(np.asarray(ico.vertices) * radial * np.array([1.0, 0.7, 0.5]), ico.faces, name="ellipsoid")
+
+
+def spiky_sphere(subdivisions: int = 4, height: float = 0.5, width: float = 0.25, seed: int = 0):
+    """Unit icosphere with 5 sharp cusps at icosahedron vertices.
+
+    Returns:
+        mesh, (5, 3) unit spike directions, (V,) angle of each vertex to its nearest spike.
+    """
+    ico = trimesh.creation.icosphere(subdivisions)
+    unit = np.asarray(ico.vertices) / np.linalg.norm(ico.vertices, axis=1, keepdims=True)
+    centres = unit[[0, 3, 5, 8, 10]]
+    angle = np.arccos(np.clip(unit @ centres.T, -1.0, 1.0)).min(axis=1)
+    vertices = unit * (1.0 + height * np.clip(1.0 - angle / width, 0.0, None) ** 2)[:, None]
+    vertices += np.random.default_rng(seed).normal(scale=1e-3, size=vertices.shape)
+    return Mesh(vertices, ico.faces, name="spiky"), centres, angle
+
+
+def rigidly_moved(mesh: Mesh, scale: float = 3.7) -> Mesh:
+    from scipy.spatial.transform import Rotation
+
+    rotation = Rotation.from_euler("xyz", [0.3, -1.1, 2.0]).as_matrix()
+    return Mesh(scale * mesh.vertices @ rotation.T + np.array([5.0, -2.0, 1.5]), mesh.faces)
+
+
+def dense_gaussian_average(points, values, sigma, cutoff=2.0):
+    """G(v, sigma) written plainly: dense distances, dense weights."""
+    d2 = ((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=-1)
+    weights = np.exp(-d2 / (2 * sigma**2)) * (d2 <= (cutoff * sigma) ** 2)
+    return weights @ values / weights.sum(axis=1)
+
+
+# -- mean curvature -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("radius", [0.5, 2.0])
+def test_mean_curvature_of_sphere_is_inverse_radius(radius):
+    sphere = trimesh.creation.icosphere(4, radius=radius)
+    h = mean_curvature(sphere.vertices, sphere.faces)
+    np.testing.assert_allclose(h, 1.0 / radius, rtol=1e-3)
+    inverted = mean_curvature(sphere.vertices, sphere.faces[:, ::-1])  # normals inward: concave
+    np.testing.assert_allclose(inverted, -1.0 / radius, rtol=1e-3)
+
+
+def test_mean_curvature_boundary_vertices_take_interior_mean():
+    sphere = trimesh.creation.icosphere(3)
+    keep = sphere.vertices[sphere.faces].mean(axis=1)[:, 2] < 0.3  # open cap
+    part = trimesh.Trimesh(sphere.vertices, sphere.faces[keep], process=False)
+    part.remove_unreferenced_vertices()
+    vertices, faces = np.asarray(part.vertices), np.asarray(part.faces)
+    on_boundary = boundary_vertices(faces, len(vertices))
+    assert on_boundary.sum() > 10
+    h = mean_curvature(vertices, faces)
+    raw = mean_curvature(vertices, faces, boundary="raw")
+    assert np.all(np.isfinite(h))
+    np.testing.assert_array_equal(h[~on_boundary], raw[~on_boundary])
+    # every boundary vertex ends up near the sphere's curvature, unlike the raw operator
+    np.testing.assert_allclose(h[on_boundary], 1.0, atol=0.1)
+    assert np.abs(raw[on_boundary] - 1.0).max() > 1.0
+
+
+def test_mean_curvature_of_plane_is_zero():
+    grid = trimesh.creation.box().subdivide()  # use one flat side only
+    faces = grid.faces[np.isclose(grid.vertices[grid.faces][:, :, 2], 0.5).all(axis=1)]
+    h = mean_curvature(grid.vertices, faces)
+    used = np.unique(faces)
+    assert np.abs(h[used]).max() < 1e-9
+
+
+# -- Gaussian-weighted averages (eq. 1) -----------------------------------------------------
+
+@pytest.mark.parametrize("chunk_pairs", [7, 1 << 20])
+def test_gaussian_averages_match_dense_brute_force(chunk_pairs):
+    mesh = noisy_ellipsoid(2)
+    values = np.random.default_rng(3).standard_normal(mesh.n_vertices)
+    sigmas = [0.05, 0.1, 0.2, 0.1, 0.4]  # a repeat, and radii from a few to all vertices
+    got = gaussian_weighted_averages(mesh.vertices, values, sigmas, chunk_pairs=chunk_pairs)
+    assert got.shape == (len(sigmas), mesh.n_vertices)
+    for row, sigma in zip(got, sigmas):
+        expected = dense_gaussian_average(mesh.vertices, values, sigma)
+        np.testing.assert_allclose(row, expected, rtol=1e-12, atol=1e-12)
+    single = gaussian_weighted_average(mesh.vertices, values, 0.2, cutoff=3.0)
+    np.testing.assert_allclose(single, dense_gaussian_average(mesh.vertices, values, 0.2, cutoff=3.0), rtol=1e-12)
+
+
+def test_levels_match_dense_definition():
+    mesh = noisy_ellipsoid(2)
+    method = MeshSaliency()
+    eps = method.eps_fraction * method.size(mesh)
+    curvature = method.curvature(mesh)
+    levels = method.levels(mesh)
+    for level, factor in zip(levels, method.scale_factors):
+        fine = dense_gaussian_average(mesh.vertices, curvature, factor * eps)
+        coarse = dense_gaussian_average(mesh.vertices, curvature, 2 * factor * eps)
+        np.testing.assert_allclose(level, np.abs(fine - coarse), rtol=1e-10, atol=1e-10 * np.abs(curvature).max())
+
+
+# -- suppression ------------------------------------------------------------------------------
+
+def path_adjacency(n: int) -> sp.csr_matrix:
+    rows = np.arange(n - 1)
+    a = sp.coo_matrix((np.ones(n - 1), (rows, rows + 1)), shape=(n, n))
+    return (a + a.T).tocsr()
+
+
+def test_local_maxima_on_a_path():
+    values = np.array([0.0, 2.0, 1.0, 1.0, 3.0, 3.0, 0.0, 0.0, 0.0, 0.5])
+    expected = np.array([False, True, False, False, True, True, False, False, False, True])
+    np.testing.assert_array_equal(local_maxima(values, path_adjacency(len(values))), expected)
+    # ties up to the tolerance count as equal
+    nudged = values + np.array([0, 0, 0, 1e-12, 0, 0, 0, 1e-12, 0, 0])
+    np.testing.assert_array_equal(local_maxima(nudged, path_adjacency(len(values)), tolerance=1e-9), expected)
+
+
+def test_suppression_factor_is_squared_gap_to_mean_local_maximum():
+    level = np.array([0.0, 4.0, 0.0, 2.0, 0.0, 1.0, 0.0])  # maxima 4 (global), 2, 1
+    out = suppress(level, path_adjacency(len(level)))
+    normalised = level / 4.0
+    np.testing.assert_allclose(out, normalised * (1.0 - (0.5 + 0.25) / 2) ** 2)
+    np.testing.assert_array_equal(minmax_normalise(np.full(4, 2.0)), np.zeros(4))
+
+
+# -- the method -------------------------------------------------------------------------------
+
+def test_invariant_to_rigid_motion_and_uniform_scaling():
+    mesh = noisy_ellipsoid(4)
+    method = MeshSaliency()
+    a = minmax_normalise(method.predict(mesh))
+    b = minmax_normalise(method.predict(rigidly_moved(mesh)))
+    assert np.abs(a - b).max() < 1e-8
+
+
+def test_top_saliency_at_protrusions():
+    mesh, _, angle = spiky_sphere()
+    saliency = MeshSaliency().predict(mesh)
+    top = np.argsort(-saliency)[: mesh.n_vertices // 100]  # top 1 %
+    assert angle[top].max() < 0.35  # on a cusp (width 0.25 rad) or its first ring outside
+    top2 = np.argsort(-saliency)[: mesh.n_vertices // 50]
+    unit = mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True)
+    centres = unit[[0, 3, 5, 8, 10]]
+    nearest_spike = np.argmax(unit[top2] @ centres.T, axis=1)
+    assert set(nearest_spike.tolist()) == set(range(5))  # every cusp is found
+
+
+def test_deterministic_and_well_formed():
+    mesh, _, _ = spiky_sphere(3)
+    first, second = MeshSaliency().predict(mesh), MeshSaliency().predict(mesh)
+    np.testing.assert_array_equal(first, second)
+    assert first.shape == (mesh.n_vertices,) and first.dtype == np.float64 and np.all(np.isfinite(first))
+    assert first.min() >= 0
+
+
+def test_flat_mesh_gives_zero_saliency():
+    grid = trimesh.creation.box().subdivide().subdivide()
+    faces = grid.faces[np.isclose(grid.vertices[grid.faces][:, :, 2], 0.5).all(axis=1)]
+    part = trimesh.Trimesh(grid.vertices, faces, process=False)
+    part.remove_unreferenced_vertices()
+    out = MeshSaliency().predict(Mesh(part.vertices, part.faces))
+    np.testing.assert_array_equal(out, 0.0)
+
+
+def test_config_lists_every_parameter():
+    parameters = set(inspect.signature(MeshSaliency.__init__).parameters) - {"self"}
+    assert parameters <= set(MeshSaliency().config())
+
+
+def test_registry_creates_msg():
+    from methods.registry import create_method
+
+    method = create_method("msg", eps_fraction=0.004)
+    assert isinstance(method, MeshSaliency) and method.config()["eps_fraction"] == 0.004
+
+
+@pytest.mark.skipif(not MESH_DIR.is_dir(), reason="shared real meshes absent")
+def test_runs_on_real_meshes():
+    import warnings
+
+    from geometry.io import load_mesh
+
+    paths = sorted(MESH_DIR.glob("*.obj"))
+    assert paths
+    for path in paths:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mesh = load_mesh(path)
+        out = MeshSaliency().predict(mesh)
+        assert out.shape == (mesh.n_vertices,) and np.all(np.isfinite(out)), path.name

@@ -1,0 +1,251 @@
+"""SP (Song, Liu, Martin, Rosin 2014) and the decimation / transfer it runs through.
+
+Tolerances: the spectral saliency matches a plain dense reference to 1e-8 relative to its
+maximum; invariance to rigid motion and uniform scaling is checked on the map min-max
+normalised to [0, 1], max abs difference < 1e-8 (measured: about 1e-13, decimation included,
+since decimation runs in the principal frame).
+"""
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from geometry.decimation import (barycentric_transfer, decimate, nearest_vertex_map, principal_box_diagonal,
+                                 simplify)
+from methods.sp import (SpectralSaliency, adaptive_factor, degenerate_group_mean, gaussian_filter_positions,
+                        log_spectrum, moving_average, spectral_saliency, unique_edges)
+from tests.test_msg import noisy_ellipsoid, rigidly_moved, spiky_sphere
+
+MESH_DIR = Path(__file__).resolve().parents[2] / "shared" / "meshes"
+
+
+def normalised(values: np.ndarray) -> np.ndarray:
+    return (values - values.min()) / (values.max() - values.min())
+
+
+def reference_spectral_saliency(vertices: np.ndarray, faces: np.ndarray, taps: int = 9) -> np.ndarray:
+    """Song et al. 2014, section 3, written plainly: dense W, dense eigh, explicit loops.
+
+    Positions are divided by the principal bounding-box diagonal first, as the method does.
+    """
+    v = vertices / principal_box_diagonal(vertices)
+    n = len(v)
+    w = np.zeros((n, n))
+    for a, b, c in faces:
+        for i, j in ((a, b), (b, c), (c, a)):
+            w[i, j] = w[j, i] = 1.0 / np.sum((v[i] - v[j]) ** 2)
+    laplacian = np.diag(w.sum(axis=1)) - w
+    eigenvalues, basis = np.linalg.eigh(laplacian)
+    magnitude = np.abs(eigenvalues)
+    magnitude[0] = 1.0
+    magnitude[magnitude <= 1e-9 * magnitude.max()] = 1.0  # further components' zero eigenvalues
+    log_values = np.log(magnitude)
+    average = np.zeros(n)
+    for f in range(n):
+        window = [log_values[g] for g in range(f - taps // 2, f + taps // 2 + 1) if 0 <= g < n]
+        average[f] = sum(window) / len(window)
+    gain = np.exp(np.abs(log_values - average))
+    # equal eigenvalues (here: one zero per component) share the mean gain, so that the
+    # result does not depend on the basis eigh picks inside their eigenspace
+    for f in range(n):
+        equal = np.abs(eigenvalues - eigenvalues[f]) <= 1e-8 * magnitude.max()
+        gain[f] = np.mean(np.exp(np.abs(log_values - average))[equal])
+    s = basis @ np.diag(gain) @ basis.T * w
+    return np.abs(s).sum(axis=1)
+
+
+# -- pieces -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("n", [1, 4, 9, 30])
+def test_moving_average_matches_loop(n):
+    values = np.random.default_rng(n).standard_normal(n)
+    expected = [np.mean(values[max(0, f - 4): f + 5]) for f in range(n)]
+    np.testing.assert_allclose(moving_average(values, 9), expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(moving_average(np.full(n, 2.5), 9), 2.5)  # constant: R = 0, ends included
+
+
+def test_log_spectrum_sets_zero_eigenvalues_to_one():
+    got = log_spectrum(np.array([-1e-14, 3e-15, 2.0, 5.0]))
+    np.testing.assert_allclose(got, [0.0, 0.0, np.log(2.0), np.log(5.0)])
+    assert log_spectrum(np.array([0.3, 2.0]))[0] == 0.0  # lambda_0 := 1 whatever its value
+
+
+def test_degenerate_group_mean():
+    eigenvalues = np.array([0.0, 1.0, 1.0 + 1e-12, 1.0, 2.0, 3.0, 3.0])
+    values = np.array([1.0, 2.0, 4.0, 6.0, 5.0, 1.0, 3.0])
+    np.testing.assert_allclose(degenerate_group_mean(values, eigenvalues, 1e-8), [1, 4, 4, 4, 5, 2, 2])
+
+
+@pytest.mark.parametrize("two_components", [False, True])
+def test_spectral_saliency_matches_dense_reference(two_components):
+    mesh = noisy_ellipsoid(2)
+    vertices, faces = mesh.vertices, mesh.faces
+    if two_components:  # two zero eigenvalues
+        vertices = np.concatenate([vertices, 0.5 * vertices[::-1] + 3.0])
+        faces = np.concatenate([faces, 2 * len(mesh.vertices) - 1 - faces])
+    got = spectral_saliency(vertices, faces)
+    expected = reference_spectral_saliency(vertices, faces)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-8 * expected.max())
+
+
+def test_adaptive_factor_matches_loop():
+    mesh = noisy_ellipsoid(1)
+    edges = unique_edges(mesh.faces)
+    lengths = {tuple(e): np.linalg.norm(mesh.vertices[e[0]] - mesh.vertices[e[1]]) for e in edges}
+    c = np.mean(list(lengths.values()))
+    expected = [c / np.mean([l for e, l in lengths.items() if v in e]) + 1.0 for v in range(mesh.n_vertices)]
+    np.testing.assert_allclose(adaptive_factor(mesh.vertices, edges), expected, rtol=1e-12)
+
+
+def test_gaussian_filter_positions_matches_loop():
+    rng = np.random.default_rng(0)
+    samples, queries = rng.random((200, 3)), rng.random((20, 3))
+    variances = rng.uniform(0.005, 0.02, 20)
+    got = gaussian_filter_positions(queries, samples, variances, cutoff=2.5)
+    for q, t, out in zip(queries, variances, got):
+        d2 = np.sum((samples - q) ** 2, axis=1)
+        near = d2 <= 2.5**2 * t
+        weight = np.exp(-d2[near] / (2 * t))
+        expected = (weight[:, None] * samples[near]).sum(axis=0) / weight.sum() if near.any() else q
+        np.testing.assert_allclose(out, expected, rtol=1e-12)
+
+
+# -- decimation and transfer ----------------------------------------------------------------
+
+def test_decimate_reaches_target_and_maps_every_vertex():
+    mesh = noisy_ellipsoid(4)  # 2562 vertices
+    coarse, vertex_map = decimate(mesh, 800)
+    assert 700 <= coarse.n_vertices <= 880
+    assert vertex_map.shape == (mesh.n_vertices,) and vertex_map.dtype == np.int64
+    assert vertex_map.min() >= 0 and vertex_map.max() < coarse.n_vertices
+    distance = np.linalg.norm(mesh.vertices - coarse.vertices[vertex_map], axis=1)
+    np.testing.assert_array_equal(vertex_map, nearest_vertex_map(mesh.vertices, coarse))
+    assert distance.max() < 0.1 * principal_box_diagonal(mesh.vertices)
+    same, identity = decimate(mesh, 5000)
+    assert same is mesh and np.array_equal(identity, np.arange(mesh.n_vertices))
+
+
+def test_barycentric_transfer_is_exact_at_vertices_and_for_linear_fields():
+    mesh = noisy_ellipsoid(4)
+    coarse = simplify(mesh, 600)
+    at_vertices = barycentric_transfer(coarse.vertices, coarse)
+    field = coarse.vertices @ np.array([0.3, -1.0, 2.0])
+    np.testing.assert_allclose(at_vertices @ field, field, atol=1e-9)
+    transfer = barycentric_transfer(mesh.vertices, coarse)
+    assert transfer.shape == (mesh.n_vertices, coarse.n_vertices)
+    np.testing.assert_allclose(np.asarray(transfer.sum(axis=1)).ravel(), 1.0)
+    # a linear field is reproduced exactly at each query's closest point on the coarse surface
+    import igl
+
+    _, _, closest = igl.point_mesh_squared_distance(mesh.vertices, coarse.vertices, coarse.faces)
+    np.testing.assert_allclose(transfer @ field, closest @ np.array([0.3, -1.0, 2.0]), atol=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["qslim", "fast_simplification"])
+def test_decimation_moves_with_the_mesh(backend):
+    mesh = noisy_ellipsoid(4)
+    moved = rigidly_moved(mesh)
+    a, b = simplify(mesh, 700, backend=backend), simplify(moved, 700, backend=backend)
+    assert 600 <= a.n_vertices <= 770
+    np.testing.assert_array_equal(a.faces, b.faces)
+    np.testing.assert_allclose(rigidly_moved(a).vertices, b.vertices, atol=1e-9)
+
+
+def test_qslim_falls_back_on_non_manifold_input():
+    mesh = noisy_ellipsoid(4)
+    a, b = mesh.faces[0, 0], mesh.faces[0, 1]  # a third face on the edge (a, b)
+    vertices = np.concatenate([mesh.vertices, [[0.0, 0.0, 2.0]]])
+    faces = np.concatenate([mesh.faces, [[a, b, len(mesh.vertices)]]])
+    from geometry.decimation import is_edge_manifold
+    from geometry.mesh import Mesh
+
+    assert not is_edge_manifold(faces)
+    coarse = simplify(Mesh(vertices, faces), 800)
+    assert 700 <= coarse.n_vertices <= 880
+
+
+# -- the method -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("options", [{"target_vertices": None}, {"target_vertices": 300},
+                                     {"target_vertices": 300, "transfer": "nearest"}])
+def test_invariant_to_rigid_motion_and_uniform_scaling(options):
+    mesh = noisy_ellipsoid(3)
+    method = SpectralSaliency(**options)
+    a = normalised(method.predict(mesh))
+    b = normalised(method.predict(rigidly_moved(mesh)))
+    assert np.abs(a - b).max() < 1e-8
+
+
+def test_symmetric_mesh_does_not_depend_on_the_eigenbasis():
+    sphere = trimesh.creation.icosphere(2)  # eigenvalues of multiplicity 3, 5, ...
+    from scipy.spatial.transform import Rotation
+
+    rotation = Rotation.from_euler("xyz", [0.3, -1.1, 2.0]).as_matrix()
+    a = spectral_saliency(sphere.vertices, sphere.faces, normalise_scale=False)
+    b = spectral_saliency(sphere.vertices @ rotation.T, sphere.faces, normalise_scale=False)
+    np.testing.assert_allclose(a, b, rtol=1e-6)
+
+
+def test_small_mesh_is_not_decimated():
+    mesh = noisy_ellipsoid(2)
+    np.testing.assert_allclose(SpectralSaliency().predict(mesh), spectral_saliency(mesh.vertices, mesh.faces))
+
+
+def test_top_saliency_at_protrusions():
+    mesh, centres, angle = spiky_sphere()
+    saliency = SpectralSaliency(target_vertices=1000).predict(mesh)
+    top = np.argsort(-saliency)[: mesh.n_vertices // 100]  # top 1 %
+    assert angle[top].max() < 0.35  # on a cusp (width 0.25 rad) or its first ring outside
+    unit = mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True)
+    assert set(np.argmax(unit[top] @ centres.T, axis=1).tolist()) == set(range(5))  # every cusp is found
+
+
+def test_deterministic_and_well_formed():
+    mesh, _, _ = spiky_sphere(3)
+    method = SpectralSaliency(target_vertices=300)
+    first, second = method.predict(mesh), method.predict(mesh)
+    np.testing.assert_array_equal(first, second)
+    assert first.shape == (mesh.n_vertices,) and first.dtype == np.float64 and np.all(np.isfinite(first))
+    assert first.min() >= 0
+
+
+def test_multiscale_variant_runs():
+    mesh = noisy_ellipsoid(3)
+    # eps = 0.002 * diagonal barely moves the vertices of so coarse a mesh: a larger eps
+    # exercises the filter
+    method = SpectralSaliency(target_vertices=200, scales=(1, 2), eps_fraction=0.03)
+    out = method.predict(mesh)
+    assert out.shape == (mesh.n_vertices,) and np.all(np.isfinite(out)) and out.min() >= 0 and out.max() > 0
+    assert not np.allclose(normalised(out), normalised(SpectralSaliency(target_vertices=200).predict(mesh)))
+
+
+def test_config_lists_every_parameter():
+    parameters = set(inspect.signature(SpectralSaliency.__init__).parameters) - {"self"}
+    assert parameters <= set(SpectralSaliency().config())
+
+
+def test_registry_creates_sp():
+    from methods.registry import create_method
+
+    method = create_method("sp", target_vertices=500)
+    assert isinstance(method, SpectralSaliency) and method.config()["target_vertices"] == 500
+
+
+@pytest.mark.skipif(not MESH_DIR.is_dir(), reason="shared real meshes absent")
+def test_runs_on_real_meshes():
+    import warnings
+
+    from geometry.io import load_mesh
+
+    paths = sorted(MESH_DIR.glob("*.obj"))
+    assert paths
+    for path in paths:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mesh = load_mesh(path)
+        out = SpectralSaliency(target_vertices=400).predict(mesh)  # small target: fast
+        assert out.shape == (mesh.n_vertices,) and np.all(np.isfinite(out)), path.name
