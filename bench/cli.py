@@ -76,7 +76,10 @@ def cmd_run(args) -> int:
     config = build_config(args)
     cache = GeometryCache(args.cache_dir, enabled=not args.no_cache) if args.cache_dir else GeometryCache(
         enabled=not args.no_cache)
-    results = run(config, args.out, jobs=args.jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
+    import os
+
+    jobs = args.jobs if args.jobs > 0 else max(1, min(4, os.cpu_count() or 1))
+    results = run(config, args.out, jobs=jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
     table = load_results(results)
     print(f"\n## {config.dataset} test split: {Path(args.out)}\n")
     print(markdown_summary(summarise(table, methods_order=list(config.methods))))
@@ -155,7 +158,7 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument("--limit", type=int, default=None, help="at most N meshes per split (smoke runs)")
     run.add_argument("--profile", default="quick", help="training profile of learned methods: tiny, quick, paper")
     run.add_argument("--device", default="auto", help="auto, cpu or cuda")
-    run.add_argument("--jobs", type=int, default=1, help="worker processes for per-mesh work")
+    run.add_argument("--jobs", type=int, default=0, help="worker processes for per-mesh work (0: one per core)")
     run.add_argument("--tolerance", type=float, default=0.05, help="matching tolerance r (normalised)")
     run.add_argument("--normalize", default="sqrt_area", choices=("sqrt_area", "diameter"))
     run.add_argument("--geodesic", default="heat", choices=("heat", "exact"))

@@ -31,6 +31,25 @@ _EVALUATORS: dict = {}
 _EVALUATOR_LIMIT = 400
 
 
+_CODE_FINGERPRINT: str | None = None
+
+
+def code_fingerprint() -> str:
+    """SHA-256 over the source of the geometry and methods packages: any code change is a cache miss."""
+    global _CODE_FINGERPRINT
+    if _CODE_FINGERPRINT is None:
+        import hashlib
+
+        root = Path(__file__).resolve().parent.parent
+        digest = hashlib.sha256()
+        for package in ("geometry", "methods"):
+            for path in sorted((root / package).rglob("*.py")):
+                digest.update(path.relative_to(root).as_posix().encode())
+                digest.update(path.read_bytes())
+        _CODE_FINGERPRINT = digest.hexdigest()
+    return _CODE_FINGERPRINT
+
+
 class RunFolderMismatch(ValueError):
     """The output folder holds a run with a different configuration."""
 
@@ -56,16 +75,33 @@ def _score_task(args):
     return evaluator_for(sample, params).score(saliency, top_percent=t, min_separation=d)
 
 
+def classical_saliency(name: str, options: dict, mesh, cache: GeometryCache | None) -> np.ndarray:
+    """A classical method's saliency, cached on disk by method, config, mesh and code version."""
+    method = create_method(name, **options)
+    if cache is None:
+        return method.predict(mesh)
+    key = {"operator": "saliency", "method": name, "config": method.config(), "mesh": mesh.content_hash,
+           "code": code_fingerprint()}
+    return cache.get_or_compute(key, lambda: {"saliency": method.predict(mesh)})["saliency"]
+
+
 def _predict_task(args):
-    name, options, mesh = args
-    return create_method(name, **options).predict(mesh)
+    name, options, mesh, cache = args
+    return classical_saliency(name, options, mesh, cache)
+
+
+def _single_threaded_worker() -> None:
+    """Worker initialiser: one BLAS thread per process, so `--jobs N` does not oversubscribe."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
 
 
 def parallel_map(fn, items: Sequence, *, jobs: int, desc: str) -> list:
     """`map` with a progress bar, over `jobs` processes when jobs > 1 (order kept)."""
     if jobs <= 1 or len(items) < 2:
         return [fn(item) for item in progress(items, desc=desc)]
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_single_threaded_worker) as pool:
         return list(progress(pool.map(fn, items, chunksize=max(1, len(items) // (4 * jobs))),
                              total=len(items), desc=desc))
 
@@ -116,7 +152,7 @@ def method_options(config: RunConfig, name: str, seed: int) -> dict:
 
 
 def predict_all(method, name: str, options: dict, samples: list[Sample], store: RunStore, seed: int, *,
-                jobs: int, desc: str) -> list[np.ndarray]:
+                jobs: int, desc: str, cache: GeometryCache | None = None) -> list[np.ndarray]:
     """Saliency of every sample, reusing stored maps; each new map is stored at once.
 
     Every map goes through its float32 stored form, so a resumed run evaluates exactly the
@@ -125,12 +161,11 @@ def predict_all(method, name: str, options: dict, samples: list[Sample], store: 
     out: list[np.ndarray | None] = [store.load_saliency(name, seed, s.mesh_id, s.mesh.n_vertices) for s in samples]
     missing = [i for i, v in enumerate(out) if v is None]
     if missing:
-        if method.needs_training or jobs <= 1:
-            todo = progress(missing, desc=desc)
-            results = ((i, method.predict(samples[i].mesh)) for i in todo)
+        if method.needs_training:
+            results = ((i, method.predict(samples[i].mesh)) for i in progress(missing, desc=desc))
         else:
-            maps = parallel_map(_predict_task, [(name, options, samples[i].mesh) for i in missing], jobs=jobs,
-                                desc=desc)
+            maps = parallel_map(_predict_task, [(name, options, samples[i].mesh, cache) for i in missing],
+                                jobs=jobs, desc=desc)
             results = zip(missing, maps)
         for i, saliency in results:
             saliency = np.asarray(saliency, dtype=np.float64)
@@ -142,7 +177,8 @@ def predict_all(method, name: str, options: dict, samples: list[Sample], store: 
     return out  # type: ignore[return-value]
 
 
-def run_unit(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int) -> dict:
+def run_unit(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int,
+             cache: GeometryCache | None = None) -> dict:
     """Fit, predict, tune (t, d) on train, score test; write the unit's rows and record."""
     unit = store.unit_name(name, seed)
     options = method_options(config, name, seed)
@@ -157,8 +193,10 @@ def run_unit(config: RunConfig, data: PreparedData, store: RunStore, name: str, 
     times["fit_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    train_maps = predict_all(method, name, options, data.train, store, seed, jobs=jobs, desc=f"{name} predict train")
-    test_maps = predict_all(method, name, options, data.test, store, seed, jobs=jobs, desc=f"{name} predict test")
+    train_maps = predict_all(method, name, options, data.train, store, seed, jobs=jobs, cache=cache,
+                             desc=f"{name} predict train")
+    test_maps = predict_all(method, name, options, data.test, store, seed, jobs=jobs, cache=cache,
+                            desc=f"{name} predict test")
     times["predict_s"] = time.perf_counter() - start
     times["predict_per_mesh_s"] = times["predict_s"] / max(1, len(train_maps) + len(test_maps))
 
@@ -249,7 +287,7 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
                 log(f"{unit}: already finished, kept")
                 continue
             start = time.perf_counter()
-            record = run_unit(config, data, store, name, seed, jobs)
+            record = run_unit(config, data, store, name, seed, jobs, cache)
             store.rebuild_results(unit_order)
             write_run_json(store, config, data, meta, unit_order, "running")
             ext = record["extraction"]
