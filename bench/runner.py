@@ -97,13 +97,19 @@ def _single_threaded_worker() -> None:
     threadpool_limits(1)
 
 
-def parallel_map(fn, items: Sequence, *, jobs: int, desc: str) -> list:
-    """`map` with a progress bar, over `jobs` processes when jobs > 1 (order kept)."""
+def parallel_imap(fn, items: Sequence, *, jobs: int, desc: str, chunksize: int | None = None):
+    """Lazy `map` with a progress bar, over `jobs` processes when jobs > 1 (order kept)."""
     if jobs <= 1 or len(items) < 2:
-        return [fn(item) for item in progress(items, desc=desc)]
+        yield from (fn(item) for item in progress(items, desc=desc))
+        return
+    chunksize = chunksize or max(1, len(items) // (4 * jobs))
     with ProcessPoolExecutor(max_workers=jobs, initializer=_single_threaded_worker) as pool:
-        return list(progress(pool.map(fn, items, chunksize=max(1, len(items) // (4 * jobs))),
-                             total=len(items), desc=desc))
+        yield from progress(pool.map(fn, items, chunksize=chunksize), total=len(items), desc=desc)
+
+
+def parallel_map(fn, items: Sequence, *, jobs: int, desc: str) -> list:
+    """`parallel_imap` collected into a list."""
+    return list(parallel_imap(fn, items, jobs=jobs, desc=desc))
 
 
 def limit_per_category(samples: list[Sample], limit: int | None) -> list[Sample]:
@@ -164,8 +170,9 @@ def predict_all(method, name: str, options: dict, samples: list[Sample], store: 
         if method.needs_training:
             results = ((i, method.predict(samples[i].mesh)) for i in progress(missing, desc=desc))
         else:
-            maps = parallel_map(_predict_task, [(name, options, samples[i].mesh, cache) for i in missing],
-                                jobs=jobs, desc=desc)
+            # chunks of one, consumed lazily: each map is stored as soon as it exists
+            maps = parallel_imap(_predict_task, [(name, options, samples[i].mesh, cache) for i in missing],
+                                 jobs=jobs, desc=desc, chunksize=1)
             results = zip(missing, maps)
         for i, saliency in results:
             saliency = np.asarray(saliency, dtype=np.float64)
