@@ -31,23 +31,27 @@ _EVALUATORS: dict = {}
 _EVALUATOR_LIMIT = 400
 
 
-_CODE_FINGERPRINT: str | None = None
+_FINGERPRINTS: dict[str, str] = {}
 
 
-def code_fingerprint() -> str:
-    """SHA-256 over the source of the geometry and methods packages: any code change is a cache miss."""
-    global _CODE_FINGERPRINT
-    if _CODE_FINGERPRINT is None:
+def code_fingerprint(name: str) -> str:
+    """SHA-256 over the code a classical method's output depends on: the geometry package,
+    methods/base.py and the method's own module. Any change there is a cache miss."""
+    if name not in _FINGERPRINTS:
         import hashlib
+        import inspect
+
+        from methods.registry import method_class
 
         root = Path(__file__).resolve().parent.parent
+        files = sorted((root / "geometry").rglob("*.py")) + [root / "methods" / "base.py",
+                                                             Path(inspect.getsourcefile(method_class(name)))]
         digest = hashlib.sha256()
-        for package in ("geometry", "methods"):
-            for path in sorted((root / package).rglob("*.py")):
-                digest.update(path.relative_to(root).as_posix().encode())
-                digest.update(path.read_bytes())
-        _CODE_FINGERPRINT = digest.hexdigest()
-    return _CODE_FINGERPRINT
+        for path in files:
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+        _FINGERPRINTS[name] = digest.hexdigest()
+    return _FINGERPRINTS[name]
 
 
 class RunFolderMismatch(ValueError):
@@ -81,7 +85,7 @@ def classical_saliency(name: str, options: dict, mesh, cache: GeometryCache | No
     if cache is None:
         return method.predict(mesh)
     key = {"operator": "saliency", "method": name, "config": method.config(), "mesh": mesh.content_hash,
-           "code": code_fingerprint()}
+           "code": code_fingerprint(name)}
     return cache.get_or_compute(key, lambda: {"saliency": method.predict(mesh)})["saliency"]
 
 

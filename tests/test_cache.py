@@ -31,3 +31,17 @@ def test_corrupt_entry_is_recomputed(tmp_path):
         out = cache.get_or_compute(key, lambda: {"x": np.zeros(4)})
     np.testing.assert_array_equal(out["x"], np.zeros(4))
     assert GeometryCache(tmp_path).get_or_compute(key, lambda: {"x": np.full(4, 7.0)})["x"][0] == 0.0
+
+
+def test_classical_saliency_is_cached_by_config_and_mesh(tmp_path):
+    from bench.runner import classical_saliency
+    from tests.conftest import icosphere
+
+    cache = GeometryCache(tmp_path)
+    mesh = icosphere(2)
+    first = classical_saliency("random", {"seed": 1}, mesh, cache)
+    again = classical_saliency("random", {"seed": 1}, mesh, cache)
+    other = classical_saliency("random", {"seed": 2}, mesh, cache)
+    assert cache.hits == 1 and cache.misses == 2
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, other)
