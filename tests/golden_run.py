@@ -12,8 +12,10 @@ from pathlib import Path
 from bench.cli import main
 
 GOLDEN_FILE = Path(__file__).resolve().parent / "golden" / "tiny_synthetic.json"
-RUN_ARGS = ["--methods", "all", "--dataset", "synthetic", "--n-shapes", "24", "--profile", "tiny",
-            "--device", "cpu", "--seed", "0"]
+# 18 shapes (3 per category, 12 train / 6 test), the tiny learned profile, SP on 1,000
+# simplified vertices instead of the paper's 3,000: it checks the pipeline, not paper settings.
+RUN_ARGS = ["--methods", "all", "--dataset", "synthetic", "--n-shapes", "18", "--profile", "tiny",
+            "--device", "cpu", "--seed", "0", "--option", "sp.target_vertices=1000"]
 
 
 def run_tiny(out: Path, cache_dir: Path | None = None) -> int:
