@@ -5,6 +5,8 @@
   [suite choice] ``reduction="mean"`` (default) divides each mesh's sum by its number of
   points n, then averages over the meshes of a batch; a literal per-mesh sum over 50k faces
   with lr 0.05 explodes. ``"sum"`` keeps the literal per-mesh sum (still averaged over meshes).
+  The trainer multiplies the mean-reduced loss by ``loss_scale`` (10 for the region loss by
+  default, see `trainer.REGION_LOSS_SCALE`).
 - `per_point_bce`: the ordinary per-point loss of the plain baselines: BCE-with-logits on a
   binary GT (1 at GT vertices dilated by one ring by default) with a fixed positive weight,
   averaged per mesh, then over meshes.

@@ -26,13 +26,20 @@ one base config (`LearnConfig`, the `paper` profile): `quick` (minutes on 2 CPU 
   with the best validation loss (train loss when there is no validation set) is kept and used.
 - Determinism: every epoch reseeds numpy (order, augmentation) and torch (dropout) from
   (seed, epoch), so a resumed run repeats an uninterrupted one exactly.
+- After training, the kept (best) weights get "precise BN" statistics (`bn_recalibrate`):
+  one forward pass over the unaugmented training meshes replaces the lagging EMA statistics.
+- The mean-reduced region loss is scaled by `loss_scale` = 10 (`REGION_LOSS_SCALE`).
+- Checkpoints: `workdir/last.pt` after every epoch (model, optimizer, epoch, best loss, config,
+  digest of the training data), `workdir/best.pt` (model, epoch, loss, config); `fit` on a
+  workdir holding last.pt resumes after its epoch (same config but `epochs`, same data, else
+  ValueError), `workdir/train_log.csv` gets one row per epoch.
+- Threads: `num_threads` (quick and tiny: 1) is set for fit / predict and restored after.
 """
 from __future__ import annotations
 
 import copy
 import csv
 import hashlib
-import json
 import os
 import time
 from collections import OrderedDict
@@ -97,6 +104,8 @@ class LearnConfig:
     tau: float = 0.015
     lam: float = 0.1
     loss_reduction: str = "mean"  # mean (sum / n per mesh) | sum
+    loss_scale: float = 1.0  # constant factor on the training loss (logged losses include it);
+    # resolve_config makes it REGION_LOSS_SCALE for the region loss unless given
     pos_weight: float = 10.0  # bce
     bce_dilate: int = 1  # bce: GT vertices dilated by this many edge rings
     # --- optimisation
@@ -124,19 +133,28 @@ class LearnConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
 
+# [suite choice] The region-aware loss is reduced per mesh by a mean (sum / n), which makes it
+# about 100x smaller than the per-point BCE; x10 brought SchellingFormer (quick profile, 306
+# synthetic training meshes) from validation loss 0.0074 to 0.0062 and heat-map CC on held-out
+# meshes from 0.47 to 0.54. Applied to every region-loss method unless loss_scale is overridden.
+REGION_LOSS_SCALE = 10.0
+
 _RUNTIME_FIELDS = {"epochs", "progress", "device", "num_threads"}
 
 PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     # the base config is the paper scale
-    "paper": {"common": {}},
+    # DGCNN: clip the global gradient norm at 2 (dgcnn-sphm diverged in its first epoch at
+    # lr 0.05 with the x10 region loss; clipped, it trains and reaches a better fit)
+    "paper": {"common": {}, "dgcnn": {"grad_clip": 2.0}},
     "quick": {
         # ~340 meshes of 1k-8k faces in about 4 minutes per method on 2 CPU cores; one torch
         # thread, because two threads on two shared cores were up to 10x slower (oversubscription)
-        "common": {"epochs": 5, "max_points": 2048, "batch_size": 4, "num_threads": 1},
+        "common": {"epochs": 6, "max_points": 2048, "batch_size": 4, "num_threads": 1},
         "schellingformer": {"planes": (16, 32, 64, 128, 256), "blocks": (1, 2, 2, 2, 1),
                             "dec_blocks": (1, 1, 1, 1, 1)},
-        "pointnet2": {"width": 0.5, "epochs": 6},
-        "dgcnn": {"width": 0.5, "dgcnn_emb": 256, "max_points": 1024},
+        "pointnet2": {"width": 0.5, "epochs": 10},  # ~11 s per epoch: more epochs fit the budget
+        "dgcnn": {"width": 0.5, "dgcnn_emb": 256, "max_points": 1024, "epochs": 5,  # ~30-40 s per epoch
+                  "grad_clip": 2.0},
     },
     "tiny": {
         "common": {"num_threads": 1, "epochs": 2, "max_points": 192, "batch_size": 2, "progress": False, "val_fraction": 0.0},
@@ -161,6 +179,8 @@ def resolve_config(model: str, loss: str, profile: str = "quick", **overrides) -
     if unknown:
         raise TypeError(f"unknown config field(s) {unknown}; known: {sorted(known)}")
     values = {**PROFILES[profile]["common"], **PROFILES[profile].get(model, {}), **overrides}
+    if loss == "region" and "loss_scale" not in values:
+        values["loss_scale"] = REGION_LOSS_SCALE
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
     cfg = LearnConfig(model=model, loss=loss, profile=profile, **{k: v for k, v in values.items()
                                                                    if k not in ("model", "loss", "profile")})
@@ -355,9 +375,11 @@ def build_model(cfg: LearnConfig) -> torch.nn.Module:
 def compute_loss(cfg: LearnConfig, output: torch.Tensor, batch: dict) -> torch.Tensor:
     offsets = batch["offsets"][0]
     if cfg.loss == "region":
-        return region_aware_loss(output, batch["target"], tau=cfg.tau, lam=cfg.lam,
+        loss = region_aware_loss(output, batch["target"], tau=cfg.tau, lam=cfg.lam,
                                  reduction=cfg.loss_reduction, offsets=offsets)
-    return per_point_bce(output, batch["target"], pos_weight=cfg.pos_weight, offsets=offsets)
+    else:
+        loss = per_point_bce(output, batch["target"], pos_weight=cfg.pos_weight, offsets=offsets)
+    return loss * cfg.loss_scale if cfg.loss_scale != 1.0 else loss
 
 
 def lr_at(cfg: LearnConfig, epoch: int) -> float:
