@@ -24,8 +24,7 @@ def load_synthetic(*, n_shapes: int = 400, seed: int = 0, cache=None, progress: 
     indices = range(n_shapes)
     samples = []
     for index in (progress(indices, desc="synthetic shapes") if progress else indices):
-        key = {"operator": "synthetic_shape", "version": GENERATOR_VERSION, "index": index, "seed": seed,
-               "n_shapes": n_shapes}
+        key = {"operator": "synthetic_shape", "version": GENERATOR_VERSION, "index": index, "seed": seed}
         arrays = cache.get_or_compute(key, lambda: make(index)) if cache is not None else make(index)
         mesh_id = str(arrays["mesh_id"])
         samples.append(Sample(mesh_id=mesh_id, category=str(arrays["category"]),
