@@ -14,10 +14,10 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from geometry.curvature import face_features
 from geometry.mesh import Mesh
+from geometry.smoothing import vertex_adjacency
 
 FEATURE_SETS = ("xyz", "xyz+gauss", "xyz+gauss+gaussdiff")
 SQUASH = ("log1p", "clip", "none")
@@ -86,15 +86,6 @@ def vertex_tokens(mesh: Mesh, use_normals: bool = True) -> tuple[np.ndarray, np.
 def face_targets(mesh: Mesh, vertex_values: np.ndarray) -> np.ndarray:
     """Face target = mean of the face's three vertex values."""
     return np.asarray(vertex_values, np.float64)[mesh.faces].mean(axis=1)
-
-
-def vertex_adjacency(mesh: Mesh) -> sp.csr_matrix:
-    f = mesh.faces
-    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
-    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
-    adj = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(mesh.n_vertices,) * 2)
-    adj.data[:] = 1.0
-    return adj
 
 
 def binary_vertex_targets(mesh: Mesh, gt_points: np.ndarray, dilate: int = 1) -> np.ndarray:
