@@ -199,6 +199,18 @@ def config_from_dict(values: dict[str, Any]) -> LearnConfig:
     return LearnConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items() if k in known})
 
 
+def show_progress(cfg: LearnConfig) -> bool:
+    """Bars when asked for and stderr is a terminal (SCHELLING_PROGRESS=1/0 forces on/off),
+    the same rule as the harness, so logs of CI or nohup runs stay readable."""
+    import os
+    import sys
+
+    forced = os.environ.get("SCHELLING_PROGRESS")
+    if not cfg.progress or forced == "0":
+        return False
+    return forced == "1" or sys.stderr.isatty()
+
+
 def pick_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -445,7 +457,7 @@ def prepare_samples(cfg: LearnConfig, samples: Sequence, seed: int, desc: str = 
     from tqdm import tqdm
 
     out = []
-    for i, s in enumerate(tqdm(samples, desc=desc, disable=not cfg.progress, leave=False)):
+    for i, s in enumerate(tqdm(samples, desc=desc, disable=not show_progress(cfg), leave=False)):
         target = vertex_target(cfg, s.mesh, s.gt_points, s.gt_heatmap)
         out.append(prepare(cfg, s.mesh, target_vertex=target, fps_start=cfg.fps_start))
     return out
@@ -529,7 +541,7 @@ def _train_model(cfg, train, validation, workdir, name):
         order = rng.permutation(len(train_items))
         model.train()
         running, seen = 0.0, 0
-        bar = tqdm(range(n_batches), desc=f"{name} epoch {epoch + 1}/{cfg.epochs}", disable=not cfg.progress,
+        bar = tqdm(range(n_batches), desc=f"{name} epoch {epoch + 1}/{cfg.epochs}", disable=not show_progress(cfg),
                    leave=False)
         for b in bar:
             chunk = [train_items[i] for i in order[b * cfg.batch_size:(b + 1) * cfg.batch_size]]
