@@ -33,6 +33,15 @@ _CURVE = re.compile(r"^f1@r=([0-9.]+)$")
 VIEW = {"elev": 22.0, "azim": -60.0}
 
 
+
+def _save(fig, out_path) -> Path:
+    """Write a figure as PNG at the report's resolution and close it."""
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_path, dpi=DPI)
+    plt.close(fig)
+    return out_path
+
 def _as_data(run) -> RunData:
     return run if isinstance(run, RunData) else load_run(run)
 
@@ -73,11 +82,7 @@ def f1_vs_tolerance(run, out_path: str | Path) -> Path | None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_path, dpi=DPI)
-    plt.close(fig)
-    return out_path
+    return _save(fig, out_path)
 
 
 # ---------------------------------------------------------------- saliency grid
@@ -203,11 +208,7 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
     fig.colorbar(sm, cax=cax, label="saliency (min-max normalised)")
     fig.suptitle(f"Stored saliency on {len(chosen)} test meshes ({data.dataset}); columns: methods", fontsize=11)
     fig.subplots_adjust(left=0.04, right=0.91, top=0.9, bottom=0.07, wspace=0.02, hspace=0.12)
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_path, dpi=DPI)
-    plt.close(fig)
-    return out_path
+    return _save(fig, out_path)
 
 
 # ---------------------------------------------------------------- loss curves
@@ -257,8 +258,4 @@ def loss_curves(run, out_path: str | Path) -> Path | None:
         ax.set_axis_off()
     fig.suptitle("Training curves of learned methods (solid: train, dashed: validation)", fontsize=11)
     fig.tight_layout()
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_path, dpi=DPI)
-    plt.close(fig)
-    return out_path
+    return _save(fig, out_path)
