@@ -170,20 +170,24 @@ def plot_profile(table, path: Path) -> None:
 
     stages = [("inference_s", "inference"), ("train_epoch_s", "train epoch"), ("extract_metrics_s", "extract+metrics")]
     fig, axes = plt.subplots(1, len(stages), figsize=(5 * len(stages), 4), dpi=120)
-    ok = table[table.get("error").isna()] if "error" in table else table
+    ok = table[table["error"].isna()] if "error" in table else table
+    methods = list(dict.fromkeys(ok["method"]))
+    colours = {m: plt.get_cmap("tab10")(i % 10) for i, m in enumerate(methods)}  # same colour in every panel
     for ax, (col, label) in zip(axes, stages):
-        for method, part in ok.groupby("method", sort=False):
-            part = part.dropna(subset=[col])
+        for method in methods:
+            part = ok[ok["method"] == method].dropna(subset=[col])
             if len(part):
-                ax.plot(part["faces"], part[col], marker="o", label=method)
+                ax.plot(part["faces"], part[col], marker="o", label=method, color=colours[method])
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("faces")
         ax.set_ylabel("seconds")
         ax.set_title(label)
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=8)
+    handles = [plt.Line2D([], [], color=colours[m], marker="o", label=m) for m in methods]
+    fig.legend(handles=handles, loc="center right", fontsize=8)
+    fig.subplots_adjust(right=0.86)
     fig.suptitle("Time per stage against mesh size (log-log)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 0.86, 1))
     fig.savefig(path)
     plt.close(fig)
