@@ -162,7 +162,7 @@ def _draw_mesh(ax, vertices, faces, saliency, gt, pred, cmap) -> None:
 
 
 def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict | None = None,
-                  cache_dir: str | Path | None = None, max_methods: int = 8) -> Path | None:
+                  cache_dir: str | Path | None = None, max_methods: int = 12) -> Path | None:
     """Grid figure (rows meshes, columns methods) of stored saliency; None when nothing to draw."""
     data = _as_data(run)
     methods = [m for m in method_display_order(data) if (data.root / "saliency" / m).is_dir()][:max_methods]
