@@ -96,6 +96,19 @@ def cmd_predict(args) -> int:
     from metrics.extraction import extract_points
 
     mesh = load_mesh(args.mesh)
+    if args.run:
+        run_dir = Path(args.run)
+        record_path = run_dir / "run.json"
+        if not record_path.exists():
+            raise SystemExit(f"bench: {record_path}: no run record")
+        unit = json.loads(record_path.read_text()).get("units", {}).get(f"{args.method}__seed{args.seed}")
+        if unit is None:
+            raise SystemExit(f"bench: {run_dir} has no finished unit {args.method}__seed{args.seed}")
+        args.top_percent = unit["extraction"]["top_percent"]
+        args.min_separation = unit["extraction"]["min_separation"]
+        checkpoint = run_dir / "models" / args.method / f"seed{args.seed}" / "best.pt"
+        if args.checkpoint is None and checkpoint.exists():
+            args.checkpoint = str(checkpoint)
     if args.checkpoint:
         cls = method_class(args.method)
         if not hasattr(cls, "load"):
@@ -205,6 +218,7 @@ def make_parser() -> argparse.ArgumentParser:
     pred.add_argument("--checkpoint", default=None, help="checkpoint of a learned method")
     pred.add_argument("--seed", type=int, default=0)
     pred.add_argument("--device", default="auto")
+    pred.add_argument("--run", default=None, help="run folder: use its tuned t and d (and checkpoint) for --method")
     pred.add_argument("--top-percent", type=float, default=2.0)
     pred.add_argument("--min-separation", type=float, default=0.1, help="times sqrt(area)")
     pred.add_argument("--json", action="store_true")

@@ -115,3 +115,14 @@ def test_predict_bad_file_is_a_clear_error(tmp_path, capsys):
 def test_unknown_method_is_a_clear_error(tmp_path, capsys):
     assert run_cli(["--methods", "curvture", *TINY, "--out", str(tmp_path / "x")], tmp_path) == 2
     assert "did you mean curvature" in capsys.readouterr().err
+
+
+def test_predict_uses_a_runs_tuned_extraction(demo_run, tmp_path, capsys):
+    import trimesh
+
+    path = tmp_path / "ball.obj"
+    trimesh.creation.icosphere(3).export(path)
+    ext = json.loads((demo_run / "run.json").read_text())["units"]["curvature__seed0"]["extraction"]
+    assert main(["predict", str(path), "--method", "curvature", "--run", str(demo_run), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert (result["top_percent"], result["min_separation"]) == (ext["top_percent"], ext["min_separation"])
