@@ -55,3 +55,14 @@ class RunConfig:
         data.pop("methods")
         data.pop("seeds")
         return data
+
+
+def flatten_dict(data: dict, prefix: str = "") -> dict:
+    """Nested dict -> {"a.b.c": value}; empty dicts stay as values."""
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            out.update(flatten_dict(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out

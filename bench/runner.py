@@ -16,7 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from bench.cache import GeometryCache
-from bench.config import RunConfig
+from bench.config import RunConfig, flatten_dict
 from bench.evaluate import EvalParams, MeshEvaluator
 from bench.progress import progress
 from bench.provenance import provenance
@@ -251,23 +251,13 @@ def write_run_json(store: RunStore, config: RunConfig, data: PreparedData, meta:
         "unit_order": unit_order, **meta})
 
 
-def _flatten(data: dict, prefix: str = "") -> dict:
-    out = {}
-    for key, value in data.items():
-        if isinstance(value, dict) and value:
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
-def check_resumable(store: RunStore, config: RunConfig) -> None:
-    path = store.root / "run.json"
-    if not path.exists():
+def check_resumable(store: RunStore, config: RunConfig, previous_record: dict | None) -> None:
+    """Refuse to mix a run folder's finished units with a different configuration."""
+    if previous_record is None:
         return
-    previous = RunConfig.from_dict(json.loads(path.read_text())["config"])
+    previous = RunConfig.from_dict(previous_record["config"])
     if previous.comparable() != config.comparable():
-        old, new = _flatten(previous.comparable()), _flatten(config.comparable())
+        old, new = flatten_dict(previous.comparable()), flatten_dict(config.comparable())
         changed = sorted(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in set(old) | set(new) if old.get(k) != new.get(k))
         raise RunFolderMismatch(f"{store.root} holds a run with a different configuration (differs in: "
                                 f"{', '.join(changed)}); choose another --out or delete the folder")
@@ -278,17 +268,16 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
     """Run (or resume) every unit of the config into `out`; returns the results.csv path."""
     store = RunStore(out)
     store.root.mkdir(parents=True, exist_ok=True)
-    check_resumable(store, config)
+    record_path = store.root / "run.json"
+    previous = json.loads(record_path.read_text()) if record_path.exists() else None
+    check_resumable(store, config, previous)
     meta = {"provenance": provenance(), "jobs": jobs}
-    previous = store.root / "run.json"
-    if previous.exists():
-        old = json.loads(previous.read_text())
-        meta["provenance"]["resumed_from"] = old.get("provenance", {}).get("started_utc")
-    data = prepare_data(config, cache=cache)
     unit_order = [store.unit_name(m, s) for m in config.methods for s in config.seeds]
-    if previous.exists():
-        old_order = json.loads(previous.read_text()).get("unit_order", [])
+    if previous is not None:
+        meta["provenance"]["resumed_from"] = previous.get("provenance", {}).get("started_utc")
+        old_order = previous.get("unit_order", [])
         unit_order = old_order + [u for u in unit_order if u not in old_order]
+    data = prepare_data(config, cache=cache)
     write_run_json(store, config, data, meta, unit_order, "running")
     log(f"{config.dataset}: {len(data.train)} train / {len(data.test)} test meshes -> {store.root}")
     for name in config.methods:

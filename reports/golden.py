@@ -169,16 +169,10 @@ def make_golden(run_dir: str | Path, *, tolerances: dict | None = None) -> dict:
 
 
 def _config_differences(golden_config: dict, run_config: dict) -> list[Difference]:
-    def flat(d: dict, prefix: str = "") -> dict:
-        out = {}
-        for k, v in d.items():
-            if prefix == "" and k in CONFIG_IGNORED:
-                continue
-            if isinstance(v, dict) and v:
-                out.update(flat(v, f"{prefix}{k}."))
-            else:
-                out[f"{prefix}{k}"] = v
-        return out
+    from bench.config import flatten_dict
+
+    def flat(d: dict) -> dict:
+        return flatten_dict({k: v for k, v in d.items() if k not in CONFIG_IGNORED})
 
     old, new = flat(golden_config or {}), flat(run_config or {})
     return [Difference(f"config.{k}", "config", old.get(k), new.get(k)) for k in sorted(set(old) | set(new))
