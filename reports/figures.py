@@ -8,8 +8,17 @@
   Meshes: the first test mesh (sorted id) of each category, categories in sorted order, at
   most `n_meshes`; each mesh is turned into its PCA frame so the fixed camera sees its widest
   side. The lowest seed of each method is shown.
-- `loss_curves`: train/val loss per epoch of learned methods from
-  ``models/<method>/seed<k>/train_log.csv``; None when the run has none.
+- `loss_curves`: train/val loss of learned methods from ``models/<method>/seed<k>/train_log.csv``,
+  one panel per method; None when the run has none.
+- `learning_curves`: validation F1 of every learned method in one axes, one colour per method
+  (`method_colours`), one line per seed (the lowest seed solid, others thinner), a dot at each
+  unit's best validation round; validation loss instead when no log has ``val_f1`` values;
+  None when the run has no logs.
+
+Training logs come in two formats, both read: ``step, epoch, train_loss, val_loss, val_f1, lr,
+seconds`` (one row per validation round; ``step`` = optimizer steps so far; ``val_f1`` may be
+empty) and the older ``epoch, train_loss, val_loss, lr, seconds``. The x axis is ``step`` when
+a log has it, else ``epoch``.
 """
 from __future__ import annotations
 
@@ -46,6 +55,22 @@ def _as_data(run) -> RunData:
     return run if isinstance(run, RunData) else load_run(run)
 
 
+def method_colours(methods: list[str]) -> dict:
+    """{method: RGBA colour}: tab10 in the given order, so a method keeps its colour across figures."""
+    cmap = plt.get_cmap("tab10")
+    return {m: cmap(i % 10) for i, m in enumerate(dict.fromkeys(methods))}
+
+
+def _run_method_order(run) -> list[str]:
+    """The run's display order of methods, [] when `run` is a folder without results."""
+    if isinstance(run, RunData):
+        return method_display_order(run)
+    try:
+        return method_display_order(load_run(run))
+    except (OSError, ValueError, KeyError):
+        return []
+
+
 # ---------------------------------------------------------------- F1 vs r
 
 
@@ -67,10 +92,11 @@ def f1_vs_tolerance(run, out_path: str | Path) -> Path | None:
     if curve.empty:
         return None
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for method in method_display_order(data):
+    colours = method_colours(method_display_order(data))
+    for method in colours:
         part = curve[curve["method"] == method]
         if len(part):
-            ax.plot(part["r"], part["f1"], marker="o", ms=3.5, label=method)
+            ax.plot(part["r"], part["f1"], marker="o", ms=3.5, label=method, color=colours[method])
     r0 = data.config.get("eval", {}).get("tolerance")
     if r0 is not None:
         ax.axvline(float(r0), color="grey", ls=":", lw=1)
@@ -211,10 +237,11 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
     return _save(fig, out_path)
 
 
-# ---------------------------------------------------------------- loss curves
+# ---------------------------------------------------------------- training curves
 
 
 def training_logs(run_dir: str | Path) -> list[tuple[str, int, pd.DataFrame]]:
+    """(method, seed, log) per readable ``models/<method>/seed<k>/train_log.csv`` with rows, sorted by path."""
     out = []
     for path in sorted(Path(run_dir).glob("models/*/seed*/train_log.csv")):
         try:
@@ -222,9 +249,40 @@ def training_logs(run_dir: str | Path) -> list[tuple[str, int, pd.DataFrame]]:
             seed = int(path.parent.name.removeprefix("seed"))
         except (OSError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
             continue
-        if "epoch" in log and "train_loss" in log and len(log):
+        if ("step" in log or "epoch" in log) and "train_loss" in log and len(log):
             out.append((path.parent.parent.name, seed, log))
     return out
+
+
+def log_x(log: pd.DataFrame) -> tuple[np.ndarray, str]:
+    """(x values (R,), axis kind): optimizer steps when the log has them, else epochs."""
+    if "step" in log and log["step"].notna().any():
+        return log["step"].to_numpy(dtype=float), "step"
+    return log["epoch"].to_numpy(dtype=float), "epoch"
+
+
+def _x_label(kinds: set[str]) -> str:
+    if kinds == {"step"}:
+        return "optimizer step"
+    if kinds == {"epoch"}:
+        return "epoch"
+    return "optimizer step (epoch for logs without steps)"
+
+
+def _has_values(log: pd.DataFrame, column: str) -> bool:
+    return column in log and pd.to_numeric(log[column], errors="coerce").notna().any()
+
+
+def learning_quantity(logs: list[tuple[str, int, pd.DataFrame]]) -> str | None:
+    """The column `learning_curves` plots: val_f1 when any log has values, else val_loss, else train_loss."""
+    for column in ("val_f1", "val_loss", "train_loss"):
+        if any(_has_values(log, column) for _, _, log in logs):
+            return column
+    return None
+
+
+_QUANTITY_LABEL = {"val_f1": "validation F1 (best extraction cell)", "val_loss": "validation loss",
+                   "train_loss": "training loss"}
 
 
 def loss_curves(run, out_path: str | Path) -> Path | None:
@@ -239,23 +297,78 @@ def loss_curves(run, out_path: str | Path) -> Path | None:
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.6 * nrows), squeeze=False)
     for ax, method in zip(axes.flat, methods):
         runs = [(seed, log) for m, seed, log in logs if m == method]
+        kinds = set()
         for k, (seed, log) in enumerate(runs):
             colour = f"C{k % 10}"
-            ax.plot(log["epoch"], log["train_loss"], color=colour, label=f"seed {seed} train")
-            if "val_loss" in log and log["val_loss"].notna().any():
-                ax.plot(log["epoch"], log["val_loss"], color=colour, ls="--", label=f"seed {seed} val")
+            x, kind = log_x(log)
+            kinds.add(kind)
+            ax.plot(x, log["train_loss"], color=colour, label=f"seed {seed} train")
+            if _has_values(log, "val_loss"):
+                ax.plot(x, log["val_loss"], color=colour, ls="--", label=f"seed {seed} val")
         values = np.concatenate([log[[c for c in ("train_loss", "val_loss") if c in log]].to_numpy(dtype=float).ravel()
                                  for _, log in runs])
         values = values[np.isfinite(values)]
         if len(values) and (values > 0).all() and values.max() / values.min() > 20:
             ax.set_yscale("log")
         ax.set_title(method, fontsize=10)
-        ax.set_xlabel("epoch")
+        ax.set_xlabel(_x_label(kinds))
         ax.set_ylabel("loss")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     for ax in list(axes.flat)[len(methods):]:
         ax.set_axis_off()
     fig.suptitle("Training curves of learned methods (solid: train, dashed: validation)", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, out_path)
+
+
+def learning_curves(run, out_path: str | Path) -> Path | None:
+    """Validation F1 (or loss, see the module docstring) of every learned method against steps; None without logs."""
+    root = run.root if isinstance(run, RunData) else Path(run)
+    logs = training_logs(root)
+    quantity = learning_quantity(logs)
+    if quantity is None:
+        return None
+    higher_is_better = quantity == "val_f1"
+    methods = list(dict.fromkeys(m for m, _, _ in logs))
+    colours = method_colours([m for m in _run_method_order(run) if m in methods] + methods)
+    first_seed = {m: min(s for mm, s, _ in logs if mm == m) for m in methods}
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    kinds, drawn = set(), []
+    for method, seed, log in logs:
+        if not _has_values(log, quantity):
+            continue
+        x, kind = log_x(log)
+        y = pd.to_numeric(log[quantity], errors="coerce").to_numpy(dtype=float)
+        keep = np.isfinite(x) & np.isfinite(y)
+        if not keep.any():
+            continue
+        x, y = x[keep], y[keep]
+        kinds.add(kind)
+        main = seed == first_seed[method]
+        ax.plot(x, y, color=colours[method], lw=1.8 if main else 0.9, alpha=1.0 if main else 0.55)
+        best = int(np.argmax(y) if higher_is_better else np.argmin(y))
+        ax.plot([x[best]], [y[best]], ls="", marker="o", ms=6 if main else 4.5, color=colours[method],
+                markeredgecolor="black", markeredgewidth=0.6, alpha=1.0 if main else 0.7)
+        drawn.append(method)
+    if not drawn:
+        plt.close(fig)
+        return None
+    handles = [Line2D([], [], color=colours[m], lw=1.8, label=m) for m in dict.fromkeys(drawn)]
+    handles += [Line2D([], [], color="grey", lw=1.8, label="lowest seed"),
+                Line2D([], [], color="grey", lw=0.9, alpha=0.55, label="other seeds"),
+                Line2D([], [], ls="", marker="o", color="grey", markeredgecolor="black",
+                       label="best validation round")]
+    ax.legend(handles=handles, fontsize=8, loc="best")
+    ax.set_xlabel(_x_label(kinds))
+    ax.set_ylabel(_QUANTITY_LABEL[quantity])
+    if higher_is_better:
+        ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    title = f"Learning curves: {_QUANTITY_LABEL[quantity]} of learned methods"
+    missing = [m for m in methods if m not in drawn]
+    if missing:
+        title += f"\n(no {quantity} logged: {', '.join(missing)})"
+    ax.set_title(title, fontsize=11)
     fig.tight_layout()
     return _save(fig, out_path)

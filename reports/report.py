@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 
 from reports import figures
-from reports.tables import (NA, TABLE3_CNN, Table, has_ablation_variants, load_run, per_category, table1, table2,
-                            table3)
+from reports.tables import (NA, TABLE3_CNN, Table, has_ablation_variants, load_run, paired_table,
+                            per_category, table1, table2, table3, training_table)
 
 
 def _fmt_seconds(v) -> str:
@@ -101,6 +101,12 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
 
     lines += _table_section("Table 1: detection", table1(data), out)
 
+    paired = paired_table(data)
+    if paired is not None:
+        intro = ["SchellingFormer's F1 minus each other method's, per test mesh; the interval is a 95% paired "
+                 "bootstrap CI over test meshes, each method's seeds averaged per mesh first.", ""]
+        lines += _table_section("Paired differences", paired, out, intro)
+
     t2 = table2(data)
     intro2 = [] if has_ablation_variants(data) else [
         "**This run holds no ablation variants** (methods named like "
@@ -144,6 +150,23 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
         log(f"report: loss-curve figure failed: {exc}")
     lines += [f"![training loss curves]({path.name})" if path else
               "No learned method in this run stored a training log: no loss curves.", ""]
+    try:
+        path = figures.learning_curves(data, out / "learning_curves.png")
+    except Exception as exc:
+        path = None
+        log(f"report: learning-curve figure failed: {exc}")
+    if path:
+        quantity = figures.learning_quantity(figures.training_logs(data.root))
+        what = ("Validation F1 (best extraction cell)" if quantity == "val_f1" else
+                "Validation loss (no log recorded validation F1)" if quantity == "val_loss" else
+                "Training loss (no log recorded validation values)")
+        lines += [f"{what} against optimizer steps (epochs for logs without steps): one colour per method, the "
+                  "lowest seed solid, other seeds thin; dots: each unit's best validation round.", "",
+                  f"![learning curves]({path.name})", ""]
+
+    budget = training_table(data)
+    if budget is not None:
+        lines += _table_section("Training budget", budget, out)
 
     lines += _provenance_section(data)
     lines += ["## Run configuration", "", "```json", json.dumps(data.config, indent=1), "```", ""]

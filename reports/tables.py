@@ -13,6 +13,13 @@ Tables (each as Markdown, LaTeX booktabs tabular and CSV, see `Table`):
   `ablation_variant_name`).
 - Table 3: the suite's CNN-style backbone (`dgcnn-sphm`) vs SchellingFormer.
 - Per-category F1: rows category, columns method.
+- Paired differences: SchellingFormer's per-mesh F1 minus every other method's, with a 95%
+  paired bootstrap CI over test meshes (`reports.significance`); Table 1 marks (`PAIRED_MARK`)
+  the F1 of each method whose difference excludes zero. Absent when SchellingFormer is not in
+  the run.
+- Training budget: per learned unit, the optimizer steps done, the best step and its validation
+  F1, and why training stopped (run.json ``units[<unit>]["training"]``); absent when no unit
+  records it.
 With several seeds, per-metric "sd over seeds" columns (std, ddof=1, of the per-seed means over
 test meshes) are added. No cell ever shows NaN: missing values are "n/a" (not measured) or
 "–" (not applicable / not reported).
@@ -34,6 +41,7 @@ import pandas as pd
 from bench.summary import HEADLINE, arrow, load_results, summarise
 from metrics.detection import HIGHER_IS_BETTER
 from reports import reported as rep
+from reports import significance as sig
 
 NA = "n/a"  # a value the run does not have
 DASH = "–"  # not applicable / not reported
@@ -89,6 +97,20 @@ class RunData:
     methods: list[str]  # measured methods, run order
     summary: pd.DataFrame  # bench.summary.summarise output, indexed by method
     seed_spread: dict = field(default_factory=dict)  # {method: {metric: sd over seed means}}
+    _paired: list | None = field(default=None, repr=False)
+
+    @property
+    def bootstrap(self) -> dict:
+        """Keyword arguments of the run's bootstrap: n_resamples and seed (eval config)."""
+        ev = self.config.get("eval", {})
+        return {"n_resamples": int(ev.get("bootstrap_resamples", 2000)), "seed": int(ev.get("bootstrap_seed", 0))}
+
+    def paired(self) -> list[sig.PairedDifference]:
+        """SchellingFormer minus every other method (display order), computed once; [] without it."""
+        if self._paired is None:
+            self._paired = sig.paired_differences(self.results, reference=sig.REFERENCE,
+                                                  methods=method_display_order(self), **self.bootstrap)
+        return self._paired
 
     @property
     def config(self) -> dict:
@@ -236,7 +258,7 @@ def _csv_value(v):
 
 _LATEX = {"&": "\\&", "%": "\\%", "_": "\\_", "#": "\\#", "$": "\\$", "{": "\\{", "}": "\\}",
           "↑": "$\\uparrow$", "↓": "$\\downarrow$", "✓": "$\\checkmark$", "–": "--", "−": "$-$",
-          "Δ": "$\\Delta$", "±": "$\\pm$", "~": "\\textasciitilde{}"}
+          "Δ": "$\\Delta$", "±": "$\\pm$", "~": "\\textasciitilde{}", "†": "$^\\dagger$"}
 
 
 def latex_escape(text: str) -> str:
@@ -381,12 +403,36 @@ def table1_rows(data: RunData) -> list[tuple[str, str | None, rep.ReportedRow | 
     return out
 
 
+PAIRED_MARK = "†"
+PAIRED_NOTE = (f"{PAIRED_MARK} the paired 95% CI of SchellingFormer's F1 minus this method's excludes zero "
+               "(see the paired differences table).")
+
+
 def table1(data: RunData) -> Table:
     spec = table1_rows(data)
     notes = ["Row order: the paper's Table 1 order, then the suite's extra methods at the end (run order); "
              "methods of the paper that this run did not include are absent; ablation variants are in Table 2."]
-    return _metric_block(data, spec, ["method"], [[] for _ in spec], "table1",
-                         f"Table 1: detection on {data.dataset} (test split)", notes)
+    table = _metric_block(data, spec, ["method"], [[] for _ in spec], "table1",
+                          f"Table 1: detection on {data.dataset} (test split)", notes)
+    _mark_paired(data, table)
+    return table
+
+
+def _mark_paired(data: RunData, table: Table) -> None:
+    """Append PAIRED_MARK to the F1 cell of rows whose paired difference excludes zero (in place)."""
+    pairs = {p.method: p for p in data.paired()}
+    if not pairs:
+        return
+    col = table.columns.index(f"{LABELS['f1']} {arrow('f1')}")
+    marked = False
+    for row, record in zip(table.rows, table.records):
+        pair = pairs.get(record["method"])
+        record["f1_paired_excludes_zero"] = pair.excludes_zero if pair else None
+        if pair and pair.excludes_zero:
+            row[col].text = f"{row[col].text} {PAIRED_MARK}"
+            marked = True
+    if marked:
+        table.notes.append(PAIRED_NOTE)
 
 
 # ---------------------------------------------------------------- Table 2
@@ -498,5 +544,85 @@ def per_category(data: RunData, metric: str = "f1") -> Table:
                  columns=columns, rows=rows, records=records, notes=notes)
 
 
+# ---------------------------------------------------------------- paired differences
+
+
+def _reference_label(reference: str) -> str:
+    return "SchellingFormer" if reference == sig.REFERENCE else reference
+
+
+PAIRED_INTRO = ("ΔF1: mean over test meshes of SchellingFormer's per-mesh F1 minus the method's, with a 95% paired "
+                "bootstrap CI over test meshes (each method's per-mesh F1 averaged over its seeds first, then paired "
+                "by mesh over the meshes both methods have).")
+
+
+def paired_table(data: RunData) -> Table | None:
+    """SchellingFormer minus each other method (ΔF1, CI, excludes 0); None without SchellingFormer."""
+    pairs = data.paired()
+    if not pairs:
+        return None
+    ref = _reference_label(pairs[0].reference)
+    delta = f"ΔF1 ({ref} − method)"
+    columns = ["method", delta, "excludes 0", "meshes", "seeds", "sd over seeds"]
+    rows, records = [], []
+    d = DIGITS["f1"]
+    for p in pairs:
+        ci = (f"{fmt(p.mean_diff, d, signed=True)} [{fmt(p.ci_low, d, signed=True)}, "
+              f"{fmt(p.ci_high, d, signed=True)}]")
+        rows.append([Cell(p.method), Cell(ci, bold=p.excludes_zero), Cell("yes" if p.excludes_zero else "no"),
+                     Cell(str(p.n_meshes)), Cell(f"{p.n_seeds_ref} / {p.n_seeds_other}"),
+                     Cell(fmt(p.seed_sd, d, missing=DASH))])
+        records.append({"reference": p.reference, "method": p.method, "mean_diff": p.mean_diff,
+                        "ci_low": p.ci_low, "ci_high": p.ci_high, "excludes_zero": p.excludes_zero,
+                        "n_meshes": p.n_meshes, "n_seeds_ref": p.n_seeds_ref, "n_seeds_other": p.n_seeds_other,
+                        "seed_diffs": " ".join(repr(v) for v in p.seed_diffs) or NA, "seed_sd": p.seed_sd})
+    boot = data.bootstrap
+    notes = [PAIRED_INTRO + f" Bootstrap: {boot['n_resamples']} resamples, seed {boot['seed']}; bold: the CI "
+             "excludes zero.",
+             f"seeds: {ref}'s / the method's; sd over seeds: sd (ddof=1) of the per-seed mean differences (seed k "
+             "paired with seed k when both have several seeds, otherwise each seed against the other's single "
+             f"seed); {DASH}: one seed each."]
+    return Table(name="paired_differences", title=f"Paired differences: {ref} F1 minus each method on {data.dataset}",
+                 columns=columns, rows=rows, records=records, notes=notes)
+
+
+# ---------------------------------------------------------------- training budget
+
+TRAINING_KEYS = ("steps", "best_step", "best_val_f1", "stop_reason", "lr_drops", "max_steps")
+
+
+def _count(v) -> str:
+    return str(int(v)) if isinstance(v, (int, float)) and math.isfinite(v) else NA
+
+
+def training_table(data: RunData) -> Table | None:
+    """Per unit with a run.json ``training`` record: steps, best step, best val F1, stop reason; None without."""
+    units = data.info.get("units", {})
+    order = [u for u in dict.fromkeys(list(data.info.get("unit_order", [])) + list(units)) if u in units]
+    rows, records = [], []
+    for unit in order:
+        rec = units[unit] or {}
+        training = rec.get("training")
+        if not isinstance(training, dict):
+            continue
+        best_f1 = training.get("best_val_f1")
+        best_f1 = float(best_f1) if isinstance(best_f1, (int, float)) else None
+        rows.append([Cell(str(rec.get("method", unit))), Cell(str(rec.get("seed", NA))),
+                     Cell(_count(training.get("steps"))), Cell(_count(training.get("best_step"))),
+                     Cell(fmt(best_f1, DIGITS["f1"])),
+                     Cell(str(training.get("stop_reason") or NA))])
+        records.append({"unit": unit, "method": rec.get("method"), "seed": rec.get("seed"),
+                        **{k: training.get(k) for k in TRAINING_KEYS}})
+    if not rows:
+        return None
+    notes = ["steps: optimizer steps done; best step: the step of the selected checkpoint (best validation F1); "
+             "stop reason: plateau (validation stopped improving), budget (max steps reached) or epochs (all "
+             "epochs run)."]
+    return Table(name="training_budget", title=f"Training budget on {data.dataset}",
+                 columns=["method", "seed", "steps", "best step", "best val F1", "stop reason"], rows=rows,
+                 records=records, notes=notes)
+
+
 def all_tables(data: RunData) -> list[Table]:
-    return [table1(data), table2(data), table3(data), per_category(data)]
+    extra = [t for t in (paired_table(data), training_table(data)) if t is not None]
+    return [table1(data), table2(data), table3(data), per_category(data)] + extra

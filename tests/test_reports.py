@@ -182,6 +182,90 @@ def test_ablation_variants_and_seeds(run_dir, workdir):
         assert not has_nan(all_text(t))
 
 
+def _paired_run(run_dir: Path, dst: Path) -> Path:
+    """A copy where curvature plays schellingformer, beside a twin of it and a copy worse by 0.2 everywhere."""
+    fake = copy_run(run_dir, dst)
+    res = pd.read_csv(fake / "results.csv", dtype={"mesh_id": str})
+    ref = res[res["method"] == "curvature"].assign(method="schellingformer")
+    twin = ref.assign(method="twin")
+    worse = ref.assign(method="worse")
+    worse.loc[worse["metric"] == "f1", "value"] -= 0.2
+    pd.concat([res, ref, twin, worse]).to_csv(fake / "results.csv", index=False)
+    return fake
+
+
+def test_paired_table_and_table1_marks(run_dir, workdir):
+    fake = _paired_run(run_dir, workdir / "fake_paired")
+    data = tb.load_run(fake)
+    pairs = {p.method: p for p in data.paired()}
+    assert list(pairs) == ["random", "curvature", "twin", "worse"]  # Table 1 order, the reference left out
+    assert pairs["worse"].excludes_zero and pairs["worse"].mean_diff == pytest.approx(0.2)
+    assert not pairs["twin"].excludes_zero and not pairs["curvature"].excludes_zero
+    assert pairs["twin"].n_meshes == data.results["mesh_id"].nunique()
+    # Table 1: the marker exactly on the rows whose paired CI excludes zero
+    t1 = tb.table1(data)
+    f1_cells = dict(zip(t1.row_labels(), t1.column("F1 ↑")))
+    marked = {label for label, cell in f1_cells.items() if cell.text.endswith(tb.PAIRED_MARK)}
+    expected = {label for label, r in zip(t1.row_labels(), t1.records)
+                if r["method"] in pairs and pairs[r["method"]].excludes_zero}
+    assert marked == expected and "worse" in marked and "twin" not in marked
+    assert "SchellingFormer (schellingformer)" not in marked
+    assert sum(tb.PAIRED_MARK in cell.text for cell in t1.column("F1 ↑")) == len(expected)
+    assert tb.PAIRED_NOTE in t1.notes and tb.PAIRED_NOTE in t1.to_markdown()
+    assert "$^\\dagger$" in t1.to_latex()
+    record = next(r for r in t1.records if r["method"] == "worse")
+    assert record["f1_paired_excludes_zero"] is True
+    # the paired table
+    pt = tb.paired_table(data)
+    assert pt.columns == ["method", "ΔF1 (SchellingFormer − method)", "excludes 0", "meshes", "seeds",
+                          "sd over seeds"]
+    rows = dict(zip(pt.row_labels(), pt.rows))
+    assert rows["worse"][1].text == "+0.200 [+0.200, +0.200]" and rows["worse"][2].text == "yes"
+    assert rows["twin"][1].text == "+0.000 [+0.000, +0.000]" and rows["twin"][2].text == "no"
+    assert rows["twin"][3].text == str(pairs["twin"].n_meshes)
+    assert rows["twin"][4].text == "1 / 1" and rows["twin"][5].text == tb.DASH
+    assert "95% paired bootstrap CI" in pt.notes[0]
+    assert not has_nan(all_text(pt)) and not has_nan(all_text(t1))
+    # the same Table 1 without the reference: no marks, no note, no paired table
+    plain = tb.load_run(run_dir)
+    assert plain.paired() == [] and tb.paired_table(plain) is None
+    t1_plain = tb.table1(plain)
+    assert not any(tb.PAIRED_MARK in c.text for row in t1_plain.rows for c in row)
+    assert tb.PAIRED_NOTE not in t1_plain.notes
+
+
+def test_paired_table_seed_spread(run_dir, workdir):
+    fake = copy_run(run_dir, workdir / "fake_paired_seeds")
+    res = pd.read_csv(fake / "results.csv", dtype={"mesh_id": str})
+    ref = res[res["method"] == "curvature"].assign(method="schellingformer")
+    ref1 = ref.assign(seed=1)
+    ref1.loc[ref1["metric"] == "f1", "value"] += 0.1  # seed 1 of the reference better by 0.1 on every mesh
+    pd.concat([res, ref, ref1]).to_csv(fake / "results.csv", index=False)
+    data = tb.load_run(fake)
+    pairs = {p.method: p for p in data.paired()}
+    cur = pairs["curvature"]  # against the single-seed original: seed diffs 0 and 0.1
+    assert (cur.n_seeds_ref, cur.n_seeds_other) == (2, 1)
+    assert cur.seed_diffs == pytest.approx([0.0, 0.1]) and cur.mean_diff == pytest.approx(0.05)
+    pt = tb.paired_table(data)
+    row = dict(zip(pt.row_labels(), pt.rows))["curvature"]
+    assert row[4].text == "2 / 1" and row[5].text == f"{np.std([0.0, 0.1], ddof=1):.3f}"
+
+
+def test_training_budget_table(run_dir, workdir):
+    data = tb.load_run(run_dir)
+    assert tb.training_table(data) is None  # no unit carries "training"
+    fake = copy_run(run_dir, workdir / "fake_training")
+    info = json.loads((fake / "run.json").read_text())
+    info["units"]["curvature__seed0"]["training"] = {"steps": 1200, "best_step": 900, "best_val_f1": 0.4567,
+                                                     "stop_reason": "plateau", "lr_drops": 2, "max_steps": 5000}
+    (fake / "run.json").write_text(json.dumps(info))
+    t = tb.training_table(tb.load_run(fake))
+    assert t.columns == ["method", "seed", "steps", "best step", "best val F1", "stop reason"]
+    assert [[c.text for c in row] for row in t.rows] == [["curvature", "0", "1200", "900", "0.457", "plateau"]]
+    assert t.records[0]["max_steps"] == 5000 and t.records[0]["lr_drops"] == 2
+    assert not has_nan(all_text(t))
+
+
 # ---------------------------------------------------------------- golden
 
 
@@ -272,7 +356,11 @@ def test_report_and_figures(run_dir, workdir, capsys):
         data = (out / png).read_bytes()
         assert data[:8] == PNG_MAGIC and len(data) > 10_000, png
     assert not (out / "loss_curves.png").exists()  # no learned method: skipped quietly
+    assert not (out / "learning_curves.png").exists()
+    assert not (out / "paired_differences.md").exists()  # no schellingformer: no paired table
     text = path.read_text()
+    for absent in ("Paired differences", "Training budget", "learning_curves.png", tb.PAIRED_MARK):
+        assert absent not in text, absent
     for needle in ("Table 1", "no ablation variants", "no CNN row", "Per-category F1", "f1_vs_tolerance.png",
                    "saliency_grid.png", "commit", "dirty", "curvature__seed0", "Package versions"):
         assert needle in text, needle
@@ -282,19 +370,101 @@ def test_report_and_figures(run_dir, workdir, capsys):
     assert "report.md" in capsys.readouterr().out
 
 
+def write_old_log(folder: Path, n: int = 10) -> None:
+    """The older train_log.csv format: epoch, train_loss, val_loss, lr, seconds."""
+    folder.mkdir(parents=True, exist_ok=True)
+    epochs = np.arange(1, n + 1)
+    pd.DataFrame({"epoch": epochs, "train_loss": 1.0 / epochs, "val_loss": 1.2 / epochs,
+                  "lr": 0.05, "seconds": 1.0}).to_csv(folder / "train_log.csv", index=False)
+
+
+def write_new_log(folder: Path, *, f1: bool = True, n: int = 8) -> None:
+    """The current format: step, epoch, train_loss, val_loss, val_f1 (first round empty), lr, seconds."""
+    folder.mkdir(parents=True, exist_ok=True)
+    k = np.arange(1, n + 1)
+    val_f1 = np.minimum(0.1 * k, 0.5) - 0.02 * (k > 6) if f1 else np.full(n, np.nan)
+    val_f1 = val_f1.astype(float)
+    val_f1[0] = np.nan
+    pd.DataFrame({"step": 50 * k, "epoch": k, "train_loss": 1.0 / k, "val_loss": 1.1 / k, "val_f1": val_f1,
+                  "lr": 0.05, "seconds": 2.0}).to_csv(folder / "train_log.csv", index=False)
+
+
 def test_loss_curves_from_train_logs(run_dir, workdir):
     from reports import figures
 
     fake = workdir / "fake_logs"
-    for method, seed in (("pointnet2", 0), ("schellingformer", 0)):
-        folder = fake / "models" / method / f"seed{seed}"
-        folder.mkdir(parents=True)
-        epochs = np.arange(1, 11)
-        pd.DataFrame({"epoch": epochs, "train_loss": 1.0 / epochs, "val_loss": 1.2 / epochs,
-                      "lr": 0.05, "seconds": 1.0}).to_csv(folder / "train_log.csv", index=False)
+    write_old_log(fake / "models" / "pointnet2" / "seed0")
+    write_old_log(fake / "models" / "schellingformer" / "seed0")
     png = figures.loss_curves(fake, workdir / "loss.png")
     assert png is not None and png.read_bytes()[:8] == PNG_MAGIC
     assert figures.loss_curves(run_dir, workdir / "none.png") is None
+    new = workdir / "fake_logs_new"
+    write_new_log(new / "models" / "schellingformer" / "seed0")
+    write_new_log(new / "models" / "schellingformer" / "seed1")
+    png = figures.loss_curves(new, workdir / "loss_new.png")
+    assert png is not None and png.read_bytes()[:8] == PNG_MAGIC
+    (_, _, log), = [e for e in figures.training_logs(new) if e[1] == 0]
+    x, kind = figures.log_x(log)
+    assert kind == "step" and x.tolist() == [50.0 * k for k in range(1, 9)]
+    (_, _, old), = [e for e in figures.training_logs(fake) if e[0] == "pointnet2"]
+    assert figures.log_x(old)[1] == "epoch"
+
+
+def test_learning_curves_both_log_formats(run_dir, workdir):
+    from reports import figures
+
+    assert figures.learning_curves(run_dir, workdir / "lc_none.png") is None  # no logs
+    assert not (workdir / "lc_none.png").exists()
+    old = workdir / "lc_old"
+    write_old_log(old / "models" / "pointnet2" / "seed0")
+    write_old_log(old / "models" / "dgcnn" / "seed0")
+    assert figures.learning_quantity(figures.training_logs(old)) == "val_loss"
+    png = figures.learning_curves(old, workdir / "lc_old.png")
+    assert png is not None and png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 10_000
+    new = workdir / "lc_new"
+    for seed in (0, 1, 2):
+        write_new_log(new / "models" / "schellingformer" / f"seed{seed}")
+    write_new_log(new / "models" / "dgcnn" / "seed0", f1=False)  # no scorer: val_f1 empty
+    write_old_log(new / "models" / "pointnet2" / "seed0")
+    assert figures.learning_quantity(figures.training_logs(new)) == "val_f1"
+    png = figures.learning_curves(new, workdir / "lc_new.png")
+    assert png is not None and png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 10_000
+    only_nan = workdir / "lc_nan"
+    write_new_log(only_nan / "models" / "dgcnn" / "seed0", f1=False)
+    assert figures.learning_quantity(figures.training_logs(only_nan)) == "val_loss"
+    assert figures.learning_curves(only_nan, workdir / "lc_nan.png") is not None
+    colours = figures.method_colours(["a", "b", "a", "c"])
+    assert list(colours) == ["a", "b", "c"] and len(set(colours.values())) == 3
+
+
+def test_report_with_paired_training_and_learning_curves(run_dir, workdir):
+    from reports.report import write_report
+
+    fake = _paired_run(run_dir, workdir / "fake_full")
+    info = json.loads((fake / "run.json").read_text())
+    info["units"]["curvature__seed0"]["training"] = {"steps": 400, "best_step": 350, "best_val_f1": 0.5,
+                                                     "stop_reason": "budget", "lr_drops": 0, "max_steps": 400}
+    (fake / "run.json").write_text(json.dumps(info))
+    write_new_log(fake / "models" / "schellingformer" / "seed0")
+    write_old_log(fake / "models" / "dgcnn" / "seed0")
+    path = write_report(fake, cache_dir=workdir / "cache", n_meshes=1)
+    out, text = path.parent, path.read_text()
+    for name in ("paired_differences", "training_budget"):
+        for ext in ("md", "tex", "csv"):
+            assert (out / f"{name}.{ext}").stat().st_size > 0 and not has_nan((out / f"{name}.{ext}").read_text())
+    for png in ("loss_curves.png", "learning_curves.png"):
+        assert (out / png).read_bytes()[:8] == PNG_MAGIC
+    for needle in ("## Paired differences", "95% paired bootstrap CI over test meshes", "seeds averaged per mesh",
+                   "ΔF1 (SchellingFormer − method)", "## Training budget", "| curvature | 0 | 400 | 350 | 0.500 | "
+                   "budget |", "![learning curves](learning_curves.png)", "Validation F1", tb.PAIRED_NOTE):
+        assert needle in text, needle
+    # learning curves come right after the loss curves
+    assert text.index("loss_curves.png") < text.index("learning_curves.png") < text.index("## Provenance")
+    table1_md = text[text.index("## Table 1"):text.index("## Paired differences")]
+    worse_row = next(line for line in table1_md.splitlines() if line.startswith("| worse |"))
+    twin_row = next(line for line in table1_md.splitlines() if line.startswith("| twin |"))
+    assert tb.PAIRED_MARK in worse_row and tb.PAIRED_MARK not in twin_row
+    assert not has_nan(text)
 
 
 def test_mesh_choice_is_deterministic(run_dir):
