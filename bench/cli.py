@@ -64,7 +64,7 @@ def build_config(args):
     return RunConfig(methods=tuple(resolve_method_list(args.methods)), dataset=args.dataset,
                      data_root=str(Path(args.data_root).resolve()) if args.data_root else None,
                      n_shapes=args.n_shapes, data_seed=args.data_seed, split_seed=args.split_seed,
-                     seeds=_parse_ints(args.seed), profile=args.profile, device=args.device, limit=args.limit,
+                     tuning_fraction=args.tuning_fraction, seeds=_parse_ints(args.seed), profile=args.profile, device=args.device, limit=args.limit,
                      method_options=_parse_options(args.option), eval=eval_params)
 
 
@@ -166,6 +166,8 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument("--out", default=DEFAULT_OUT, help="run folder (rerun the same command to resume)")
     run.add_argument("--seed", default="0", help="method seed(s), comma-separated")
     run.add_argument("--split-seed", type=int, default=0)
+    run.add_argument("--tuning-fraction", type=float, default=0.15,
+                     help="share of train held out as the tuning split (checkpoints and t, d of every method)")
     run.add_argument("--n-shapes", type=int, default=400, help="synthetic dataset size")
     run.add_argument("--data-seed", type=int, default=0, help="synthetic generator seed")
     run.add_argument("--limit", type=int, default=None, help="at most N meshes per split (smoke runs)")

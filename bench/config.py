@@ -19,6 +19,9 @@ class RunConfig:
     n_shapes: int = 400  # synthetic only
     data_seed: int = 0  # synthetic generator seed
     split_seed: int = 0
+    # [suite choice] share of train carved (stratified, seeded by split_seed) as the tuning split:
+    # 51 of 340 meshes on the synthetic default and on Chen 2012
+    tuning_fraction: float = 0.15
     seeds: tuple[int, ...] = (0,)
     profile: str = "quick"
     device: str = "auto"

@@ -1,8 +1,13 @@
 """`bench run`: the grid of units (method x seed) over one dataset, resumable.
 
-Data flow (ARCHITECTURE.md): dataset -> split -> method.fit(train) -> method.predict(mesh)
--> stored saliency -> (t, d) tuned on train by grid search -> extraction and metrics on
-test -> long results table + run.json.
+Data flow (ARCHITECTURE.md): dataset -> split (train / test) -> the tuning split carved from
+train once per run -> method.fit(train minus tuning) -> method.predict(mesh) -> stored
+saliency of the tuning and test meshes -> (t, d) tuned on the tuning split by grid search
+-> extraction and metrics on test -> long results table + run.json.
+
+The tuning split is the same for every method and seed, and no learned method is fitted on
+it: it selects the checkpoint of learned methods (their validation F1 is the tuned F1 of the
+(t, d) grid on it) and then the (t, d) of every method. [suite choice, `RunConfig.tuning_fraction`]
 """
 from __future__ import annotations
 
@@ -25,7 +30,7 @@ from methods.registry import create_method, get_spec
 from metrics.tuning import choose_extraction
 from shapes.catalog import load_samples
 from shapes.sample import Sample
-from shapes.splits import carve_validation, stratified_split
+from shapes.splits import stratified_split, tuning_split
 
 _EVALUATORS: dict = {}
 _EVALUATOR_LIMIT = 400
@@ -134,9 +139,14 @@ def limit_per_category(samples: list[Sample], limit: int | None) -> list[Sample]
 
 @dataclass
 class PreparedData:
-    train: list[Sample]
+    fit: list[Sample]  # what learned methods are trained on: train minus the tuning split
+    tune: list[Sample]  # the tuning split: checkpoint selection and (t, d) of every method
     test: list[Sample]
     split_record: dict
+
+    @property
+    def train(self) -> list[Sample]:
+        return sorted(self.fit + self.tune, key=lambda s: (s.category, s.mesh_id))
 
 
 def prepare_data(config: RunConfig, cache: GeometryCache | None = None) -> PreparedData:
@@ -148,9 +158,14 @@ def prepare_data(config: RunConfig, cache: GeometryCache | None = None) -> Prepa
     split = stratified_split(labelled, seed=config.split_seed)
     train = limit_per_category(split["train"], config.limit)
     test = limit_per_category(split["test"], config.limit)
-    record = {"seed": config.split_seed, "n_train": len(train), "n_test": len(test),
-              "test_ids": [s.mesh_id for s in test]}
-    return PreparedData(train=train, test=test, split_record=record)
+    fit, tune = tuning_split(train, seed=config.split_seed, fraction=config.tuning_fraction)
+    if not tune:
+        raise ValueError(f"dataset {config.dataset!r}: {len(train)} training meshes leave no tuning split "
+                         f"(--tuning-fraction {config.tuning_fraction:g})")
+    record = {"seed": config.split_seed, "n_train": len(train), "n_fit": len(fit), "n_tune": len(tune),
+              "n_test": len(test), "tuning_fraction": config.tuning_fraction,
+              "tune_ids": [s.mesh_id for s in tune], "test_ids": [s.mesh_id for s in test]}
+    return PreparedData(fit=fit, tune=tune, test=test, split_record=record)
 
 
 def method_options(config: RunConfig, name: str, seed: int) -> dict:
@@ -188,32 +203,43 @@ def predict_all(method, name: str, options: dict, samples: list[Sample], store: 
     return out  # type: ignore[return-value]
 
 
+def tuned_f1_scorer(samples: list[Sample], params: EvalParams):
+    """maps (one (V,) saliency per sample) -> mean F1 at the best (t, d) cell of the grid: the
+    validation metric of learned methods, the same number the tuning step maximises."""
+    def score(maps: list[np.ndarray]) -> float:
+        grids = [evaluator_for(s, params).grid_f1(np.asarray(m, np.float32).astype(np.float64))
+                 for s, m in zip(samples, maps)]
+        return choose_extraction(f1_per_mesh=grids).tuned_f1
+    return score
+
+
 def run_unit(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int,
              cache: GeometryCache | None = None) -> dict:
-    """Fit, predict, tune (t, d) on train, score test; write the unit's rows and record."""
+    """Fit, predict, tune (t, d) on the tuning split, score test; write the unit's rows and record."""
     unit = store.unit_name(name, seed)
     options = method_options(config, name, seed)
     method = create_method(name, **options)
+    params = config.eval
     times = {}
     start = time.perf_counter()
     if method.needs_training:
-        fit_train, validation = carve_validation(data.train, seed=seed)
-        method.fit(fit_train, seed=seed, workdir=store.model_dir(name, seed), validation=validation)
+        method.fit(data.fit, seed=seed, workdir=store.model_dir(name, seed), validation=data.tune,
+                   val_score=tuned_f1_scorer(data.tune, params))
     else:
-        method.fit(data.train, seed=seed)
+        method.fit(data.fit, seed=seed)
     times["fit_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    train_maps = predict_all(method, name, options, data.train, store, seed, jobs=jobs, cache=cache,
-                             desc=f"{name} predict train")
+    tune_maps = predict_all(method, name, options, data.tune, store, seed, jobs=jobs, cache=cache,
+                            desc=f"{name} predict tuning split")
     test_maps = predict_all(method, name, options, data.test, store, seed, jobs=jobs, cache=cache,
                             desc=f"{name} predict test")
     times["predict_s"] = time.perf_counter() - start
-    times["predict_per_mesh_s"] = times["predict_s"] / max(1, len(train_maps) + len(test_maps))
+    times["predict_per_mesh_s"] = times["predict_s"] / max(1, len(tune_maps) + len(test_maps))
 
     start = time.perf_counter()
-    params = config.eval
-    grids = parallel_map(_grid_task, [(s, m, params) for s, m in zip(data.train, train_maps)], jobs=jobs,
+    grid_jobs = 1 if method.needs_training else jobs  # the validation rounds already built these evaluators here
+    grids = parallel_map(_grid_task, [(s, m, params) for s, m in zip(data.tune, tune_maps)], jobs=grid_jobs,
                          desc=f"{name} tune t,d")
     tuned = choose_extraction(f1_per_mesh=grids)
     times["tune_s"] = time.perf_counter() - start
@@ -233,9 +259,14 @@ def run_unit(config: RunConfig, data: PreparedData, store: RunStore, name: str, 
     backends = sorted({r.geodesic_backend for r in results})
     record = {"unit": unit, "method": name, "seed": seed, "options": options, "method_config": method.config(),
               "extraction": {"top_percent": tuned.top_percent, "min_separation": tuned.min_separation,
-                             "train_f1": tuned.train_f1, "grid_f1": tuned.grid_f1},
+                             "tune_f1": tuned.tuned_f1, "grid_f1": tuned.grid_f1},
               "geodesic_backends_used": backends, "times": times,
               "predicted_points": {s.mesh_id: r.points.tolist() for s, r in zip(data.test, results)}}
+    summary = getattr(method, "training_summary", None)
+    if summary:
+        record["training"] = {k: summary.get(k) for k in ("steps", "max_steps", "best_step", "best_metric",
+                                                          "stop_reason", "lr_drops", "n_train", "n_val")}
+        record["training"]["best_val_f1"] = record["training"].pop("best_metric")
     store.finish_unit(unit, rows, record)
     return record
 
@@ -244,7 +275,7 @@ def write_run_json(store: RunStore, config: RunConfig, data: PreparedData, meta:
                    status: str) -> None:
     records = store.unit_records()
     units = {u: {k: records[u][k] for k in ("method", "seed", "extraction", "times", "method_config",
-                                            "geodesic_backends_used")}
+                                            "geodesic_backends_used", "training") if k in records[u]}
              for u in unit_order if u in records}
     atomic_write_json(store.root / "run.json", {
         "status": status, "config": config.as_dict(), "split": data.split_record, "units": units,
@@ -279,7 +310,8 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
         unit_order = old_order + [u for u in unit_order if u not in old_order]
     data = prepare_data(config, cache=cache)
     write_run_json(store, config, data, meta, unit_order, "running")
-    log(f"{config.dataset}: {len(data.train)} train / {len(data.test)} test meshes -> {store.root}")
+    log(f"{config.dataset}: {len(data.fit)} train + {len(data.tune)} tuning / {len(data.test)} test meshes "
+        f"-> {store.root}")
     for name in config.methods:
         for seed in config.seeds:
             unit = store.unit_name(name, seed)

@@ -1,7 +1,7 @@
 """DGCNN per-vertex regressors: plain (per-point BCE) and SPHM (region-aware loss)."""
 from __future__ import annotations
 
-from methods.learning.trainer import LearnedMethod
+from methods.learning.method import LearnedMethod
 
 
 class DGCNN(LearnedMethod):

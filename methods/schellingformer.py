@@ -1,11 +1,11 @@
 """SchellingFormer (AAAI 2026): Laplacian-guided Point Transformer U-Net on face tokens.
 
 Thin wrapper over `methods.learning`; see `methods.learning.schellingformer` for the network
-and `methods.learning.trainer` for the recipe, profiles and every recorded choice.
+and `methods.learning.config` for the recipe, profiles and every recorded choice.
 """
 from __future__ import annotations
 
-from methods.learning.trainer import LearnedMethod
+from methods.learning.method import LearnedMethod
 
 
 class SchellingFormer(LearnedMethod):

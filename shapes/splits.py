@@ -46,3 +46,16 @@ def carve_validation(samples: Sequence[Sample], *, seed: int, fraction: float = 
     """Split a training list into (train, validation), stratified like `stratified_split`."""
     parts = stratified_split(samples, seed=seed + 7919, test_fraction=fraction)
     return parts["train"], parts["test"]
+
+
+def tuning_split(samples: Sequence[Sample], *, seed: int, fraction: float) -> tuple[list[Sample], list[Sample]]:
+    """(fit, tune): the tuning split carved from a training list, stratified like
+    `stratified_split`; when every category is a singleton (tiny smoke runs), a seeded
+    max(1, round(fraction * n)) of all samples instead. Empty only for fewer than 2 samples."""
+    fit, tune = carve_validation(samples, seed=seed, fraction=fraction)
+    if tune or len(samples) < 2:
+        return fit, tune
+    ordered = sorted(samples, key=lambda s: (s.category, s.mesh_id))
+    n_tune = min(len(ordered) - 1, max(1, int(round(fraction * len(ordered)))))
+    chosen = set(np.random.default_rng([seed, 7919]).permutation(len(ordered))[:n_tune].tolist())
+    return ([s for i, s in enumerate(ordered) if i not in chosen], [s for i, s in enumerate(ordered) if i in chosen])

@@ -18,8 +18,9 @@ from geometry.mesh import Mesh  # noqa: E402
 from methods.learning import features as feats  # noqa: E402
 from methods.learning import ops  # noqa: E402
 from methods.learning.losses import per_point_bce, region_aware_loss  # noqa: E402
-from methods.learning.trainer import (build_model, compute_loss, make_batch, prepare,  # noqa: E402
-                                      resolve_config, vertex_target)
+from methods.learning.config import resolve_config  # noqa: E402
+from methods.learning.data import make_batch, prepare, vertex_target  # noqa: E402
+from methods.learning.network import build_model, compute_loss  # noqa: E402
 from methods.registry import REGISTRY, create_method, method_class  # noqa: E402
 from shapes.sample import Sample  # noqa: E402
 
@@ -176,9 +177,10 @@ def test_region_aware_loss_matches_hand_computation():
     # T > 0.015: indices 0 and 3 (0.015 itself is background)
     hand_sum = 0.9 * ((0.5 - 1.0) ** 2 + (0.1 - 0.5) ** 2) + 0.1 * ((0.2 - 0.01) ** 2 + (0.0 - 0.015) ** 2)
     assert float(region_aware_loss(pred, target, reduction="sum")) == pytest.approx(hand_sum, rel=1e-6)
-    assert float(region_aware_loss(pred, target)) == pytest.approx(hand_sum / 4, rel=1e-6)
+    assert float(region_aware_loss(pred, target)) == pytest.approx(hand_sum, rel=1e-6)  # the paper's sum
+    assert float(region_aware_loss(pred, target, reduction="mean")) == pytest.approx(hand_sum / 4, rel=1e-6)
     # two meshes in a batch: mean of per-mesh means
-    two = region_aware_loss(pred, target, offsets=[1, 4])
+    two = region_aware_loss(pred, target, offsets=[1, 4], reduction="mean")
     first = 0.9 * 0.25
     second = (0.9 * 0.16 + 0.1 * (0.19 ** 2 + 0.015 ** 2)) / 3
     assert float(two) == pytest.approx((first + second) / 2, rel=1e-6)
@@ -307,7 +309,7 @@ def test_tiny_model_overfits_one_mesh():
     method = create_method("schellingformer", profile="tiny", epochs=60, augment=False, batch_size=1,
                            max_points=512, strides=(1, 2, 2, 2, 2), lr_milestones=(0.8, 0.9))
     method.fit([sample], seed=0)
-    losses = [e["train_loss"] for e in method.training_summary["epochs"]]
+    losses = [e["train_loss"] for e in method.training_summary["rounds"]]
     assert losses[-1] < losses[0] / 20, losses  # the training loss falls by more than 20x
     pred = method.predict(sample.mesh)
     truth = vertex_target(method._cfg, sample.mesh, sample.gt_points, None)
@@ -338,48 +340,51 @@ def test_same_seed_same_predictions(samples):
 def test_resume_continues_with_more_epochs(samples, tmp_path):
     first = create_method("schellingformer", profile="tiny", epochs=2)
     first.fit(samples, seed=0, workdir=tmp_path)
+    assert first.training_summary["stop_reason"] == "budget" and first.training_summary["steps"] == 4
     # a fresh object (a new process) with more epochs on the same workdir continues at epoch 2
+    # (4 meshes, batch 2: two steps per epoch, one validation round per epoch)
     second = create_method("schellingformer", profile="tiny", epochs=4)
     second.fit(samples, seed=0, workdir=tmp_path)
-    assert second.training_summary["resumed_from_epoch"] == 2
-    assert [e["epoch"] for e in second.training_summary["epochs"]] == [3, 4]
+    assert second.training_summary["resumed_from_step"] == 4
+    assert [e["step"] for e in second.training_summary["rounds"]] == [6, 8]
     with open(tmp_path / "train_log.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert [int(r["epoch"]) for r in rows] == [1, 2, 3, 4]
-    assert set(rows[0]) == {"epoch", "train_loss", "val_loss", "lr", "seconds"}
+    assert [int(r["step"]) for r in rows] == [2, 4, 6, 8]
+    assert [float(r["epoch"]) for r in rows] == [1, 2, 3, 4]
+    assert tuple(rows[0]) == ("step", "epoch", "train_loss", "val_loss", "val_f1", "lr", "seconds")
     ck = torch.load(tmp_path / "last.pt", weights_only=True)
-    assert ck["epoch"] == 4 and ck["config"]["epochs"] == 4 and "optimizer" in ck
+    assert ck["state"]["step"] == 8 and ck["config"]["epochs"] == 4 and "optimizer" in ck
     # a different config refuses the workdir instead of mixing runs
     with pytest.raises(ValueError):
         create_method("schellingformer", profile="tiny", epochs=4, lr=0.01).fit(samples, seed=0, workdir=tmp_path)
 
 
 def test_resume_after_kill_equals_uninterrupted_run(samples, tmp_path, monkeypatch):
-    from methods.learning import trainer
+    from methods.learning import loop
 
-    real_save = trainer._atomic_save
+    real_save = loop.atomic_save
 
     def killed_in_epoch_3(obj, path):
-        if path.name == "last.pt" and obj["epoch"] == 3:
+        if path.name == "last.pt" and obj["state"]["step"] == 6:
             raise KeyboardInterrupt("simulated kill")
         real_save(obj, path)
 
-    monkeypatch.setattr(trainer, "_atomic_save", killed_in_epoch_3)
+    monkeypatch.setattr(loop, "atomic_save", killed_in_epoch_3)
     with pytest.raises(KeyboardInterrupt):
         create_method("dgcnn-sphm", profile="tiny", epochs=4).fit(samples, seed=0, workdir=tmp_path / "killed")
-    monkeypatch.setattr(trainer, "_atomic_save", real_save)
+    monkeypatch.setattr(loop, "atomic_save", real_save)
     resumed = create_method("dgcnn-sphm", profile="tiny", epochs=4)
     resumed.fit(samples, seed=0, workdir=tmp_path / "killed")
-    assert resumed.training_summary["resumed_from_epoch"] == 2
+    assert resumed.training_summary["resumed_from_step"] == 4
     with open(tmp_path / "killed" / "train_log.csv") as fh:
-        assert [int(r["epoch"]) for r in csv.DictReader(fh)] == [1, 2, 3, 4]  # epoch 3 logged once
+        assert [int(r["step"]) for r in csv.DictReader(fh)] == [2, 4, 6, 8]  # epoch 3 logged once
     straight = create_method("dgcnn-sphm", profile="tiny", epochs=4)
     straight.fit(samples, seed=0, workdir=tmp_path / "straight")
     assert np.array_equal(resumed.predict(samples[1].mesh), straight.predict(samples[1].mesh))
     # a finished run is not retrained: fit again only loads the best checkpoint
     again = create_method("dgcnn-sphm", profile="tiny", epochs=4)
     again.fit(samples, seed=0, workdir=tmp_path / "straight")
-    assert "epochs" not in again.training_summary
+    assert "rounds" not in again.training_summary
     assert np.array_equal(again.predict(samples[1].mesh), straight.predict(samples[1].mesh))
 
 
@@ -389,8 +394,111 @@ def test_validation_split_and_best_checkpoint(samples, tmp_path):
     summary = method.training_summary
     assert summary["n_train"] == 3 and summary["n_val"] == 1
     best = torch.load(tmp_path / "best.pt", weights_only=True)
-    vals = [e["val_loss"] for e in summary["epochs"]]
-    assert best["epoch"] == int(np.argmin(vals)) + 1 and best["config"]["profile"] == "tiny"
+    vals = [e["val_loss"] for e in summary["rounds"]]
+    assert best["step"] == summary["rounds"][int(np.argmin(vals))]["step"] and best["config"]["profile"] == "tiny"
     explicit = create_method("dgcnn-sphm", profile="tiny", epochs=1)
     explicit.fit(samples[:3], seed=0, validation=samples[3:])
     assert explicit.training_summary["n_val"] == 1
+
+
+# ----------------------------------------------------------------------------- fixed bugs and the budget
+
+
+def test_small_levels_pad_without_counting_neighbours_twice():
+    """A level with fewer points than k: padding columns get no attention weight and no L~."""
+    from methods.learning.schellingformer import LaplacianVectorAttention
+
+    rng = np.random.default_rng(4)
+    points = rng.random((6, 3))
+    padded = ops.build_level_plan(points, strides=(1,), nsample=(8,), laplacian=True)[0]
+    exact = ops.build_level_plan(points, strides=(1,), nsample=(6,), laplacian=True)[0]
+    assert padded["mask"].sum(1).tolist() == [6] * 6 and exact["mask"].all()
+    assert np.allclose(padded["lap"][:, :6], exact["lap"]) and not padded["lap"][:, 6:].any()
+    assert np.all(padded["lap"][:, 1:].sum(1) <= 1.0 + 1e-6)  # row-normalised, as the formula says
+    layer = LaplacianVectorAttention(8, share_planes=4).eval()
+    p = torch.from_numpy(points.astype(np.float32))
+    x = torch.from_numpy(rng.random((6, 8)).astype(np.float32))
+    t = lambda a: torch.from_numpy(np.ascontiguousarray(a))  # noqa: E731
+    with torch.no_grad():
+        a = layer(p, x, t(padded["nbr"]), t(padded["lap"]), t(padded["mask"]))
+        b = layer(p, x, t(exact["nbr"]), t(exact["lap"]), t(exact["mask"]))
+    assert torch.allclose(a, b, atol=1e-6)
+
+
+def test_dgcnn_embedding_width_is_taken_as_given():
+    cfg = resolve_config("dgcnn", "bce", "quick")
+    assert cfg.dgcnn_emb == 256 and cfg.width == 0.5
+    assert build_model(cfg).emb[0].out_features == 256
+    assert build_model(resolve_config("dgcnn", "bce", "paper")).emb[0].out_features == 1024
+
+
+def test_interpolation_powers_follow_each_reference():
+    source = np.array([[0.0, 0, 0], [2.0, 0, 0], [0, 4.0, 0], [9.0, 9, 9]])
+    target = np.array([[0.5, 0, 0]])  # distances 0.5, 1.5, ~4.03
+    d = np.linalg.norm(source[:3] - target, axis=1)
+    for power in (1.0, 2.0):
+        idx, w = ops.three_nn_weights(source, target, power=power)
+        expected = (1 / d ** power) / (1 / d ** power).sum()
+        assert idx[0].tolist() == [0, 1, 2] and np.allclose(w[0], expected, rtol=1e-5)
+    idx, w = ops.three_nn_weights(source[:2], target)  # two sources: no weight counted twice
+    assert np.allclose(w[0], [0.75, 0.25, 0.0], rtol=1e-5)
+    from methods.learning.data import level_plan
+
+    rng = np.random.default_rng(5)
+    pts = rng.random((64, 3))
+    plan = level_plan(resolve_config("pointnet2", "bce", "tiny"), pts, 0)
+    lv = plan[1]
+    dist = np.linalg.norm(pts[lv["orig"]][lv["up_idx"]] - pts[:, None, :], axis=2)
+    inv = 1 / (dist ** 2 + 1e-8)
+    assert np.allclose(lv["up_w"], inv / inv.sum(1, keepdims=True), rtol=1e-4)
+
+
+def test_plateau_schedule_drops_twice_then_stops():
+    from methods.learning.schedule import LoopState, Schedule
+
+    cfg = resolve_config("pointnet2", "bce", "quick", patience=2, max_steps=10_000, eval_every=10)
+    schedule = Schedule.for_config(cfg, batches_per_epoch=7)
+    assert schedule.total_steps == 10_000 and schedule.eval_every == 10
+    state, lrs = LoopState(), []
+    for i, metric in enumerate([0.1, 0.2, 0.2, 0.2, 0.3, 0.301, 0.302, 0.302, 0.302]):
+        state.step = 10 * (i + 1)
+        schedule.observe(cfg, state, metric, relative=False)
+        lrs.append(schedule.lr(cfg, state, state.step))
+        if state.stop_reason:
+            break
+    # 0.2 twice without improvement -> first drop; 0.301 and 0.302 are within plateau_delta of 0.3
+    assert lrs[:4] == pytest.approx([0.05, 0.05, 0.05, 0.005])
+    assert state.lr_drops == 2 and state.stop_reason == "plateau" and state.best_step == 70
+    budget = resolve_config("pointnet2", "bce", "paper")  # the paper: x0.1 at 60% and 80% of 80 epochs
+    s = Schedule.for_config(budget, batches_per_epoch=10)
+    assert s.total_steps == 800 and s.milestones == (480, 640)
+    assert [s.lr(budget, LoopState(), k) for k in (479, 480, 640)] == pytest.approx([0.05, 0.005, 0.0005])
+
+
+def test_checkpoint_is_chosen_on_the_validation_score(samples, tmp_path):
+    scores = iter([0.2, 0.6, 0.4, 0.5])
+    seen = []
+
+    def val_score(maps):
+        seen.append([m.shape for m in maps])
+        return next(scores)
+
+    method = create_method("pointnet2", profile="tiny", epochs=4, bn_recalibrate=False)
+    method.fit(samples[:3], seed=0, validation=samples[3:], workdir=tmp_path, val_score=val_score)
+    summary = method.training_summary
+    assert seen[0] == [(samples[3].mesh.n_vertices,)]  # full-mesh saliency of each validation mesh
+    assert summary["best_step"] == 4 and summary["best_metric"] == 0.6  # 2 batches per epoch
+    assert torch.load(tmp_path / "best.pt", weights_only=True)["step"] == 4
+    with open(tmp_path / "train_log.csv") as fh:
+        assert [float(r["val_f1"]) for r in csv.DictReader(fh)] == [0.2, 0.6, 0.4, 0.5]
+
+
+def test_paper_profile_is_the_paper_recipe():
+    cfg = resolve_config("schellingformer", "region", "paper")
+    assert (cfg.loss_reduction, cfg.loss_scale, cfg.tau, cfg.lam) == ("sum", 1.0, 0.015, 0.1)
+    assert (cfg.lr, cfg.momentum, cfg.weight_decay, cfg.epochs, cfg.lr_milestones) == (0.05, 0.9, 1e-4, 80, (0.6, 0.8))
+    assert (cfg.aug_rotation, cfg.aug_scale, cfg.aug_jitter) == ("none", (0.9, 1.1), 0.0)
+    assert sum(p.numel() for p in build_model(cfg).parameters()) == 7_766_277
+    quick = resolve_config("schellingformer", "region", "quick")
+    assert all(b >= 2 for b in quick.blocks)  # attention at every encoder stage
+    assert (quick.loss_reduction, quick.loss_scale) == ("mean", 10.0)

@@ -84,7 +84,7 @@ def test_normalise_rejects_nan():
 def test_choose_extraction_picks_best_mean_and_breaks_ties_early():
     grids = [{(1, 0.1): 0.5, (2, 0.1): 0.7, (2, 0.2): 0.7}, {(1, 0.1): 0.5, (2, 0.1): 0.3, (2, 0.2): 0.3}]
     tuned = choose_extraction(f1_per_mesh=grids)
-    assert tuned.train_f1 == pytest.approx(0.5)
+    assert tuned.tuned_f1 == pytest.approx(0.5)
     assert (tuned.top_percent, tuned.min_separation) == (1, 0.1)
 
 

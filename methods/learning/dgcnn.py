@@ -5,7 +5,8 @@ the reference semseg), an embedding Linear(192, emb) + per-mesh global max, and 
 512-256-Dropout-1 on cat(global, local). The first kNN is on xyz (from the precomputed plan,
 as the reference's dim9 path does); the later ones are dynamic, in feature space, computed per
 mesh by `ops.knn_chunked` (blocks of queries, never an N x N matrix) and outside autograd.
-Activations LeakyReLU(0.2). Channel widths times a `width` multiplier.
+Activations LeakyReLU(0.2). Channel widths times a `width` multiplier, except the embedding,
+whose width `emb` is taken as given.
 """
 from __future__ import annotations
 
@@ -43,7 +44,6 @@ class DGCNNNet(nn.Module):
         self.ec2 = EdgeConv(w(64), [w(64), w(64)])
         self.ec3 = EdgeConv(w(64), [w(64)])
         local = 3 * w(64)
-        emb = w(emb)
         self.emb = mlp([local, emb], act="leaky")
         self.head = nn.Sequential(*mlp([emb + local, w(512), w(256)], act="leaky"), nn.Dropout(dropout),
                                   nn.Linear(w(256), 1))

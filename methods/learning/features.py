@@ -76,6 +76,13 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
     return normals / np.maximum(norm, 1e-12)
 
 
+def face_normals(mesh: Mesh) -> np.ndarray:
+    """(F, 3) unit face normals (zero vector for a degenerate face)."""
+    v, f = mesh.vertices, mesh.faces
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    return fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-12)
+
+
 def vertex_tokens(mesh: Mesh, use_normals: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Per-vertex inputs of PointNet++ / DGCNN: normalised xyz and optional unit normals."""
     positions = normalise_points(mesh, mesh.vertices)

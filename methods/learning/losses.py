@@ -2,11 +2,11 @@
 
 - `region_aware_loss`: L = (1 - lambda) * sum_{T_i > tau} (H_i - T_i)^2
   + lambda * sum_{T_i <= tau} (H_i - T_i)^2, tau = 0.015, lambda = 0.1.
-  [suite choice] ``reduction="mean"`` (default) divides each mesh's sum by its number of
-  points n, then averages over the meshes of a batch; a literal per-mesh sum over 50k faces
-  with lr 0.05 explodes. ``"sum"`` keeps the literal per-mesh sum (still averaged over meshes).
-  The trainer multiplies the mean-reduced loss by ``loss_scale`` (10 for the region loss by
-  default, see `trainer.REGION_LOSS_SCALE`).
+  ``reduction="sum"`` is the paper's per-mesh sum (Eq. 11-12, the `paper` profile);
+  [suite choice] ``"mean"`` divides each mesh's sum by its number of points n (the `quick`
+  and `tiny` profiles, with the trainer's ``loss_scale`` of 10, see
+  `methods.learning.config.REGION_LOSS_SCALE`). Either way the per-mesh losses are averaged
+  over the meshes of a batch.
 - `per_point_bce`: the ordinary per-point loss of the plain baselines: BCE-with-logits on a
   binary GT (1 at GT vertices dilated by one ring by default) with a fixed positive weight,
   averaged per mesh, then over meshes.
@@ -31,7 +31,7 @@ def _per_mesh(per_point: torch.Tensor, offsets: Sequence[int] | None, reduction:
 
 
 def region_aware_loss(pred: torch.Tensor, target: torch.Tensor, *, tau: float = 0.015, lam: float = 0.1,
-                      reduction: str = "mean", offsets: Sequence[int] | None = None) -> torch.Tensor:
+                      reduction: str = "sum", offsets: Sequence[int] | None = None) -> torch.Tensor:
     """Region-aware squared error of the SPHM framework / SchellingFormer.
 
     Args:

@@ -4,7 +4,8 @@
   as torch indices; `knn_chunked` is the torch fallback (and the feature-space kNN of DGCNN),
   computing distances one block of queries at a time, never all N x N at once.
 - Farthest point sampling: a torch loop from a seeded start index.
-- 3-NN inverse-distance interpolation and gather helpers.
+- 3-NN inverse-distance interpolation (1/d for Point Transformer, 1/d^2 for PointNet++) and
+  gather helpers.
 - `build_level_plan`: every index a U-Net needs for one sample (FPS samples per level, the
   transition-down grouping, the per-level self neighbourhood with its Laplacian weights L~, the
   3-NN interpolation back up). It is computed ONCE per sample outside autograd and reused by
@@ -25,11 +26,20 @@ MIN_LEVEL_POINTS = 4
 
 
 def _pad_columns(array: np.ndarray, k: int) -> np.ndarray:
-    """Repeat the last column until `array` has k columns (a point set smaller than k)."""
+    """Repeat the last column until `array` has k columns (a point set smaller than k).
+
+    Only for consumers that are indifferent to repeats (max-pooling); anything that sums or
+    normalises over neighbours takes the `neighbour_mask` of the level as well.
+    """
     if array.shape[1] >= k:
         return array[:, :k]
     reps = np.repeat(array[:, -1:], k - array.shape[1], axis=1)
     return np.concatenate([array, reps], axis=1)
+
+
+def neighbour_mask(n_rows: int, n_real: int, k: int) -> np.ndarray:
+    """(n_rows, k) bool: True for the first min(n_real, k) columns, the real neighbours."""
+    return np.broadcast_to(np.arange(k) < min(n_real, k), (n_rows, k)).copy()
 
 
 def knn_numpy(points: np.ndarray, k: int, queries: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -126,15 +136,21 @@ def farthest_point_sample(points, m: int, start: int = 0) -> torch.Tensor:
     return torch.from_numpy(out)
 
 
-def three_nn_weights(source: np.ndarray, target: np.ndarray, eps: float = 1e-8) -> tuple[np.ndarray, np.ndarray]:
+def three_nn_weights(source: np.ndarray, target: np.ndarray, eps: float = 1e-8, power: float = 1.0
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """3-NN inverse-distance interpolation from `source` points to `target` points.
 
+    Weights are 1/d^power normalised to sum 1: power 1 as in Point Transformer's
+    interpolation (SchellingFormer), power 2 as in PointNet++'s feature propagation, whose
+    three_nn returns squared distances. With fewer than 3 source points the missing
+    neighbours get weight 0.
+
     Returns:
-        idx (M, 3) int64 into source, weights (M, 3) float32 summing to 1 (1/d normalised,
-        as in PointNet++ and Point Transformer); fewer than 3 source points repeat the last.
+        idx (M, 3) int64 into source, weights (M, 3) float32 summing to 1.
     """
     dist, idx = knn_numpy(source, 3, target)
-    w = 1.0 / (dist + eps)
+    w = 1.0 / (dist ** power + eps)
+    w[:, min(3, len(source)):] = 0.0
     w = w / w.sum(1, keepdims=True)
     return idx, w.astype(np.float32)
 
@@ -170,7 +186,7 @@ def segment_expand(values: torch.Tensor, offsets: Sequence[int]) -> torch.Tensor
 def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Sequence[int],
                      self_neighbours: bool = True, laplacian: bool = False,
                      affinity: AffinityParams = AffinityParams(), radii: Sequence[float] | None = None,
-                     fps_start: int = 0) -> list[dict]:
+                     fps_start: int = 0, interp_power: float = 1.0) -> list[dict]:
     """Precompute every index of a U-Net over one point set (outside autograd, once per sample).
 
     Level 0 is the input. Level l > 0 is an FPS subset of level l-1 with
@@ -190,10 +206,12 @@ def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Seq
         radii: optional ball radius per level (PointNet++): down-grouping neighbours farther
             than the radius are replaced by the nearest one (ball query semantics).
         fps_start: start index of FPS at every level (seeded by the caller).
+        interp_power: inverse-distance power of the 3-NN interpolation (`three_nn_weights`).
     Returns:
         list of dicts of numpy arrays, one per level, keys:
           "orig" (n_l,) indices into level-0 points (level 0: arange),
-          "nbr" (n_l, k_l), "lap" (n_l, k_l) float32 when requested,
+          "nbr" (n_l, k_l) and "mask" (n_l, k_l) bool (False on columns that only pad a level
+          with fewer than k_l points), "lap" (n_l, k_l) float32 when requested (0 on padding),
           level > 0 only: "down" (n_l, k_l) indices into level l-1, "up_idx"/"up_w" (n_{l-1}, 3)
           indices into level l and weights (interpolation from level l back to level l-1).
     """
@@ -213,7 +231,7 @@ def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Seq
             if radii is not None:
                 down = np.where(dist <= radii[level], down, down[:, :1])
             entry["down"] = down
-            entry["up_idx"], entry["up_w"] = three_nn_weights(new_pts, prev_pts)
+            entry["up_idx"], entry["up_w"] = three_nn_weights(new_pts, prev_pts, power=interp_power)
         entry["orig"] = orig
         level_pts = points[orig]
         if self_neighbours:
@@ -221,9 +239,11 @@ def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Seq
                 nbr, lap, _ = knn_gaussian_affinity(level_pts, AffinityParams(
                     k=k, sigma=affinity.sigma, eps=affinity.eps, delta=affinity.delta))
                 entry["nbr"] = _pad_columns(nbr, k)
-                entry["lap"] = _pad_columns(lap, k).astype(np.float32)
+                entry["lap"] = np.where(neighbour_mask(len(orig), len(orig), k), _pad_columns(lap, k),
+                                        0.0).astype(np.float32)
             else:
                 entry["nbr"] = knn_numpy(level_pts, k)[1]
+            entry["mask"] = neighbour_mask(len(orig), len(orig), k)
         levels.append(entry)
     return levels
 

@@ -44,7 +44,9 @@ class LaplacianVectorAttention(nn.Module):
         self.w_mlp = nn.Sequential(nn.Linear(channels + int(laplacian), mid), BN(mid), nn.ReLU(inplace=True),
                                    nn.Linear(mid, mid))
 
-    def forward(self, p: torch.Tensor, x: torch.Tensor, nbr: torch.Tensor, lap: torch.Tensor | None) -> torch.Tensor:
+    def forward(self, p: torch.Tensor, x: torch.Tensor, nbr: torch.Tensor, lap: torch.Tensor | None,
+                mask: torch.Tensor | None = None) -> torch.Tensor:
+        """p (n, 3), x (n, C), nbr (n, k) indices, lap (n, k) L~, mask (n, k) bool real neighbours -> (n, C)."""
         n, k = nbr.shape
         q, key, v = self.q(x), self.k(x), self.v(x)
         pos = self.pos(p.unsqueeze(1) - gather(p, nbr))  # pos(p_i - p_j), (n, k, C)
@@ -54,7 +56,10 @@ class LaplacianVectorAttention(nn.Module):
             if lap is None:
                 raise ValueError("laplacian attention needs the plan's L~ weights")
             h = torch.cat([h, lap.unsqueeze(-1).to(h.dtype)], -1)
-        alpha = torch.softmax(self.w_mlp(h), dim=1)  # over neighbours j, per channel group
+        logits = self.w_mlp(h)
+        if mask is not None:  # padding columns of a level with fewer than k points take no weight
+            logits = logits.masked_fill(~mask.unsqueeze(-1), float("-inf"))
+        alpha = torch.softmax(logits, dim=1)  # over neighbours j, per channel group
         values = gather(v, nbr) + pos
         c, s = self.channels, self.share
         return (values.view(n, k, s, c // s) * alpha.unsqueeze(2)).sum(1).reshape(n, c)
@@ -71,8 +76,8 @@ class AttentionBlock(nn.Module):
         self.post = nn.Sequential(nn.Linear(channels, channels, bias=False), BN(channels))
         self.act = nn.ReLU(inplace=True)
 
-    def forward(self, p, x, nbr, lap):
-        y = self.post(self.mid(self.attn(p, self.pre(x), nbr, lap)))
+    def forward(self, p, x, nbr, lap, mask=None):
+        y = self.post(self.mid(self.attn(p, self.pre(x), nbr, lap, mask)))
         return self.act(y + x)
 
 
@@ -147,7 +152,7 @@ class SchellingFormerNet(nn.Module):
             else:
                 x = self.down[level](levels[level - 1]["p"], x, lv["p"], lv["down"])
             for block in self.enc[level]:
-                x = block(lv["p"], x, lv["nbr"], lv.get("lap"))
+                x = block(lv["p"], x, lv["nbr"], lv.get("lap"), lv.get("mask"))
             skips.append(x)
         for level in reversed(range(self.n_levels)):
             lv = levels[level]
@@ -157,5 +162,5 @@ class SchellingFormerNet(nn.Module):
                 coarse = levels[level + 1]
                 x = self.up[level](skips[level], x, coarse["up_idx"], coarse["up_w"])
             for block in self.dec[level]:
-                x = block(lv["p"], x, lv["nbr"], lv.get("lap"))
+                x = block(lv["p"], x, lv["nbr"], lv.get("lap"), lv.get("mask"))
         return self.head(x).squeeze(-1)

@@ -1,0 +1,242 @@
+"""The configuration of every learned method: one dataclass, named profiles as overrides.
+
+Recipe (PROTOCOL section 6, the Point Transformer recipe SchellingFormer follows): SGD with
+momentum 0.9, weight decay 1e-4, lr 0.05, lr x0.1 at 60% and 80% of training
+(`lr_schedule="multistep"`, milestones int(0.6 E) and int(0.8 E) epochs, as Point
+Transformer's MultiStepLR), 80 epochs. The base config IS the `paper` profile; `quick`
+(minutes per method on 2 CPU cores) and `tiny` (seconds, for tests) are named overrides, and
+any field can be overridden on top (`--option METHOD.KEY=VALUE`).
+
+The `paper` profile, as written in the paper and the recipe it cites:
+- the region-aware loss (Eq. 11-12) is a per-mesh SUM (`loss_reduction="sum"`, no scale);
+- augmentation of Point Transformer's segmentation recipe: random scaling in [0.9, 1.1],
+  no rotation, no jitter (its colour augmentations have no counterpart on meshes).
+
+[suite choices] of the `quick` profile, each a field below, with what it was measured against:
+- Budget: the same cap of `max_steps` optimizer steps of `batch_size` meshes for every
+  learned method (steps, not wall time: the budget then means the same on any machine, and
+  every method sees the same number of training meshes), validation every `eval_every`
+  steps, the checkpoint chosen on the validation metric, and `lr_schedule="plateau"`: the lr
+  drops x`lr_gamma` when the validation metric has not improved by `plateau_delta` for
+  `patience` validations, at most len(lr_milestones) = 2 times (the recipe's two drops), and
+  training stops at the next plateau after the last drop. Every method thus ends at a
+  plateau of its own validation curve, or at the shared cap (recorded as `stop_reason`).
+- Every network gets the same input: `max_points` = 1,024 FPS-sampled points (faces for
+  SchellingFormer, vertices otherwise); at 1,024 points an optimizer step costs (batch 4,
+  one thread, median of 5) 0.21 s for SchellingFormer, 0.08 s for PointNet++, 0.34 s for
+  DGCNN; at 2,048 points 0.38 s, 0.16 s and 0.74 s.
+- One torch thread (`num_threads`): two threads on the two cores gave 0.19 s against 0.21 s
+  per SchellingFormer step, 0.30 s against 0.34 s per DGCNN step (10-15%), while one
+  thread leaves the other core to the run's per-mesh evaluation.
+- SchellingFormer at 1/2 of the paper's width with attention at EVERY stage (blocks
+  2-2-2-2-2: one attention block after each transition, as the paper's network has).
+- The region loss reduced per mesh by a mean times `loss_scale` = 10 (`REGION_LOSS_SCALE`).
+- No rotation augmentation (`aug_rotation="none"`), as the paper's recipe: pose
+  robustness is measured on the robustness axis, not trained in silently.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import torch
+
+from methods.learning import features as feats
+
+MODELS = ("schellingformer", "pointnet2", "dgcnn")
+LOSSES = ("region", "bce")
+SCHEDULES = ("multistep", "plateau")
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """Every parameter of a learned method: data, model, loss, optimisation, augmentation."""
+
+    model: str = "schellingformer"  # schellingformer | pointnet2 | dgcnn
+    loss: str = "region"  # region (region-aware on the GT heat map) | bce (per-point, binary GT)
+    profile: str = "paper"
+    seed: int = 0
+    device: str = "auto"  # auto: CUDA when available, else CPU
+    # --- data
+    features: str = "xyz+gauss+gaussdiff"  # SchellingFormer tokens: xyz | xyz+gauss | xyz+gauss+gaussdiff
+    curv_squash: str = "log1p"  # log1p | clip | none (see methods.learning.features)
+    use_normals: bool = True  # PointNet++ / DGCNN: xyz + unit vertex normals
+    token_normals: bool = False  # SchellingFormer: unit face normals appended to the tokens (an ablation)
+    max_points: int = 16384  # network input cap (faces for SchellingFormer, vertices otherwise)
+    subsample: str = "fps"  # fps | random
+    fps_start: int = 0  # FPS start index (input subset and every level), same at train and predict time
+    heat_style: str = "max"  # GT heat map when a sample ships none (shapes.heatmap)
+    heat_sigma_factor: float = 0.03
+    # --- SchellingFormer
+    planes: tuple = (32, 64, 128, 256, 512)
+    strides: tuple = (1, 4, 4, 4, 4)
+    nsample: tuple = (8, 16, 16, 16, 16)
+    blocks: tuple = (2, 3, 4, 6, 3)  # encoder, counting the transition layer
+    dec_blocks: tuple = (1, 1, 1, 1, 1)  # attention blocks after each transition up
+    share_planes: int = 8
+    laplacian: bool = True
+    affinity_sigma: float | None = None  # None: mean kNN distance of the level
+    affinity_eps: float = 1e-12
+    affinity_delta: float = 1e-8
+    # --- PointNet++ (SSG) / DGCNN
+    pn2_n_sa: int = 4
+    pn2_stride: int = 4
+    pn2_nsample: int = 32
+    pn2_radii: tuple = (0.1, 0.2, 0.4, 0.8)  # in units of the unit-sphere normalisation
+    dgcnn_k: int = 20
+    dgcnn_emb: int = 1024  # embedding width as is (the width multiplier does not apply to it)
+    width: float = 1.0  # channel multiplier of PointNet++ / DGCNN (all layers but dgcnn_emb)
+    dropout: float = 0.5  # before the last layer of PointNet++ / DGCNN (reference value)
+    # --- loss
+    tau: float = 0.015
+    lam: float = 0.1
+    loss_reduction: str = "sum"  # sum (the paper's Eq. 11-12, per mesh) | mean (sum / n per mesh)
+    loss_scale: float = 1.0  # constant factor on the training loss (logged losses include it)
+    pos_weight: float = 10.0  # bce
+    bce_dilate: int = 1  # bce: GT vertices dilated by this many edge rings
+    # --- optimisation and budget
+    epochs: int = 80  # the budget when max_steps is None: epochs x batches per epoch
+    max_steps: int | None = None  # the budget in optimizer steps (overrides epochs)
+    eval_every: int | None = None  # steps between validations; None: once per epoch
+    batch_size: int = 8
+    lr: float = 0.05
+    momentum: float = 0.9
+    weight_decay: float = 1e-4
+    lr_schedule: str = "multistep"  # multistep (milestones as fractions of the budget) | plateau
+    lr_milestones: tuple = (0.6, 0.8)
+    lr_gamma: float = 0.1
+    patience: int = 3  # validations without improvement: plateau lr drop / early stop
+    plateau_delta: float = 0.005  # improvement that counts: absolute on val F1, relative on val loss
+    early_stop: bool = False  # multistep: stop after `patience` validations without improvement
+    grad_clip: float | None = None  # max global grad norm, None: off
+    bn_recalibrate: bool = True  # recompute BatchNorm statistics of the kept weights ("precise BN")
+    val_fraction: float = 0.1  # only when fit() is given no validation set
+    # --- augmentation (training only)
+    augment: bool = True
+    aug_rotation: str = "none"  # none | z | so3
+    aug_scale: tuple = (0.9, 1.1)
+    aug_jitter: float = 0.0
+    aug_jitter_clip: float = 0.02
+    # --- runtime (not part of the result)
+    progress: bool = True
+    num_threads: int | None = None  # torch intra-op threads during fit / predict (None: torch's default)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+
+# [suite choice] The mean-reduced region loss is about n times smaller than the paper's sum
+# (n = points per mesh); x10 brought SchellingFormer (306 synthetic training meshes, the earlier
+# quick profile) from validation loss 0.0074 to 0.0062 and heat-map CC on held-out meshes from
+# 0.47 to 0.54. Applied where a profile reduces by the mean, unless loss_scale is given.
+REGION_LOSS_SCALE = 10.0
+
+RUNTIME_FIELDS = {"epochs", "progress", "device", "num_threads"}
+
+PROFILES: dict[str, dict[str, dict[str, Any]]] = {
+    # the base config is the paper; DGCNN clips the global gradient norm at 2 (dgcnn-sphm
+    # diverged in its first epoch at lr 0.05 unclipped; clipped, it trains)
+    "paper": {"common": {}, "dgcnn": {"grad_clip": 2.0}},
+    "quick": {
+        "common": {"max_points": 1024, "batch_size": 4, "num_threads": 1, "max_steps": 1500, "eval_every": 100,
+                   "lr_schedule": "plateau", "loss_reduction": "mean", "aug_scale": (0.8, 1.2),
+                   "aug_jitter": 0.005},
+        "schellingformer": {"planes": (16, 32, 64, 128, 256), "blocks": (2, 2, 2, 2, 2),
+                            "dec_blocks": (1, 1, 1, 1, 1)},
+        "pointnet2": {"width": 0.5},
+        "dgcnn": {"width": 0.5, "dgcnn_emb": 256, "grad_clip": 2.0},
+    },
+    "tiny": {
+        "common": {"num_threads": 1, "epochs": 2, "max_points": 192, "batch_size": 2, "progress": False,
+                   "val_fraction": 0.0, "loss_reduction": "mean"},
+        "schellingformer": {"planes": (8, 16, 16, 32, 32), "nsample": (8, 8, 8, 8, 8), "blocks": (1, 2, 1, 1, 2),
+                            "dec_blocks": (1, 1, 0, 0, 1), "share_planes": 4},
+        "pointnet2": {"width": 0.25, "pn2_nsample": 8},
+        "dgcnn": {"width": 0.25, "dgcnn_emb": 16, "dgcnn_k": 8},
+    },
+}
+
+
+def resolve_config(model: str, loss: str, profile: str = "quick", **overrides) -> LearnConfig:
+    """Base config <- profile overrides (common, then per model) <- user overrides."""
+    if model not in MODELS:
+        raise ValueError(f"unknown model {model!r}; choose from {MODELS}")
+    if loss not in LOSSES:
+        raise ValueError(f"unknown loss {loss!r}; choose from {LOSSES}")
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; choose from {tuple(PROFILES)}")
+    known = {f.name for f in fields(LearnConfig)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise TypeError(f"unknown config field(s) {unknown}; known: {sorted(known)}")
+    values = {**PROFILES[profile]["common"], **PROFILES[profile].get(model, {}), **overrides}
+    if loss == "region" and values.get("loss_reduction", "sum") == "mean" and "loss_scale" not in values:
+        values["loss_scale"] = REGION_LOSS_SCALE
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    cfg = LearnConfig(model=model, loss=loss, profile=profile, **{k: v for k, v in values.items()
+                                                                   if k not in ("model", "loss", "profile")})
+    validate_config(cfg)
+    return cfg
+
+
+def validate_config(cfg: LearnConfig) -> None:
+    """ValueError naming the field when a value is out of its domain."""
+    feats.n_curvature_channels(cfg.features)
+    choices = {"curv_squash": feats.SQUASH, "subsample": ("fps", "random"), "aug_rotation": ("so3", "z", "none"),
+               "lr_schedule": SCHEDULES, "loss_reduction": ("mean", "sum")}
+    for name, allowed in choices.items():
+        if getattr(cfg, name) not in allowed:
+            raise ValueError(f"unknown {name} {getattr(cfg, name)!r}; choose from {tuple(allowed)}")
+    positive = {"batch_size": cfg.batch_size, "max_points": cfg.max_points, "patience": cfg.patience,
+                "epochs": cfg.epochs, "max_steps": cfg.max_steps or 1, "eval_every": cfg.eval_every or 1}
+    for name, value in positive.items():
+        if int(value) < 1:
+            raise ValueError(f"{name} must be at least 1, got {value}")
+
+
+def config_from_dict(values: dict[str, Any]) -> LearnConfig:
+    known = {f.name for f in fields(LearnConfig)}
+    return LearnConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items() if k in known})
+
+
+def domain(cfg: LearnConfig) -> str:
+    """What the network predicts on: "face" (SchellingFormer tokens) or "vertex"."""
+    return "face" if cfg.model == "schellingformer" else "vertex"
+
+
+def in_channels(cfg: LearnConfig) -> int:
+    if cfg.model == "schellingformer":
+        return 3 + feats.n_curvature_channels(cfg.features) + (3 if cfg.token_normals else 0)
+    return 3 + (3 if cfg.use_normals else 0)
+
+
+def show_progress(cfg: LearnConfig) -> bool:
+    """Bars when asked for and stderr is a terminal (SCHELLING_PROGRESS=1/0 forces on/off),
+    the same rule as the harness, so logs of CI or nohup runs stay readable."""
+    forced = os.environ.get("SCHELLING_PROGRESS")
+    if not cfg.progress or forced == "0":
+        return False
+    return forced == "1" or sys.stderr.isatty()
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+@contextmanager
+def torch_threads(n: int | None):
+    """Run with `n` torch intra-op threads (None: leave as is), restoring the previous value."""
+    if not n:
+        yield
+        return
+    previous = torch.get_num_threads()
+    torch.set_num_threads(int(n))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)

@@ -1,0 +1,176 @@
+"""Data of the learned methods: per-mesh tokens, subset, level plan and targets, and batching.
+
+[suite choices, fields of `LearnConfig`]
+- Network input capped at `max_points` faces / vertices per mesh by farthest point sampling
+  (`subsample="fps"`, seeded start; or "random"); predictions go back to every face / vertex
+  by nearest neighbour. Targets on the subset: heat-map values at the kept points; binary
+  targets max-pooled over each kept point's nearest-neighbour cell (so a GT vertex dropped by
+  the subsampling still marks its nearest kept point).
+- FPS starts at `fps_start` (index 0) at train and predict time alike: the plan is cached per
+  mesh, so a random start would add no variety across epochs, only a train / test mismatch
+  of the sampling hierarchy.
+- The subset and its level plan (FPS, kNN, L~, interpolation indices) are computed once per
+  training mesh and cached for the whole fit; augmentation (random rotation `aug_rotation`,
+  uniform scaling `aug_scale`, clipped Gaussian jitter `aug_jitter`) moves the coordinates
+  (and rotates normals) only, so it leaves the plan valid (kNN and L~ are rotation and scale
+  invariant; the jitter is small compared to the point spacing).
+- Batches concatenate meshes (Point Transformer's offset format).
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from typing import Sequence
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from geometry.affinity import AffinityParams
+from geometry.mesh import Mesh
+from methods.learning import features as feats
+from methods.learning.config import LearnConfig, domain, show_progress
+from methods.learning.ops import build_level_plan, collate_plans, farthest_point_sample
+
+# Built heat maps by (geometry, points, params): several methods fitted in one process on the
+# same split (schellingformer, pointnet2-sphm, dgcnn-sphm) compute each geodesic map once.
+_HEAT_CACHE: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+_HEAT_CACHE_SIZE = 4096
+
+
+def level_plan(cfg: LearnConfig, points: np.ndarray, fps_start: int) -> list[dict]:
+    """The model's precomputed neighbourhoods over (n, 3) input points (`ops.build_level_plan`)."""
+    if cfg.model == "schellingformer":
+        return build_level_plan(points, strides=cfg.strides, nsample=cfg.nsample, laplacian=cfg.laplacian,
+                                affinity=AffinityParams(sigma=cfg.affinity_sigma, eps=cfg.affinity_eps,
+                                                        delta=cfg.affinity_delta), fps_start=fps_start,
+                                interp_power=1.0)  # Point Transformer: 1/d
+    if cfg.model == "pointnet2":
+        n = cfg.pn2_n_sa + 1
+        return build_level_plan(points, strides=(1,) + (cfg.pn2_stride,) * cfg.pn2_n_sa,
+                                nsample=(1,) + (cfg.pn2_nsample,) * cfg.pn2_n_sa, self_neighbours=False,
+                                radii=(0.0,) + tuple(cfg.pn2_radii[:n - 1]), fps_start=fps_start,
+                                interp_power=2.0)  # PointNet++ feature propagation: 1/d^2
+    return build_level_plan(points, strides=(1,), nsample=(cfg.dgcnn_k,), fps_start=fps_start)
+
+
+def vertex_target(cfg: LearnConfig, mesh: Mesh, gt_points: np.ndarray, gt_heatmap: np.ndarray | None) -> np.ndarray:
+    """(V,) training target: binary GT (dilated) for the BCE loss, else the GT heat map."""
+    if cfg.loss == "bce":
+        return feats.binary_vertex_targets(mesh, gt_points, cfg.bce_dilate)
+    if gt_heatmap is not None:
+        return np.asarray(gt_heatmap, np.float64)
+    from shapes.heatmap import HeatmapParams, heatmap_from_points
+
+    points = np.asarray(gt_points, np.int64)
+    key = (mesh.content_hash, points.tobytes(), cfg.heat_style, float(cfg.heat_sigma_factor))
+    hit = _HEAT_CACHE.get(key)
+    if hit is None:
+        hit = heatmap_from_points(mesh, points, params=HeatmapParams(cfg.heat_style, cfg.heat_sigma_factor))
+        hit.setflags(write=False)
+        _HEAT_CACHE[key] = hit
+        while len(_HEAT_CACHE) > _HEAT_CACHE_SIZE:
+            _HEAT_CACHE.popitem(last=False)
+    return hit
+
+
+def tokens(cfg: LearnConfig, mesh: Mesh) -> tuple[np.ndarray, np.ndarray, int | None]:
+    """positions (M, 3), extra channels (M, c), first column of a rotating 3-vector in extra (or None)."""
+    if domain(cfg) == "face":
+        positions, extra = feats.face_tokens(mesh, cfg.features, cfg.curv_squash)
+        if not cfg.token_normals:
+            return positions, extra, None
+        return positions, np.concatenate([extra, feats.face_normals(mesh)], 1), extra.shape[1]
+    positions, extra = feats.vertex_tokens(mesh, cfg.use_normals)
+    return positions, extra, (0 if cfg.use_normals else None)
+
+
+def prepare(cfg: LearnConfig, mesh: Mesh, *, target_vertex: np.ndarray | None = None, fps_start: int = 0,
+            rng: np.random.Generator | None = None) -> dict:
+    """Tokens, subset, level plan and (optionally) targets of one mesh.
+
+    Returns a dict: pos (n, 3) float32, extra (n, c) float32, vector_col (first column of the
+    normal in extra, or None), plan, nn_full (M,) index of the kept point nearest to every
+    face / vertex, target (n,) float32 when `target_vertex` is given.
+    """
+    positions, extra, vector_col = tokens(cfg, mesh)
+    m = len(positions)
+    if m > cfg.max_points:
+        if cfg.subsample == "fps":
+            keep = np.sort(farthest_point_sample(positions, cfg.max_points, start=fps_start % m).numpy())
+        else:  # seeded by the config seed and the geometry: identical at train and predict time
+            seed = int(mesh.content_hash[:8], 16) ^ cfg.seed
+            keep = np.sort((rng or np.random.default_rng(seed)).choice(m, cfg.max_points, replace=False))
+        nn_full = cKDTree(positions[keep]).query(positions, k=1, workers=-1)[1].astype(np.int64)
+    else:
+        keep = np.arange(m)
+        nn_full = keep.copy()
+    pos = positions[keep]
+    out = {"pos": pos.astype(np.float32), "extra": extra[keep].astype(np.float32), "vector_col": vector_col,
+           "plan": level_plan(cfg, pos, fps_start), "nn_full": nn_full}
+    if target_vertex is not None:
+        full = feats.face_targets(mesh, target_vertex) if domain(cfg) == "face" else np.asarray(target_vertex)
+        if cfg.loss == "bce":
+            pooled = np.zeros(len(keep))
+            np.maximum.at(pooled, nn_full, full)
+            target = np.maximum(pooled, full[keep])
+        else:
+            target = full[keep]
+        out["target"] = target.astype(np.float32)
+    return out
+
+
+def prepare_samples(cfg: LearnConfig, samples: Sequence, desc: str = "prepare") -> list[dict]:
+    """`prepare` with training targets for every sample (a progress bar on a terminal)."""
+    from tqdm import tqdm
+
+    out = []
+    for s in tqdm(samples, desc=desc, disable=not show_progress(cfg), leave=False):
+        target = vertex_target(cfg, s.mesh, s.gt_points, s.gt_heatmap)
+        out.append(prepare(cfg, s.mesh, target_vertex=target, fps_start=cfg.fps_start))
+    return out
+
+
+def random_rotation(rng: np.random.Generator, mode: str) -> np.ndarray:
+    """(3, 3) rotation: identity ("none"), about z ("z") or Haar-uniform on SO(3) ("so3")."""
+    if mode == "none":
+        return np.eye(3)
+    if mode == "z":
+        a = rng.uniform(0, 2 * np.pi)
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    if np.linalg.det(q) < 0:
+        q[:, 0] = -q[:, 0]
+    return q
+
+
+def make_batch(cfg: LearnConfig, items: Sequence[dict], device: torch.device,
+               rng: np.random.Generator | None = None) -> dict:
+    """Collate prepared meshes; augment coordinates when `rng` is given."""
+    levels, offsets = collate_plans([it["plan"] for it in items])
+    pos_parts, extra_parts = [], []
+    for it in items:
+        pos, extra = it["pos"].astype(np.float64), it["extra"].astype(np.float64)
+        if rng is not None and cfg.augment:
+            rot = random_rotation(rng, cfg.aug_rotation)
+            scale = rng.uniform(*cfg.aug_scale)
+            jitter = np.clip(rng.normal(scale=cfg.aug_jitter, size=pos.shape), -cfg.aug_jitter_clip,
+                             cfg.aug_jitter_clip) if cfg.aug_jitter > 0 else 0.0
+            pos = pos @ rot.T * scale + jitter
+            col = it["vector_col"]
+            if col is not None:
+                extra = extra.copy()
+                extra[:, col:col + 3] = extra[:, col:col + 3] @ rot.T
+        pos_parts.append(pos)
+        extra_parts.append(extra)
+    p0 = torch.from_numpy(np.concatenate(pos_parts).astype(np.float32)).to(device)
+    extra = torch.from_numpy(np.concatenate(extra_parts).astype(np.float32)).to(device)
+    for lv in levels:
+        for key in list(lv):
+            lv[key] = lv[key].to(device)
+        lv["p"] = p0.index_select(0, lv["orig"])
+    batch = {"levels": levels, "offsets": offsets, "x": torch.cat([p0, extra], 1), "extra": extra}
+    if all("target" in it for it in items):
+        batch["target"] = torch.from_numpy(np.concatenate([it["target"] for it in items])).to(device)
+    return batch

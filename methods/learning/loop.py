@@ -1,0 +1,210 @@
+"""The training loop shared by every learned method.
+
+Rounds of `eval_every` optimizer steps; after each round the model is validated, the loop
+state and weights are checkpointed (`methods.learning.checkpoints`) and the schedule decides
+the next learning rate or the stop (`methods.learning.schedule`).
+
+- Validation metric: `val_score(maps)` when the caller gives one (the harness passes the
+  validation F1 at the best extraction cell of the shared (t, d) grid, so the checkpoint is
+  chosen on the metric the benchmark reports); otherwise minus the validation loss (the
+  training loss without a validation set). The weights of the best round are kept.
+- Determinism: the order of epoch e is a permutation seeded by (seed, e); step s draws its
+  augmentation from (seed, s, 1) and reseeds torch (dropout) from (seed, s), so a resumed
+  run repeats an uninterrupted one exactly.
+- After training, the kept weights get "precise BN" statistics (`bn_recalibrate`): one
+  forward pass over the unaugmented training meshes replaces the lagging EMA statistics.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+
+from methods.learning.checkpoints import (append_log, atomic_save, data_digest, incompatible_fields,
+                                          truncate_log)
+from methods.learning.config import LearnConfig, pick_device, show_progress, torch_threads
+from methods.learning.data import make_batch, prepare_samples
+from methods.learning.network import build_model, compute_loss, predict_prepared
+from methods.learning.schedule import LoopState, Schedule
+
+ValidationScore = Callable[[list[np.ndarray]], float]  # (V_i,) saliency per validation mesh -> higher is better
+
+
+def split_validation(train: Sequence, seed: int, fraction: float) -> tuple[list, list]:
+    """A seeded `fraction` of `train` as validation (when fit() is given no validation set)."""
+    train = list(train)
+    if fraction <= 0 or len(train) < 2:
+        return train, []
+    n_val = min(len(train) - 1, max(1, int(round(fraction * len(train)))))
+    order = np.random.default_rng([seed, 7919]).permutation(len(train))
+    val_idx = set(order[:n_val].tolist())
+    return [s for i, s in enumerate(train) if i not in val_idx], [train[i] for i in sorted(val_idx)]
+
+
+@torch.no_grad()
+def mean_loss(cfg: LearnConfig, model: torch.nn.Module, items: Sequence[dict], device) -> float:
+    """Mean per-mesh loss over prepared items, in eval mode, unaugmented."""
+    model.eval()
+    total, count = 0.0, 0
+    for start in range(0, len(items), cfg.batch_size):
+        chunk = items[start:start + cfg.batch_size]
+        batch = make_batch(cfg, chunk, device)
+        total += float(compute_loss(cfg, model(batch), batch)) * len(chunk)
+        count += len(chunk)
+    return total / max(count, 1)
+
+
+def train_model(cfg: LearnConfig, train: Sequence, validation: Sequence = (), workdir: Path | None = None,
+                name: str = "", val_score: ValidationScore | None = None) -> tuple[torch.nn.Module, dict]:
+    """Fit a model; returns (model with the best weights, summary dict)."""
+    with torch_threads(cfg.num_threads):
+        return _train_model(cfg, train, validation, workdir, name, val_score)
+
+
+def _train_model(cfg, train, validation, workdir, name, val_score):
+    from tqdm import tqdm
+
+    device = pick_device(cfg.device)
+    seed = cfg.seed
+    if len(validation):
+        train_set, val_set = list(train), list(validation)
+    else:
+        train_set, val_set = split_validation(train, seed, cfg.val_fraction)
+    if not train_set:
+        raise ValueError("no training samples")
+    digest = data_digest(train_set + val_set)
+    torch.manual_seed(seed)
+    np.random.seed(seed % (2 ** 32))
+    model = build_model(cfg).to(device)
+    optimizer = torch.optim.SGD(model.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+    state, best_state, finished = LoopState(), None, False
+    workdir = Path(workdir) if workdir is not None else None
+    if workdir is not None:
+        workdir.mkdir(parents=True, exist_ok=True)
+        last = workdir / "last.pt"
+        if last.exists():
+            ck = torch.load(last, map_location=device, weights_only=True)
+            diff = incompatible_fields(ck["config"], cfg)
+            if diff:
+                raise ValueError(f"{last} was trained with another config (fields {diff}); use a fresh workdir")
+            if ck.get("data") != digest:
+                raise ValueError(f"{last} was trained on other data; use a fresh workdir")
+            if "state" not in ck:
+                raise ValueError(f"{last} is a checkpoint of an older trainer; use a fresh workdir")
+            model.load_state_dict(ck["model"])
+            optimizer.load_state_dict(ck["optimizer"])
+            state = LoopState(**ck["state"])
+            best_path = workdir / "best.pt"
+            if best_path.exists():
+                best_ck = torch.load(best_path, map_location=device, weights_only=True)
+                best_state = best_ck["model"]
+                finished = bool(best_ck.get("bn_recalibrated")) or not cfg.bn_recalibrate
+            truncate_log(workdir / "train_log.csv", state.step)
+    summary = {"resumed_from_step": state.step, "n_train": len(train_set), "n_val": len(val_set)}
+    n_batches = (len(train_set) + cfg.batch_size - 1) // cfg.batch_size
+    schedule = Schedule.for_config(cfg, n_batches)
+    if state.stop_reason == "budget" and state.step < schedule.total_steps:
+        state.stop_reason = None  # a resume with a larger budget continues
+    if state.step >= schedule.total_steps and state.stop_reason is None:
+        state.stop_reason = "budget"  # a resume with a smaller budget
+    if state.stop_reason is not None and best_state is not None and finished:
+        model.load_state_dict(best_state)
+        return model, {**summary, **_budget(state, schedule)}
+    t0 = time.perf_counter()
+    train_items = prepare_samples(cfg, train_set, f"{name} prepare train")
+    val_items = prepare_samples(cfg, val_set, f"{name} prepare val")
+    summary["prepare_seconds"] = time.perf_counter() - t0
+    selecting_on_f1 = val_score is not None and bool(val_items)
+    bar = tqdm(total=schedule.total_steps, initial=state.step, desc=f"{name} train",
+               disable=not show_progress(cfg), leave=False)
+    while state.stop_reason is None:
+        t_round = time.perf_counter()
+        end = min(state.step + schedule.eval_every, schedule.total_steps)
+        model.train()
+        running, seen = 0.0, 0
+        for step in range(state.step, end):
+            lr = schedule.lr(cfg, state, step)
+            for group in optimizer.param_groups:
+                group["lr"] = lr
+            epoch, position = divmod(step, n_batches)
+            order = np.random.default_rng([seed, epoch, 2]).permutation(len(train_items))
+            chunk = [train_items[i] for i in order[position * cfg.batch_size:(position + 1) * cfg.batch_size]]
+            torch.manual_seed(seed * 1_000_003 + step)
+            batch = make_batch(cfg, chunk, device, np.random.default_rng([seed, step, 1]))
+            loss = compute_loss(cfg, model(batch), batch)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+            optimizer.step()
+            running += float(loss.detach()) * len(chunk)
+            seen += len(chunk)
+            bar.update(1)
+            bar.set_postfix(loss=f"{running / seen:.5f}", lr=f"{lr:g}")
+        train_loss = running / max(seen, 1)
+        if not np.isfinite(train_loss):
+            raise FloatingPointError(f"{name}: training loss diverged before step {end} (lr {lr:g})")
+        state.step = end
+        val_loss = mean_loss(cfg, model, val_items, device) if val_items else float("nan")
+        val_f1 = float(val_score([predict_prepared(cfg, model, s.mesh, it, device)
+                                  for s, it in zip(val_set, val_items)])) if selecting_on_f1 else float("nan")
+        metric = val_f1 if selecting_on_f1 else -(val_loss if val_items else train_loss)
+        if schedule.observe(cfg, state, metric, relative=not selecting_on_f1) or best_state is None:
+            best_state = copy.deepcopy(model.state_dict())
+            if workdir is not None:
+                atomic_save({"config": cfg.to_dict(), "step": state.step, "model": best_state,
+                             "metric": state.best_metric}, workdir / "best.pt")
+        row = {"step": state.step, "epoch": state.step / n_batches, "train_loss": train_loss, "val_loss": val_loss,
+               "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round}
+        if workdir is not None:
+            append_log(workdir / "train_log.csv", row)
+            atomic_save({"config": cfg.to_dict(), "model": model.state_dict(), "optimizer": optimizer.state_dict(),
+                         "state": state.to_dict(), "data": digest}, workdir / "last.pt")
+        summary.setdefault("rounds", []).append(row)
+    bar.close()
+    model.load_state_dict(best_state)
+    if cfg.bn_recalibrate:
+        t_bn = time.perf_counter()
+        recalibrate_batchnorm(cfg, model, train_items, device)
+        summary["bn_recalibrate_seconds"] = time.perf_counter() - t_bn
+        if workdir is not None:
+            atomic_save({"config": cfg.to_dict(), "step": state.best_step, "model": model.state_dict(),
+                         "metric": state.best_metric, "bn_recalibrated": True}, workdir / "best.pt")
+    summary.update(_budget(state, schedule))
+    return model, summary
+
+
+def _budget(state: LoopState, schedule: Schedule) -> dict:
+    """What the run spent and why it stopped (recorded per unit in run.json)."""
+    return {"steps": state.step, "max_steps": schedule.total_steps, "best_step": state.best_step,
+            "best_metric": state.best_metric if math.isfinite(state.best_metric) else None,
+            "stop_reason": state.stop_reason, "lr_drops": state.lr_drops}
+
+
+@torch.no_grad()
+def recalibrate_batchnorm(cfg: LearnConfig, model: torch.nn.Module, items: Sequence[dict], device) -> None:
+    """"Precise BN": replace every BatchNorm's running mean / variance by their average over
+    one pass of the (unaugmented) training meshes with the final weights.
+
+    The EMA statistics (momentum 0.1) lag behind weights that still move at lr 0.05 and are
+    noisy at the coarsest U-Net levels (a few points per mesh); eval-mode predictions then
+    drift from what training optimised. [suite choice, ``bn_recalibrate``]
+    """
+    bns = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+    if not bns or not items:
+        return
+    momenta = [bn.momentum for bn in bns]
+    for bn in bns:
+        bn.reset_running_stats()
+        bn.momentum = None  # cumulative average
+    model.train()
+    for start in range(0, len(items), cfg.batch_size):
+        model(make_batch(cfg, items[start:start + cfg.batch_size], device))
+    for bn, momentum in zip(bns, momenta):
+        bn.momentum = momentum
+    model.eval()

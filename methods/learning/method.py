@@ -1,0 +1,72 @@
+"""`LearnedMethod`: the registry's learned methods on top of the shared trainer."""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, ClassVar, Sequence
+
+import numpy as np
+import torch
+
+from geometry.mesh import Mesh
+from methods.learning.checkpoints import atomic_save
+from methods.learning.config import config_from_dict, pick_device, resolve_config, torch_threads
+from methods.learning.loop import ValidationScore, train_model
+from methods.learning.network import build_model, predict_mesh
+
+
+class LearnedMethod:
+    """Shared implementation of the registry's learned methods (see `methods.base.Method`)."""
+
+    name: ClassVar[str] = ""
+    needs_training: ClassVar[bool] = True
+    model_kind: ClassVar[str] = ""
+    loss_kind: ClassVar[str] = ""
+
+    def __init__(self, *, profile: str = "quick", device: str = "auto", seed: int = 0, **overrides) -> None:
+        self._cfg = resolve_config(self.model_kind, self.loss_kind, profile, device=device, seed=seed, **overrides)
+        self._model: torch.nn.Module | None = None
+        self.training_summary: dict | None = None
+
+    def config(self) -> dict[str, Any]:
+        return {"method": self.name, **self._cfg.to_dict()}
+
+    def fit(self, train: Sequence, *, seed: int, workdir: Path | None = None, validation: Sequence = (),
+            val_score: ValidationScore | None = None) -> None:
+        """Train on `train`; `validation` selects the checkpoint and drives the schedule, scored
+        by `val_score` (saliency maps of the validation meshes -> higher is better) when given."""
+        self._cfg = replace(self._cfg, seed=int(seed))
+        self._model, self.training_summary = train_model(self._cfg, train, validation, workdir, name=self.name,
+                                                         val_score=val_score)
+
+    def predict(self, mesh: Mesh) -> np.ndarray:
+        if self._model is None:
+            raise RuntimeError(f"{self.name}: call fit() or load() before predict()")
+        with torch_threads(self._cfg.num_threads):
+            return predict_mesh(self._cfg, self._model, mesh)
+
+    def save(self, path) -> None:
+        if self._model is None:
+            raise RuntimeError(f"{self.name}: nothing to save, call fit() first")
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_save({"method": self.name, "config": self._cfg.to_dict(),
+                     "model": {k: v.detach().cpu() for k, v in self._model.state_dict().items()}}, path)
+
+    @classmethod
+    def load(cls, path, *, device: str = "auto") -> "LearnedMethod":
+        """A ready-to-predict method from `save()`'s file or a trainer checkpoint (best.pt / last.pt)."""
+        ck = torch.load(Path(path), map_location="cpu", weights_only=True)
+        cfg = replace(config_from_dict(ck["config"]), device=device)
+        if (cfg.model, cfg.loss) != (cls.model_kind, cls.loss_kind):
+            raise ValueError(f"{path} holds a {cfg.model}/{cfg.loss} model, not {cls.name}")
+        method = cls.__new__(cls)
+        method._cfg = cfg
+        method.training_summary = None
+        model = build_model(cfg)
+        model.load_state_dict(ck["model"])
+        method._model = model.to(pick_device(device)).eval()
+        return method
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(profile={self._cfg.profile!r})"

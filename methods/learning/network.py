@@ -1,0 +1,64 @@
+"""Model construction, the training loss and mesh-level prediction of the learned methods."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from geometry.mesh import Mesh
+from methods.learning.config import LearnConfig, domain, in_channels
+from methods.learning.data import make_batch, prepare
+from methods.learning.losses import per_point_bce, region_aware_loss
+
+
+def build_model(cfg: LearnConfig) -> torch.nn.Module:
+    if cfg.model == "schellingformer":
+        from methods.learning.schellingformer import SchellingFormerNet
+
+        return SchellingFormerNet(in_channels(cfg), planes=cfg.planes, strides=cfg.strides, blocks=cfg.blocks,
+                                  dec_blocks=cfg.dec_blocks, share_planes=cfg.share_planes,
+                                  laplacian=cfg.laplacian)
+    if cfg.model == "pointnet2":
+        from methods.learning.pointnet2 import PointNet2Net
+
+        return PointNet2Net(in_channels(cfg) - 3, n_sa=cfg.pn2_n_sa, width=cfg.width, dropout=cfg.dropout)
+    from methods.learning.dgcnn import DGCNNNet
+
+    return DGCNNNet(in_channels(cfg), k=cfg.dgcnn_k, emb=cfg.dgcnn_emb, width=cfg.width, dropout=cfg.dropout)
+
+
+def compute_loss(cfg: LearnConfig, output: torch.Tensor, batch: dict) -> torch.Tensor:
+    """Scalar training loss of a batch: per-mesh losses averaged over its meshes, x loss_scale."""
+    offsets = batch["offsets"][0]
+    if cfg.loss == "region":
+        loss = region_aware_loss(output, batch["target"], tau=cfg.tau, lam=cfg.lam,
+                                 reduction=cfg.loss_reduction, offsets=offsets)
+    else:
+        loss = per_point_bce(output, batch["target"], pos_weight=cfg.pos_weight, offsets=offsets)
+    return loss * cfg.loss_scale if cfg.loss_scale != 1.0 else loss
+
+
+@torch.no_grad()
+def predict_prepared(cfg: LearnConfig, model: torch.nn.Module, mesh: Mesh, item: dict,
+                     device: torch.device | None = None) -> np.ndarray:
+    """(V,) float64 saliency in [0, 1] of a mesh from its `prepare`d item: the network on the
+    subset, nearest neighbour to every face / vertex, (faces: min-max, one-ring mean to
+    vertices), min-max over the mesh."""
+    device = device or next(model.parameters()).device
+    model.eval()
+    out = model(make_batch(cfg, [item], device))
+    if cfg.loss == "bce":
+        out = torch.sigmoid(out)
+    values = out.double().cpu().numpy()[item["nn_full"]]
+    if domain(cfg) == "face":
+        values = mesh.faces_to_vertices(minmax(values))
+    return minmax(np.nan_to_num(values, nan=0.0, posinf=0.0, neginf=0.0))
+
+
+def predict_mesh(cfg: LearnConfig, model: torch.nn.Module, mesh: Mesh, device: torch.device | None = None) -> np.ndarray:
+    """`predict_prepared` on a mesh prepared here."""
+    return predict_prepared(cfg, model, mesh, prepare(cfg, mesh, fps_start=cfg.fps_start), device)
+
+
+def minmax(values: np.ndarray) -> np.ndarray:
+    lo, hi = float(values.min()), float(values.max())
+    return (values - lo) / (hi - lo) if hi > lo else np.zeros_like(values)
