@@ -37,7 +37,10 @@ def _provenance_section(data) -> list[str]:
              f"| dataset | {cfg.get('dataset', NA)}"
              + (f" (n_shapes {cfg.get('n_shapes')}, data seed {cfg.get('data_seed')})"
                 if cfg.get("dataset") == "synthetic" else f" ({cfg.get('data_root') or NA})") + " |",
-             f"| split | {split.get('n_train', NA)} train / {split.get('n_test', NA)} test "
+             f"| split | {split.get('n_train', NA)} train"
+             + (f" ({split['n_fit']} fitted + {split['n_tune']} tuning split, shared by every method and seed)"
+                if "n_tune" in split else "")
+             + f" / {split.get('n_test', NA)} test "
              f"(split seed {split.get('seed', cfg.get('split_seed', NA))}"
              + (f", limit {cfg['limit']} per category" if cfg.get("limit") else "") + ") |",
              f"| method seeds | {', '.join(str(s) for s in cfg.get('seeds', [])) or NA} |",
@@ -53,7 +56,7 @@ def _provenance_section(data) -> list[str]:
     units = info.get("units", {})
     if units:
         lines += ["### Chosen extraction and times per unit", "",
-                  "| unit | method | seed | t (%) | d (×√area) | train F1 at (t, d) | fit | predict | per mesh "
+                  "| unit | method | seed | t (%) | d (×√area) | tuning F1 at (t, d) | fit | predict | per mesh "
                   "| tune | score | geodesics |",
                   "|:---|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---|"]
         for unit in info.get("unit_order", list(units)):
@@ -61,7 +64,7 @@ def _provenance_section(data) -> list[str]:
             if not rec:
                 continue
             ex, t = rec.get("extraction", {}), rec.get("times", {})
-            train_f1 = ex.get("train_f1")
+            train_f1 = ex.get("tune_f1", ex.get("train_f1"))  # older runs tuned on train
             lines.append(f"| {unit} | {rec.get('method')} | {rec.get('seed')} | {ex.get('top_percent', NA)} | "
                          f"{ex.get('min_separation', NA)} | "
                          f"{f'{train_f1:.3f}' if isinstance(train_f1, (int, float)) else NA} | "
