@@ -58,6 +58,8 @@ def build_config(args):
     from bench.evaluate import EvalParams
     from methods.registry import resolve_method_list
 
+    if not 0.0 < args.tuning_fraction < 1.0:
+        raise SystemExit(f"bench: --tuning-fraction must be strictly between 0 and 1, got {args.tuning_fraction:g}")
     eval_params = EvalParams(tolerance=args.tolerance, normalize=args.normalize, geodesic=args.geodesic,
                              **({"top_percents": _parse_floats(args.t_grid)} if args.t_grid else {}),
                              **({"separations": _parse_floats(args.d_grid)} if args.d_grid else {}))

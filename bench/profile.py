@@ -80,7 +80,7 @@ def _profile_one(name: str, options: dict, subdivisions: int, repeats: int, trai
         method = create_method(name, **options)
         if method.needs_training:
             train = [profile_mesh(subdivisions, seed=1 + i) for i in range(train_meshes)]
-            epochs = {"epochs": 1}
+            epochs = {"epochs": 1, "max_steps": None, "eval_every": None}  # one epoch, whatever the budget
             row["train_epoch_s"], _ = timed(lambda: create_method(name, **{**options, **epochs}).fit(
                 train, seed=0), max(1, repeats // 2))
             method = create_method(name, **{**options, **epochs})

@@ -2,12 +2,15 @@
 
 A method maps a mesh to one saliency value per vertex; the shared extraction of
 `metrics.extraction` turns that into points, identically for every method (PROTOCOL
-section 1). Learned methods are fitted on the training split first.
+section 1). Learned methods are fitted on the training split first; the harness hands them
+the tuning split as `validation` and a `val_score` callable (saliency maps of the validation
+meshes, in order -> the tuned F1 the benchmark reports on them, higher is better) to select
+their checkpoint with. They must never see the test split.
 """
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, ClassVar, Protocol, Sequence, runtime_checkable
+from typing import Any, Callable, ClassVar, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -28,7 +31,7 @@ class Method(Protocol):
     needs_training: ClassVar[bool]
 
     def fit(self, train: Sequence[Sample], *, seed: int, workdir: Path | None = None,
-            validation: Sequence[Sample] = ()) -> None:
+            validation: Sequence[Sample] = (), val_score: Callable[[list[np.ndarray]], float] | None = None) -> None:
         """Learn from the training split (no-op for classical methods)."""
 
     def predict(self, mesh: Mesh) -> np.ndarray:
@@ -45,7 +48,7 @@ class ClassicalMethod:
     needs_training: ClassVar[bool] = False
 
     def fit(self, train: Sequence[Sample], *, seed: int, workdir: Path | None = None,
-            validation: Sequence[Sample] = ()) -> None:
+            validation: Sequence[Sample] = (), val_score: Callable[[list[np.ndarray]], float] | None = None) -> None:
         self.seed = seed
 
     def config(self) -> dict[str, Any]:

@@ -126,3 +126,30 @@ def test_predict_uses_a_runs_tuned_extraction(demo_run, tmp_path, capsys):
     assert main(["predict", str(path), "--method", "curvature", "--run", str(demo_run), "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert (result["top_percent"], result["min_separation"]) == (ext["top_percent"], ext["min_separation"])
+
+
+def test_one_tuning_split_for_every_method_and_seed(tmp_path):
+    """Learned methods are fitted without the tuning split, validated on it, and every unit
+    tunes (t, d) on the same meshes; the split is recorded."""
+    out = tmp_path / "run"
+    assert run_cli(["--methods", "curvature,pointnet2", "--dataset", "synthetic", "--n-shapes", "18",
+                    "--seed", "0,1", "--profile", "tiny", "--out", str(out)], tmp_path) == 0
+    record = json.loads((out / "run.json").read_text())
+    split = record["split"]
+    tune, test = set(split["tune_ids"]), set(split["test_ids"])
+    assert tune and not tune & test and split["n_fit"] + split["n_tune"] == split["n_train"]
+    for unit in ("pointnet2__seed0", "pointnet2__seed1"):
+        training = record["units"][unit]["training"]
+        assert (training["n_train"], training["n_val"]) == (split["n_fit"], split["n_tune"])
+        assert training["stop_reason"] == "budget" and training["steps"] >= 1
+        assert 0.0 <= training["best_val_f1"] <= 1.0
+    saliency = {p.stem for p in (out / "saliency" / "curvature" / "seed0").glob("*.npy")}
+    assert saliency == tune | test  # only the meshes that are tuned on or scored are predicted
+    with open(out / "models" / "pointnet2" / "seed0" / "train_log.csv") as fh:
+        assert all(r["val_f1"] != "" for r in csv.DictReader(fh))  # validated on the tuning F1
+
+
+def test_tuning_fraction_is_validated(tmp_path, capsys):
+    with pytest.raises(SystemExit) as err:
+        run_cli(["--methods", "random", *TINY, "--tuning-fraction", "1.5", "--out", str(tmp_path / "r")], tmp_path)
+    assert "--tuning-fraction" in str(err.value) and not (tmp_path / "r").exists()

@@ -502,3 +502,25 @@ def test_paper_profile_is_the_paper_recipe():
     quick = resolve_config("schellingformer", "region", "quick")
     assert all(b >= 2 for b in quick.blocks)  # attention at every encoder stage
     assert (quick.loss_reduction, quick.loss_scale) == ("mean", 10.0)
+
+
+def test_ablation_options_of_the_learned_comparison(samples):
+    """The equal-budget ablations are recorded options, not silent changes of a method."""
+    bce = create_method("schellingformer[loss=bce,token_normals=on]", profile="tiny")
+    cfg = bce.config()
+    assert (cfg["model"], cfg["loss"], cfg["token_normals"]) == ("schellingformer", "bce", True)
+    _, batch = _batch("dgcnn", samples[0], use_normals=True)  # reference: vertex normals rotate
+    cfg_sf = resolve_config("schellingformer", "bce", "tiny", token_normals=True, aug_rotation="so3")
+    item = prepare(cfg_sf, samples[0].mesh, target_vertex=vertex_target(cfg_sf, samples[0].mesh, samples[0].gt_points, None))
+    batch = make_batch(cfg_sf, [item], torch.device("cpu"), np.random.default_rng(0))
+    assert batch["x"].shape[1] == 3 + 2 + 3  # xyz, G, Gdiff, unit face normal
+    assert np.allclose(batch["extra"][:, 2:].norm(dim=1).numpy(), 1.0, atol=1e-5)  # rotated, still unit
+    from methods.learning.network import schellingformer_planes
+
+    quick = resolve_config("schellingformer", "region", "quick")
+    assert schellingformer_planes(quick) == (16, 32, 64, 128, 256)
+    assert schellingformer_planes(resolve_config("schellingformer", "region", "quick", width=1.0)) == (
+        32, 64, 128, 256, 512)
+    assert sum(p.numel() for p in build_model(quick).parameters()) == 1_223_145
+    plain = create_method("dgcnn[use_normals=off]", profile="tiny").config()
+    assert plain["use_normals"] is False

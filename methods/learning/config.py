@@ -28,8 +28,9 @@ The `paper` profile, as written in the paper and the recipe it cites:
 - One torch thread (`num_threads`): two threads on the two cores gave 0.19 s against 0.21 s
   per SchellingFormer step, 0.30 s against 0.34 s per DGCNN step (10-15%), while one
   thread leaves the other core to the run's per-mesh evaluation.
-- SchellingFormer at 1/2 of the paper's width with attention at EVERY stage (blocks
-  2-2-2-2-2: one attention block after each transition, as the paper's network has).
+- SchellingFormer at half the paper's width (`width` 0.5: planes 16-32-64-128-256) with
+  attention at EVERY stage (blocks 2-2-2-2-2: one attention block after each transition, as
+  the paper's network has): 1,223,145 parameters against the paper's 7,766,277.
 - The region loss reduced per mesh by a mean times `loss_scale` = 10 (`REGION_LOSS_SCALE`).
 - No rotation augmentation (`aug_rotation="none"`), as the paper's recipe: pose
   robustness is measured on the robustness axis, not trained in silently.
@@ -88,7 +89,7 @@ class LearnConfig:
     pn2_radii: tuple = (0.1, 0.2, 0.4, 0.8)  # in units of the unit-sphere normalisation
     dgcnn_k: int = 20
     dgcnn_emb: int = 1024  # embedding width as is (the width multiplier does not apply to it)
-    width: float = 1.0  # channel multiplier of PointNet++ / DGCNN (all layers but dgcnn_emb)
+    width: float = 1.0  # channel multiplier: SchellingFormer planes, PointNet++ / DGCNN layers (not dgcnn_emb)
     dropout: float = 0.5  # before the last layer of PointNet++ / DGCNN (reference value)
     # --- loss
     tau: float = 0.015
@@ -144,8 +145,7 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
         "common": {"max_points": 1024, "batch_size": 4, "num_threads": 1, "max_steps": 1500, "eval_every": 100,
                    "lr_schedule": "plateau", "loss_reduction": "mean", "aug_scale": (0.8, 1.2),
                    "aug_jitter": 0.005},
-        "schellingformer": {"planes": (16, 32, 64, 128, 256), "blocks": (2, 2, 2, 2, 2),
-                            "dec_blocks": (1, 1, 1, 1, 1)},
+        "schellingformer": {"width": 0.5, "blocks": (2, 2, 2, 2, 2), "dec_blocks": (1, 1, 1, 1, 1)},
         "pointnet2": {"width": 0.5},
         "dgcnn": {"width": 0.5, "dgcnn_emb": 256, "grad_clip": 2.0},
     },

@@ -23,8 +23,12 @@ class LearnedMethod:
     model_kind: ClassVar[str] = ""
     loss_kind: ClassVar[str] = ""
 
-    def __init__(self, *, profile: str = "quick", device: str = "auto", seed: int = 0, **overrides) -> None:
-        self._cfg = resolve_config(self.model_kind, self.loss_kind, profile, device=device, seed=seed, **overrides)
+    def __init__(self, *, profile: str = "quick", device: str = "auto", seed: int = 0, loss: str | None = None,
+                 **overrides) -> None:
+        """`loss` replaces the method's own loss (an ablation, e.g. SchellingFormer on the BCE
+        target of the plain baselines); any other keyword is a `LearnConfig` field."""
+        self._cfg = resolve_config(self.model_kind, loss or self.loss_kind, profile, device=device, seed=seed,
+                                   **overrides)
         self._model: torch.nn.Module | None = None
         self.training_summary: dict | None = None
 
@@ -58,7 +62,7 @@ class LearnedMethod:
         """A ready-to-predict method from `save()`'s file or a trainer checkpoint (best.pt / last.pt)."""
         ck = torch.load(Path(path), map_location="cpu", weights_only=True)
         cfg = replace(config_from_dict(ck["config"]), device=device)
-        if (cfg.model, cfg.loss) != (cls.model_kind, cls.loss_kind):
+        if cfg.model != cls.model_kind:
             raise ValueError(f"{path} holds a {cfg.model}/{cfg.loss} model, not {cls.name}")
         method = cls.__new__(cls)
         method._cfg = cfg

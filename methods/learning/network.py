@@ -10,11 +10,18 @@ from methods.learning.data import make_batch, prepare
 from methods.learning.losses import per_point_bce, region_aware_loss
 
 
+def schellingformer_planes(cfg: LearnConfig) -> tuple[int, ...]:
+    """Stage widths: `planes` x `width`, each rounded to a multiple of `share_planes` (>= 1 group)."""
+    share = cfg.share_planes
+    return tuple(max(share, int(round(p * cfg.width / share)) * share) for p in cfg.planes)
+
+
 def build_model(cfg: LearnConfig) -> torch.nn.Module:
     if cfg.model == "schellingformer":
         from methods.learning.schellingformer import SchellingFormerNet
 
-        return SchellingFormerNet(in_channels(cfg), planes=cfg.planes, strides=cfg.strides, blocks=cfg.blocks,
+        return SchellingFormerNet(in_channels(cfg), planes=schellingformer_planes(cfg), strides=cfg.strides,
+                                  blocks=cfg.blocks,
                                   dec_blocks=cfg.dec_blocks, share_planes=cfg.share_planes,
                                   laplacian=cfg.laplacian)
     if cfg.model == "pointnet2":
