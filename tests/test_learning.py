@@ -456,7 +456,8 @@ def test_interpolation_powers_follow_each_reference():
 def test_plateau_schedule_drops_twice_then_stops():
     from methods.learning.schedule import LoopState, Schedule
 
-    cfg = resolve_config("pointnet2", "bce", "quick", patience=2, max_steps=10_000, eval_every=10)
+    cfg = resolve_config("pointnet2", "bce", "quick", patience=2, max_steps=10_000, eval_every=10,
+                         lr_schedule="plateau")
     schedule = Schedule.for_config(cfg, batches_per_epoch=7)
     assert schedule.total_steps == 10_000 and schedule.eval_every == 10
     state, lrs = LoopState(), []
@@ -469,6 +470,19 @@ def test_plateau_schedule_drops_twice_then_stops():
     # 0.2 twice without improvement -> first drop; 0.301 and 0.302 are within plateau_delta of 0.3
     assert lrs[:4] == pytest.approx([0.05, 0.05, 0.05, 0.005])
     assert state.lr_drops == 2 and state.stop_reason == "plateau" and state.best_step == 70
+    # the quick profile: the paper's drops over the step budget; early stop only after the last one
+    quick = resolve_config("pointnet2", "bce", "quick")
+    s = Schedule.for_config(quick, batches_per_epoch=72)
+    assert (s.total_steps, s.milestones, quick.early_stop) == (1500, (900, 1200), True)
+    longer = resolve_config("pointnet2", "bce", "quick", max_steps=3000)  # drops at 1800 and 2400
+    s2, state = Schedule.for_config(longer, batches_per_epoch=72), LoopState()
+    for i in range(30):  # no improvement after the first validation
+        state.step = 100 * (i + 1)
+        s2.observe(longer, state, 0.5 if i == 0 else 0.4, relative=False)
+        if state.stop_reason:
+            break
+    # 3 flat validations of rounds trained wholly at the final lr (2400-2800) before the stop
+    assert (state.stop_reason, state.step, state.best_step, state.lr_drops) == ("plateau", 2800, 100, 2)
     budget = resolve_config("pointnet2", "bce", "paper")  # the paper: x0.1 at 60% and 80% of 80 epochs
     s = Schedule.for_config(budget, batches_per_epoch=10)
     assert s.total_steps == 800 and s.milestones == (480, 640)

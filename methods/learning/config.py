@@ -13,14 +13,19 @@ The `paper` profile, as written in the paper and the recipe it cites:
   no rotation, no jitter (its colour augmentations have no counterpart on meshes).
 
 [suite choices] of the `quick` profile, each a field below, with what it was measured against:
-- Budget: the same cap of `max_steps` optimizer steps of `batch_size` meshes for every
-  learned method (steps, not wall time: the budget then means the same on any machine, and
-  every method sees the same number of training meshes), validation every `eval_every`
-  steps, the checkpoint chosen on the validation metric, and `lr_schedule="plateau"`: the lr
-  drops x`lr_gamma` when the validation metric has not improved by `plateau_delta` for
-  `patience` validations, at most len(lr_milestones) = 2 times (the recipe's two drops), and
-  training stops at the next plateau after the last drop. Every method thus ends at a
-  plateau of its own validation curve, or at the shared cap (recorded as `stop_reason`).
+- Budget: the same `max_steps` = 1,500 optimizer steps of `batch_size` = 4 meshes for every
+  learned method (steps, not wall time: the budget then means the same on any machine and
+  for any implementation, and every method sees the same number of training meshes, about
+  21 epochs of the 288 synthetic training meshes), the paper's multistep schedule laid over
+  that budget (lr x0.1 at steps 900 and 1,200), validation every `eval_every` = 100 steps,
+  the checkpoint chosen on validation F1, and `early_stop`: a method whose validation F1 has
+  not improved by `plateau_delta` for `patience` = 3 validations after the last drop stops
+  there (`stop_reason` "plateau", else "budget"). Measured against the alternative of a
+  plateau-driven schedule (`lr_schedule="plateau"`, lr x0.1 after 3 flat validations):
+  SchellingFormer's validation F1 on the synthetic tuning split was still rising at lr 0.05
+  after 1,300 steps (0.510 at step 100, 0.575 at 800, 0.617 at 1,200), so under a cap it
+  would never get the recipe's drops that faster-converging networks get: the shared
+  schedule is the equal budget, the plateau schedule is not.
 - Every network gets the same input: `max_points` = 1,024 FPS-sampled points (faces for
   SchellingFormer, vertices otherwise); at 1,024 points an optimizer step costs (batch 4,
   one thread, median of 5) 0.21 s for SchellingFormer, 0.08 s for PointNet++, 0.34 s for
@@ -111,7 +116,7 @@ class LearnConfig:
     lr_gamma: float = 0.1
     patience: int = 3  # validations without improvement: plateau lr drop / early stop
     plateau_delta: float = 0.005  # improvement that counts: absolute on val F1, relative on val loss
-    early_stop: bool = False  # multistep: stop after `patience` validations without improvement
+    early_stop: bool = False  # multistep: stop at a plateau after the last milestone
     grad_clip: float | None = None  # max global grad norm, None: off
     bn_recalibrate: bool = True  # recompute BatchNorm statistics of the kept weights ("precise BN")
     val_fraction: float = 0.1  # only when fit() is given no validation set
@@ -143,8 +148,7 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     "paper": {"common": {}, "dgcnn": {"grad_clip": 2.0}},
     "quick": {
         "common": {"max_points": 1024, "batch_size": 4, "num_threads": 1, "max_steps": 1500, "eval_every": 100,
-                   "lr_schedule": "plateau", "loss_reduction": "mean", "aug_scale": (0.8, 1.2),
-                   "aug_jitter": 0.005},
+                   "early_stop": True, "loss_reduction": "mean", "aug_scale": (0.8, 1.2), "aug_jitter": 0.005},
         "schellingformer": {"width": 0.5, "blocks": (2, 2, 2, 2, 2), "dec_blocks": (1, 1, 1, 1, 1)},
         "pointnet2": {"width": 0.5},
         "dgcnn": {"width": 0.5, "dgcnn_emb": 256, "grad_clip": 2.0},

@@ -1,8 +1,10 @@
 """Learning-rate schedule, budget and stopping rule of the trainer (see `methods.learning.config`).
 
-- "multistep" (the paper's recipe): lr x lr_gamma at each milestone, a fraction of the
-  budget (int(f * epochs) epochs, or int(f * max_steps) steps when the budget is in steps);
-  optional early stop after `patience` validations without improvement.
+- "multistep" (the paper's recipe and the quick profile): lr x lr_gamma at each milestone, a
+  fraction of the budget (int(f * epochs) epochs, or int(f * max_steps) steps when the budget
+  is in steps); with `early_stop`, training stops after `patience` validations without
+  improvement once the last milestone is passed (a plateau at the final learning rate), so
+  every method gets the same schedule and the early stop never takes a drop away.
 - "plateau" (the quick profile): lr x lr_gamma when the validation metric has not improved by
   `plateau_delta` for `patience` validations, at most len(lr_milestones) times; the next
   plateau after the last drop stops training.
@@ -60,6 +62,10 @@ class Schedule:
         best = metric > state.best_metric or state.best_step == 0
         if best:
             state.best_metric, state.best_step = float(metric), state.step
+        if cfg.lr_schedule == "multistep":
+            drops = sum(state.step - 1 >= m for m in self.milestones)  # drops before the round's last step
+            if drops != state.lr_drops:  # a new learning-rate phase: its plateau is counted afresh
+                state.lr_drops, state.bad_rounds, state.reference = drops, 0, -math.inf
         margin = cfg.plateau_delta * (abs(state.reference) if relative and math.isfinite(state.reference) else 1.0)
         if metric > state.reference + margin or not math.isfinite(state.reference):
             state.reference, state.bad_rounds = float(metric), 0
@@ -69,7 +75,7 @@ class Schedule:
             if cfg.lr_schedule == "plateau" and state.lr_drops < len(cfg.lr_milestones):
                 state.lr_drops += 1
                 state.bad_rounds = 0
-            elif cfg.lr_schedule == "plateau" or cfg.early_stop:
+            elif cfg.lr_schedule == "plateau" or (cfg.early_stop and state.lr_drops == len(self.milestones)):
                 state.stop_reason = "plateau"
         if state.stop_reason is None and state.step >= self.total_steps:
             state.stop_reason = "budget"
