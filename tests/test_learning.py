@@ -538,3 +538,22 @@ def test_ablation_options_of_the_learned_comparison(samples):
     assert sum(p.numel() for p in build_model(quick).parameters()) == 1_223_145
     plain = create_method("dgcnn[use_normals=off]", profile="tiny").config()
     assert plain["use_normals"] is False
+
+
+@pytest.mark.parametrize("name", ["schellingformer", "dgcnn"])
+def test_device_resident_batches_equal_host_batches(name, samples):
+    """The accelerator path (items moved once, collated and augmented on the device) builds
+    the same batch as the host path, checked here with the CPU as the device."""
+    from methods.learning.data import to_device
+
+    cfg = resolve_config(*KINDS[name], "tiny", aug_rotation="so3", aug_jitter=0.01, token_normals=True)
+    items = [prepare(cfg, s.mesh, target_vertex=vertex_target(cfg, s.mesh, s.gt_points, None)) for s in samples[:3]]
+    host = make_batch(cfg, items, torch.device("cpu"), np.random.default_rng(7))
+    dev = make_batch(cfg, [to_device(it, torch.device("cpu")) for it in items], torch.device("cpu"),
+                     np.random.default_rng(7))
+    assert host["offsets"] == dev["offsets"]
+    assert torch.allclose(host["x"], dev["x"], atol=1e-5) and torch.equal(host["target"], dev["target"])
+    for a, b in zip(host["levels"], dev["levels"]):
+        assert a.keys() == b.keys()
+        for key in a:
+            assert torch.allclose(a[key].double(), b[key].double(), atol=1e-5), key

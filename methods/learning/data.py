@@ -130,6 +130,18 @@ def prepare_samples(cfg: LearnConfig, samples: Sequence, desc: str = "prepare") 
     return out
 
 
+def to_device(item: dict, device: torch.device) -> dict:
+    """A prepared item with its plan, tokens and target as torch tensors on `device`, moved
+    once per mesh for the whole fit (an accelerator then assembles every batch itself)."""
+    moved = dict(item)
+    moved["plan"] = [{k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in lv.items()}
+                     for lv in item["plan"]]
+    for key in ("pos", "extra", "target"):
+        if key in item:
+            moved[key] = torch.from_numpy(np.ascontiguousarray(item[key], np.float32)).to(device)
+    return moved
+
+
 def random_rotation(rng: np.random.Generator, mode: str) -> np.ndarray:
     """(3, 3) rotation: identity ("none"), about z ("z") or Haar-uniform on SO(3) ("so3")."""
     if mode == "none":
@@ -147,30 +159,46 @@ def random_rotation(rng: np.random.Generator, mode: str) -> np.ndarray:
 
 def make_batch(cfg: LearnConfig, items: Sequence[dict], device: torch.device,
                rng: np.random.Generator | None = None) -> dict:
-    """Collate prepared meshes; augment coordinates when `rng` is given."""
+    """Collate prepared meshes (numpy items, or `to_device` items); augment coordinates when
+    `rng` is given. Numpy items are augmented in float64 on the host, device items in
+    float32 on their device, with the same random draws."""
     levels, offsets = collate_plans([it["plan"] for it in items])
+    on_device = torch.is_tensor(items[0]["pos"])
     pos_parts, extra_parts = [], []
     for it in items:
-        pos, extra = it["pos"].astype(np.float64), it["extra"].astype(np.float64)
+        pos, extra = (it["pos"], it["extra"]) if on_device else (it["pos"].astype(np.float64),
+                                                                  it["extra"].astype(np.float64))
         if rng is not None and cfg.augment:
             rot = random_rotation(rng, cfg.aug_rotation)
             scale = rng.uniform(*cfg.aug_scale)
-            jitter = np.clip(rng.normal(scale=cfg.aug_jitter, size=pos.shape), -cfg.aug_jitter_clip,
+            jitter = np.clip(rng.normal(scale=cfg.aug_jitter, size=tuple(pos.shape)), -cfg.aug_jitter_clip,
                              cfg.aug_jitter_clip) if cfg.aug_jitter > 0 else 0.0
-            pos = pos @ rot.T * scale + jitter
             col = it["vector_col"]
-            if col is not None:
-                extra = extra.copy()
-                extra[:, col:col + 3] = extra[:, col:col + 3] @ rot.T
+            if on_device:
+                rot_t = torch.as_tensor(rot.T, dtype=pos.dtype, device=pos.device)
+                pos = pos @ rot_t * float(scale)
+                if cfg.aug_jitter > 0:
+                    pos = pos + torch.as_tensor(jitter, dtype=pos.dtype, device=pos.device)
+                if col is not None:
+                    extra = torch.cat([extra[:, :col], extra[:, col:col + 3] @ rot_t, extra[:, col + 3:]], 1)
+            else:
+                pos = pos @ rot.T * scale + jitter
+                if col is not None:
+                    extra = extra.copy()
+                    extra[:, col:col + 3] = extra[:, col:col + 3] @ rot.T
         pos_parts.append(pos)
         extra_parts.append(extra)
-    p0 = torch.from_numpy(np.concatenate(pos_parts).astype(np.float32)).to(device)
-    extra = torch.from_numpy(np.concatenate(extra_parts).astype(np.float32)).to(device)
+    if on_device:
+        p0, extra = torch.cat(pos_parts).to(device), torch.cat(extra_parts).to(device)
+    else:
+        p0 = torch.from_numpy(np.concatenate(pos_parts).astype(np.float32)).to(device)
+        extra = torch.from_numpy(np.concatenate(extra_parts).astype(np.float32)).to(device)
     for lv in levels:
         for key in list(lv):
             lv[key] = lv[key].to(device)
         lv["p"] = p0.index_select(0, lv["orig"])
     batch = {"levels": levels, "offsets": offsets, "x": torch.cat([p0, extra], 1), "extra": extra}
     if all("target" in it for it in items):
-        batch["target"] = torch.from_numpy(np.concatenate([it["target"] for it in items])).to(device)
+        targets = [it["target"] for it in items]
+        batch["target"] = (torch.cat(targets) if on_device else torch.from_numpy(np.concatenate(targets))).to(device)
     return batch

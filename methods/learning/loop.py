@@ -11,6 +11,9 @@ the next learning rate or the stop (`methods.learning.schedule`).
 - Determinism: the order of epoch e is a permutation seeded by (seed, e); step s draws its
   augmentation from (seed, s, 1) and reseeds torch (dropout) from (seed, s), so a resumed
   run repeats an uninterrupted one exactly.
+- On an accelerator, every training mesh's plan, tokens and target are moved to it once;
+  batches are then collated and augmented there, so a step does no host work beyond
+  drawing its random rotation and scale.
 - After training, the kept weights get "precise BN" statistics (`bn_recalibrate`): one
   forward pass over the unaugmented training meshes replaces the lagging EMA statistics.
 """
@@ -28,7 +31,7 @@ import torch
 from methods.learning.checkpoints import (append_log, atomic_save, data_digest, incompatible_fields,
                                           truncate_log)
 from methods.learning.config import LearnConfig, pick_device, show_progress, torch_threads
-from methods.learning.data import make_batch, prepare_samples
+from methods.learning.data import make_batch, prepare_samples, to_device
 from methods.learning.network import build_model, compute_loss, predict_prepared
 from methods.learning.schedule import LoopState, Schedule
 
@@ -118,6 +121,8 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     t0 = time.perf_counter()
     train_items = prepare_samples(cfg, train_set, f"{name} prepare train")
     val_items = prepare_samples(cfg, val_set, f"{name} prepare val")
+    if device.type != "cpu":  # plans and tokens live on the accelerator for the whole fit
+        train_items = [to_device(it, device) for it in train_items]
     summary["prepare_seconds"] = time.perf_counter() - t0
     selecting_on_f1 = val_score is not None and bool(val_items)
     bar = tqdm(total=schedule.total_steps, initial=state.step, desc=f"{name} train",

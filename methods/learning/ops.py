@@ -251,13 +251,16 @@ def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Seq
 def collate_plans(plans: Sequence[list[dict]]) -> tuple[list[dict], list[list[int]]]:
     """Concatenate per-sample plans into one batch, offsetting indices.
 
+    The plans hold numpy arrays, or torch tensors already on the training device (then the
+    batch is assembled there, with no host-to-device copy per step).
+
     Returns:
         levels: list of dicts of torch tensors ("orig" offset into the batch's level-0 rows).
         offsets: per level, cumulative point counts per sample (for per-sample pooling).
     """
     n_levels = len(plans[0])
     sizes = [[len(plan[l]["orig"]) for plan in plans] for l in range(n_levels)]
-    starts = [np.concatenate([[0], np.cumsum(s)[:-1]]) for s in sizes]
+    starts = [np.concatenate([[0], np.cumsum(s)[:-1]]).astype(int) for s in sizes]
     out = []
     for l in range(n_levels):
         entry = {}
@@ -266,13 +269,13 @@ def collate_plans(plans: Sequence[list[dict]]) -> tuple[list[dict], list[list[in
             for b, plan in enumerate(plans):
                 value = plan[l][key]
                 if key in ("nbr", "up_idx"):
-                    value = value + starts[l][b]  # both index level l
+                    value = value + int(starts[l][b])  # both index level l
                 elif key == "down":
-                    value = value + starts[l - 1][b]
+                    value = value + int(starts[l - 1][b])
                 elif key == "orig":
-                    value = value + starts[0][b]
+                    value = value + int(starts[0][b])
                 parts.append(value)
-            entry[key] = torch.from_numpy(np.concatenate(parts, 0))
+            entry[key] = torch.cat(parts, 0) if torch.is_tensor(parts[0]) else torch.from_numpy(np.concatenate(parts, 0))
         out.append(entry)
     offsets = [list(np.cumsum(s).astype(int)) for s in sizes]
     return out, offsets
