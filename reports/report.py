@@ -8,8 +8,9 @@ import sys
 from pathlib import Path
 
 from reports import figures
-from reports.tables import (NA, TABLE3_CNN, Table, has_ablation_variants, load_run, paired_table,
-                            per_category, table1, table2, table3, training_table)
+from reports.run_tables import paired_table, training_table
+from reports.tables import (NA, TABLE3_CNN, Table, has_ablation_variants, load_run, per_category, table1, table2,
+                            table3)
 
 
 def _fmt_seconds(v) -> str:

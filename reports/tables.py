@@ -13,24 +13,15 @@ Tables (each as Markdown, LaTeX booktabs tabular and CSV, see `Table`):
   `ablation_variant_name`).
 - Table 3: the suite's CNN-style backbone (`dgcnn-sphm`) vs SchellingFormer.
 - Per-category F1: rows category, columns method.
-- Paired differences: SchellingFormer's per-mesh F1 minus every other method's, with a 95%
-  paired bootstrap CI over test meshes (`reports.significance`); Table 1 marks (`PAIRED_MARK`)
-  the F1 of each method whose difference excludes zero. Absent when SchellingFormer is not in
-  the run.
-- Training budget: per learned unit, the optimizer steps done, the best step and its validation
-  F1, and why training stopped (run.json ``units[<unit>]["training"]``); absent when no unit
-  records it.
+The paired-difference and training-budget tables are `reports.run_tables`.
 With several seeds, per-metric "sd over seeds" columns (std, ddof=1, of the per-seed means over
-test meshes) are added. No cell ever shows NaN: missing values are "n/a" (not measured) or
-"–" (not applicable / not reported).
+test meshes) are added. The cells, formats and writers are `reports.table_model`.
 """
 from __future__ import annotations
 
 from methods.ablations import ABLATION_GRID as _PAPER_ABLATION_GRID
 from methods.ablations import ablation_method_name
 
-import csv
-import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -42,9 +33,8 @@ from bench.summary import HEADLINE, arrow, load_results, summarise
 from metrics.detection import HIGHER_IS_BETTER
 from reports import reported as rep
 from reports import significance as sig
+from reports.table_model import DASH, NA, Cell, Table, fmt
 
-NA = "n/a"  # a value the run does not have
-DASH = "–"  # not applicable / not reported
 DIGITS = {"f1": 3, "tpr": 3, "fdr": 3, "mde": 4}
 LABELS = {"f1": "F1", "tpr": "TPR", "fdr": "FDR", "mde": "MDE"}
 NO_CODE = "no public code"
@@ -172,104 +162,6 @@ def load_run(run_dir: str | Path) -> RunData:
         columns=["method", "seeds"]).set_index("method", drop=False)
     return RunData(root=root, info=info, results=results, methods=methods, summary=summary,
                    seed_spread=seed_spread(results))
-
-
-# ---------------------------------------------------------------- table model
-
-
-@dataclass
-class Cell:
-    text: str
-    bold: bool = False
-
-
-@dataclass
-class Table:
-    """A rendered table: display cells (Markdown / LaTeX) plus machine-readable CSV records."""
-
-    name: str
-    title: str
-    columns: list[str]
-    rows: list[list[Cell]]
-    records: list[dict]  # CSV rows (numbers at full precision, "n/a" where missing)
-    notes: list[str] = field(default_factory=list)
-
-    def column(self, header: str) -> list[Cell]:
-        i = self.columns.index(header)
-        return [row[i] for row in self.rows]
-
-    def row_labels(self) -> list[str]:
-        return [row[0].text for row in self.rows]
-
-    def to_markdown(self, *, with_notes: bool = True) -> str:
-        def md(cell: Cell) -> str:
-            text = cell.text.replace("|", "\\|")
-            return f"**{text}**" if cell.bold and text not in (NA, DASH) else text
-
-        lines = ["| " + " | ".join(self.columns) + " |",
-                 "|" + "|".join(":---" if i == 0 or c == "note" else "---:" for i, c in enumerate(self.columns)) + "|"]
-        lines += ["| " + " | ".join(md(c) for c in row) + " |" for row in self.rows]
-        if with_notes and self.notes:
-            lines.append("")
-            lines += [f"{note}  " for note in self.notes]
-        return "\n".join(lines) + "\n"
-
-    def to_latex(self) -> str:
-        spec = "l" + "c" * (len(self.columns) - 1)
-        out = [f"% {self.title}", "% needs \\usepackage{booktabs} (and amssymb for \\checkmark)",
-               "\\begin{tabular}{" + spec + "}", "\\toprule",
-               " & ".join(latex_escape(c) for c in self.columns) + " \\\\", "\\midrule"]
-        for row in self.rows:
-            cells = [latex_escape(c.text) for c in row]
-            cells = [f"\\textbf{{{t}}}" if c.bold and c.text not in (NA, DASH) else t for c, t in zip(row, cells)]
-            out.append(" & ".join(cells) + " \\\\")
-        out += ["\\bottomrule", "\\end{tabular}"]
-        out += [f"% {note}" for note in self.notes]
-        return "\n".join(out) + "\n"
-
-    def to_csv(self) -> str:
-        keys = list(dict.fromkeys(k for r in self.records for k in r))
-        buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=keys, lineterminator="\n", restval=NA)
-        writer.writeheader()
-        for record in self.records:
-            writer.writerow({k: _csv_value(record.get(k)) for k in keys})
-        return buffer.getvalue()
-
-    def write(self, folder: str | Path) -> dict[str, Path]:
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        paths = {}
-        for ext, text in (("md", f"### {self.title}\n\n" + self.to_markdown()), ("tex", self.to_latex()),
-                          ("csv", self.to_csv())):
-            path = folder / f"{self.name}.{ext}"
-            path.write_text(text)
-            paths[ext] = path
-        return paths
-
-
-def _csv_value(v):
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return NA
-    if isinstance(v, float):
-        return repr(v)
-    return v
-
-
-_LATEX = {"&": "\\&", "%": "\\%", "_": "\\_", "#": "\\#", "$": "\\$", "{": "\\{", "}": "\\}",
-          "↑": "$\\uparrow$", "↓": "$\\downarrow$", "✓": "$\\checkmark$", "–": "--", "−": "$-$",
-          "Δ": "$\\Delta$", "±": "$\\pm$", "~": "\\textasciitilde{}", "†": "$^\\dagger$"}
-
-
-def latex_escape(text: str) -> str:
-    return "".join(_LATEX.get(ch, ch) for ch in str(text))
-
-
-def fmt(v: float | None, digits: int, *, missing: str = NA, signed: bool = False) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return missing
-    s = f"{v:+.{digits}f}" if signed else f"{v:.{digits}f}"
-    return s.replace("-", "−") if signed else s
 
 
 def fmt_ci(data: RunData, method: str, metric: str) -> str:
@@ -544,85 +436,6 @@ def per_category(data: RunData, metric: str = "f1") -> Table:
                  columns=columns, rows=rows, records=records, notes=notes)
 
 
-# ---------------------------------------------------------------- paired differences
-
-
-def _reference_label(reference: str) -> str:
-    return "SchellingFormer" if reference == sig.REFERENCE else reference
-
-
-PAIRED_INTRO = ("ΔF1: mean over test meshes of SchellingFormer's per-mesh F1 minus the method's, with a 95% paired "
-                "bootstrap CI over test meshes (each method's per-mesh F1 averaged over its seeds first, then paired "
-                "by mesh over the meshes both methods have).")
-
-
-def paired_table(data: RunData) -> Table | None:
-    """SchellingFormer minus each other method (ΔF1, CI, excludes 0); None without SchellingFormer."""
-    pairs = data.paired()
-    if not pairs:
-        return None
-    ref = _reference_label(pairs[0].reference)
-    delta = f"ΔF1 ({ref} − method)"
-    columns = ["method", delta, "excludes 0", "meshes", "seeds", "sd over seeds"]
-    rows, records = [], []
-    d = DIGITS["f1"]
-    for p in pairs:
-        ci = (f"{fmt(p.mean_diff, d, signed=True)} [{fmt(p.ci_low, d, signed=True)}, "
-              f"{fmt(p.ci_high, d, signed=True)}]")
-        rows.append([Cell(p.method), Cell(ci, bold=p.excludes_zero), Cell("yes" if p.excludes_zero else "no"),
-                     Cell(str(p.n_meshes)), Cell(f"{p.n_seeds_ref} / {p.n_seeds_other}"),
-                     Cell(fmt(p.seed_sd, d, missing=DASH))])
-        records.append({"reference": p.reference, "method": p.method, "mean_diff": p.mean_diff,
-                        "ci_low": p.ci_low, "ci_high": p.ci_high, "excludes_zero": p.excludes_zero,
-                        "n_meshes": p.n_meshes, "n_seeds_ref": p.n_seeds_ref, "n_seeds_other": p.n_seeds_other,
-                        "seed_diffs": " ".join(repr(v) for v in p.seed_diffs) or NA, "seed_sd": p.seed_sd})
-    boot = data.bootstrap
-    notes = [PAIRED_INTRO + f" Bootstrap: {boot['n_resamples']} resamples, seed {boot['seed']}; bold: the CI "
-             "excludes zero.",
-             f"seeds: {ref}'s / the method's; sd over seeds: sd (ddof=1) of the per-seed mean differences (seed k "
-             "paired with seed k when both have several seeds, otherwise each seed against the other's single "
-             f"seed); {DASH}: one seed each."]
-    return Table(name="paired_differences", title=f"Paired differences: {ref} F1 minus each method on {data.dataset}",
-                 columns=columns, rows=rows, records=records, notes=notes)
-
-
-# ---------------------------------------------------------------- training budget
-
-TRAINING_KEYS = ("steps", "best_step", "best_val_f1", "stop_reason", "lr_drops", "max_steps")
-
-
-def _count(v) -> str:
-    return str(int(v)) if isinstance(v, (int, float)) and math.isfinite(v) else NA
-
-
-def training_table(data: RunData) -> Table | None:
-    """Per unit with a run.json ``training`` record: steps, best step, best val F1, stop reason; None without."""
-    units = data.info.get("units", {})
-    order = [u for u in dict.fromkeys(list(data.info.get("unit_order", [])) + list(units)) if u in units]
-    rows, records = [], []
-    for unit in order:
-        rec = units[unit] or {}
-        training = rec.get("training")
-        if not isinstance(training, dict):
-            continue
-        best_f1 = training.get("best_val_f1")
-        best_f1 = float(best_f1) if isinstance(best_f1, (int, float)) else None
-        rows.append([Cell(str(rec.get("method", unit))), Cell(str(rec.get("seed", NA))),
-                     Cell(_count(training.get("steps"))), Cell(_count(training.get("best_step"))),
-                     Cell(fmt(best_f1, DIGITS["f1"])),
-                     Cell(str(training.get("stop_reason") or NA))])
-        records.append({"unit": unit, "method": rec.get("method"), "seed": rec.get("seed"),
-                        **{k: training.get(k) for k in TRAINING_KEYS}})
-    if not rows:
-        return None
-    notes = ["steps: optimizer steps done; best step: the step of the selected checkpoint (best validation F1); "
-             "stop reason: plateau (validation stopped improving), budget (max steps reached) or epochs (all "
-             "epochs run)."]
-    return Table(name="training_budget", title=f"Training budget on {data.dataset}",
-                 columns=["method", "seed", "steps", "best step", "best val F1", "stop reason"], rows=rows,
-                 records=records, notes=notes)
-
-
 def all_tables(data: RunData) -> list[Table]:
-    extra = [t for t in (paired_table(data), training_table(data)) if t is not None]
-    return [table1(data), table2(data), table3(data), per_category(data)] + extra
+    """The paper-style tables (the run's own statistics are in `reports.run_tables`)."""
+    return [table1(data), table2(data), table3(data), per_category(data)]

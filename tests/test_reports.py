@@ -15,6 +15,7 @@ from bench.cli import main as bench_main
 from reports import golden as gold
 from reports import reported as rep
 from reports import tables as tb
+from reports import run_tables as rt
 from reports.cli_commands import add_report_parsers
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -216,7 +217,7 @@ def test_paired_table_and_table1_marks(run_dir, workdir):
     record = next(r for r in t1.records if r["method"] == "worse")
     assert record["f1_paired_excludes_zero"] is True
     # the paired table
-    pt = tb.paired_table(data)
+    pt = rt.paired_table(data)
     assert pt.columns == ["method", "ΔF1 (SchellingFormer − method)", "excludes 0", "meshes", "seeds",
                           "sd over seeds"]
     rows = dict(zip(pt.row_labels(), pt.rows))
@@ -228,7 +229,7 @@ def test_paired_table_and_table1_marks(run_dir, workdir):
     assert not has_nan(all_text(pt)) and not has_nan(all_text(t1))
     # the same Table 1 without the reference: no marks, no note, no paired table
     plain = tb.load_run(run_dir)
-    assert plain.paired() == [] and tb.paired_table(plain) is None
+    assert plain.paired() == [] and rt.paired_table(plain) is None
     t1_plain = tb.table1(plain)
     assert not any(tb.PAIRED_MARK in c.text for row in t1_plain.rows for c in row)
     assert tb.PAIRED_NOTE not in t1_plain.notes
@@ -246,20 +247,20 @@ def test_paired_table_seed_spread(run_dir, workdir):
     cur = pairs["curvature"]  # against the single-seed original: seed diffs 0 and 0.1
     assert (cur.n_seeds_ref, cur.n_seeds_other) == (2, 1)
     assert cur.seed_diffs == pytest.approx([0.0, 0.1]) and cur.mean_diff == pytest.approx(0.05)
-    pt = tb.paired_table(data)
+    pt = rt.paired_table(data)
     row = dict(zip(pt.row_labels(), pt.rows))["curvature"]
     assert row[4].text == "2 / 1" and row[5].text == f"{np.std([0.0, 0.1], ddof=1):.3f}"
 
 
 def test_training_budget_table(run_dir, workdir):
     data = tb.load_run(run_dir)
-    assert tb.training_table(data) is None  # no unit carries "training"
+    assert rt.training_table(data) is None  # no unit carries "training"
     fake = copy_run(run_dir, workdir / "fake_training")
     info = json.loads((fake / "run.json").read_text())
     info["units"]["curvature__seed0"]["training"] = {"steps": 1200, "best_step": 900, "best_val_f1": 0.4567,
                                                      "stop_reason": "plateau", "lr_drops": 2, "max_steps": 5000}
     (fake / "run.json").write_text(json.dumps(info))
-    t = tb.training_table(tb.load_run(fake))
+    t = rt.training_table(tb.load_run(fake))
     assert t.columns == ["method", "seed", "steps", "best step", "best val F1", "stop reason"]
     assert [[c.text for c in row] for row in t.rows] == [["curvature", "0", "1200", "900", "0.457", "plateau"]]
     assert t.records[0]["max_steps"] == 5000 and t.records[0]["lr_drops"] == 2

@@ -1,0 +1,96 @@
+"""Tables of a run's own statistics, beside the paper-style ones of `reports.tables`:
+
+- Paired differences: SchellingFormer's per-mesh F1 minus every other method's, with a 95%
+  paired bootstrap CI over test meshes (`reports.significance`); Table 1 marks (`PAIRED_MARK`)
+  the F1 of each method whose difference excludes zero. Absent when SchellingFormer is not in
+  the run.
+- Training budget: per learned unit, the optimizer steps done, the best step and its validation
+  F1, and why training stopped (run.json ``units[<unit>]["training"]``); absent when no unit
+  records it.
+"""
+from __future__ import annotations
+
+import math
+
+from reports import significance as sig
+from reports.table_model import DASH, NA, Cell, Table, fmt
+from reports.tables import DIGITS, RunData
+
+
+# ---------------------------------------------------------------- paired differences
+
+
+def _reference_label(reference: str) -> str:
+    return "SchellingFormer" if reference == sig.REFERENCE else reference
+
+
+PAIRED_INTRO = ("ΔF1: mean over test meshes of SchellingFormer's per-mesh F1 minus the method's, with a 95% paired "
+                "bootstrap CI over test meshes (each method's per-mesh F1 averaged over its seeds first, then paired "
+                "by mesh over the meshes both methods have).")
+
+
+def paired_table(data: RunData) -> Table | None:
+    """SchellingFormer minus each other method (ΔF1, CI, excludes 0); None without SchellingFormer."""
+    pairs = data.paired()
+    if not pairs:
+        return None
+    ref = _reference_label(pairs[0].reference)
+    delta = f"ΔF1 ({ref} − method)"
+    columns = ["method", delta, "excludes 0", "meshes", "seeds", "sd over seeds"]
+    rows, records = [], []
+    d = DIGITS["f1"]
+    for p in pairs:
+        ci = (f"{fmt(p.mean_diff, d, signed=True)} [{fmt(p.ci_low, d, signed=True)}, "
+              f"{fmt(p.ci_high, d, signed=True)}]")
+        rows.append([Cell(p.method), Cell(ci, bold=p.excludes_zero), Cell("yes" if p.excludes_zero else "no"),
+                     Cell(str(p.n_meshes)), Cell(f"{p.n_seeds_ref} / {p.n_seeds_other}"),
+                     Cell(fmt(p.seed_sd, d, missing=DASH))])
+        records.append({"reference": p.reference, "method": p.method, "mean_diff": p.mean_diff,
+                        "ci_low": p.ci_low, "ci_high": p.ci_high, "excludes_zero": p.excludes_zero,
+                        "n_meshes": p.n_meshes, "n_seeds_ref": p.n_seeds_ref, "n_seeds_other": p.n_seeds_other,
+                        "seed_diffs": " ".join(repr(v) for v in p.seed_diffs) or NA, "seed_sd": p.seed_sd})
+    boot = data.bootstrap
+    notes = [PAIRED_INTRO + f" Bootstrap: {boot['n_resamples']} resamples, seed {boot['seed']}; bold: the CI "
+             "excludes zero.",
+             f"seeds: {ref}'s / the method's; sd over seeds: sd (ddof=1) of the per-seed mean differences (seed k "
+             "paired with seed k when both have several seeds, otherwise each seed against the other's single "
+             f"seed); {DASH}: one seed each."]
+    return Table(name="paired_differences", title=f"Paired differences: {ref} F1 minus each method on {data.dataset}",
+                 columns=columns, rows=rows, records=records, notes=notes)
+
+
+# ---------------------------------------------------------------- training budget
+
+TRAINING_KEYS = ("steps", "best_step", "best_val_f1", "stop_reason", "lr_drops", "max_steps")
+
+
+def _count(v) -> str:
+    return str(int(v)) if isinstance(v, (int, float)) and math.isfinite(v) else NA
+
+
+def training_table(data: RunData) -> Table | None:
+    """Per unit with a run.json ``training`` record: steps, best step, best val F1, stop reason; None without."""
+    units = data.info.get("units", {})
+    order = [u for u in dict.fromkeys(list(data.info.get("unit_order", [])) + list(units)) if u in units]
+    rows, records = [], []
+    for unit in order:
+        rec = units[unit] or {}
+        training = rec.get("training")
+        if not isinstance(training, dict):
+            continue
+        best_f1 = training.get("best_val_f1")
+        best_f1 = float(best_f1) if isinstance(best_f1, (int, float)) else None
+        rows.append([Cell(str(rec.get("method", unit))), Cell(str(rec.get("seed", NA))),
+                     Cell(_count(training.get("steps"))), Cell(_count(training.get("best_step"))),
+                     Cell(fmt(best_f1, DIGITS["f1"])),
+                     Cell(str(training.get("stop_reason") or NA))])
+        records.append({"unit": unit, "method": rec.get("method"), "seed": rec.get("seed"),
+                        **{k: training.get(k) for k in TRAINING_KEYS}})
+    if not rows:
+        return None
+    notes = ["steps: optimizer steps done; best step: the step of the selected checkpoint (best validation F1); "
+             "stop reason: plateau (validation F1 stopped improving after the last learning-rate drop) or budget "
+             "(the step budget, the same for every method, was spent)."]
+    return Table(name="training_budget", title=f"Training budget on {data.dataset}",
+                 columns=["method", "seed", "steps", "best step", "best val F1", "stop reason"], rows=rows,
+                 records=records, notes=notes)
