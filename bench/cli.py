@@ -241,6 +241,9 @@ def main(argv: list[str] | None = None) -> int:
     except (MeshLoadError, DatasetError, UnknownMethodError, ValueError) as exc:
         print(f"bench: error: {exc}", file=sys.stderr)
         return 2
+    except FloatingPointError as exc:  # a diverged training: finished units are kept
+        print(f"bench: error: {exc}; finished units are kept", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("bench: interrupted; finished units are kept: rerun the same command to resume", file=sys.stderr)
         return 130

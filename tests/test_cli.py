@@ -153,3 +153,13 @@ def test_tuning_fraction_is_validated(tmp_path, capsys):
     with pytest.raises(SystemExit) as err:
         run_cli(["--methods", "random", *TINY, "--tuning-fraction", "1.5", "--out", str(tmp_path / "r")], tmp_path)
     assert "--tuning-fraction" in str(err.value) and not (tmp_path / "r").exists()
+
+
+def test_diverged_training_is_one_line_and_keeps_finished_units(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = run_cli(["--methods", "random,pointnet2", *TINY, "--profile", "tiny", "--option", "pointnet2.lr=1e30",
+                    "--out", str(out)], tmp_path)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and err[-1].startswith("bench: error: pointnet2: training loss diverged"), err
+    assert "grad_clip" in err[-1] and not any("Traceback" in line for line in err)
+    assert (out / "units" / "random__seed0.json").exists()

@@ -36,7 +36,12 @@ The `paper` profile, as written in the paper and the recipe it cites:
 - SchellingFormer at half the paper's width (`width` 0.5: planes 16-32-64-128-256) with
   attention at EVERY stage (blocks 2-2-2-2-2: one attention block after each transition, as
   the paper's network has): 1,223,145 parameters against the paper's 7,766,277.
-- The region loss reduced per mesh by a mean times `loss_scale` = 10 (`REGION_LOSS_SCALE`).
+- The region loss reduced per mesh by a mean times `loss_scale` = 10 (`REGION_LOSS_SCALE`):
+  the paper's per-mesh sum (`loss_reduction="sum"`, `loss_scale` 1) at lr 0.05 diverged
+  (non-finite training loss before step 100, quick SchellingFormer, 1,024 faces per mesh,
+  synthetic, seed 0); the sum is about 100x the mean x 10 at that size, and 16x more at the
+  paper profile's 16,384 faces, where the same may happen: the trainer then stops with a
+  message naming lr, reduction and `grad_clip`.
 - No rotation augmentation (`aug_rotation="none"`), as the paper's recipe: pose
   robustness is measured on the robustness axis, not trained in silently.
 """

@@ -153,7 +153,10 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
             bar.set_postfix(loss=f"{running / seen:.5f}", lr=f"{lr:g}")
         train_loss = running / max(seen, 1)
         if not np.isfinite(train_loss):
-            raise FloatingPointError(f"{name}: training loss diverged before step {end} (lr {lr:g})")
+            raise FloatingPointError(
+                f"{name}: training loss diverged before step {end} (lr {lr:g}, loss_reduction {cfg.loss_reduction}, "
+                f"loss_scale {cfg.loss_scale:g}, grad_clip {cfg.grad_clip}); lower the lr or clip the gradient "
+                f"(--option {name}.grad_clip=2)")
         state.step = end
         val_loss = mean_loss(cfg, model, val_items, device) if val_items else float("nan")
         val_f1 = float(val_score([predict_prepared(cfg, model, s.mesh, it, device)
