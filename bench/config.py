@@ -20,7 +20,7 @@ class RunConfig:
     data_seed: int = 0  # synthetic generator seed
     split_seed: int = 0
     # [suite choice] share of train carved (stratified, seeded by split_seed) as the tuning split:
-    # 51 of 340 meshes on the synthetic default and on Chen 2012
+    # 52 of 340 meshes on the synthetic default (stratified rounding per category)
     tuning_fraction: float = 0.15
     seeds: tuple[int, ...] = (0,)
     profile: str = "quick"
