@@ -144,10 +144,6 @@ class PreparedData:
     test: list[Sample]
     split_record: dict
 
-    @property
-    def train(self) -> list[Sample]:
-        return sorted(self.fit + self.tune, key=lambda s: (s.category, s.mesh_id))
-
 
 def prepare_data(config: RunConfig, cache: GeometryCache | None = None) -> PreparedData:
     samples = load_samples(config.dataset, data_root=config.data_root, n_shapes=config.n_shapes,
