@@ -8,13 +8,13 @@ import numpy as np
 from geometry.mesh import Mesh
 from shapes.sample import Sample
 
-GENERATOR_VERSION = 2  # bump when shapes/synthetic.py changes its output
+GENERATOR_VERSION = 2  # bump when shapes/synthetic/v1 changes its output
 
 
 def load_synthetic(*, n_shapes: int = 400, seed: int = 0, cache=None, progress: Callable | None = None
                    ) -> list[Sample]:
-    """`n_shapes` synthetic samples; shape i depends only on (i, seed) (see shapes.synthetic)."""
-    from shapes.synthetic import generate_shape
+    """`n_shapes` synthetic samples; shape i depends only on (i, seed) (see shapes.synthetic.v1)."""
+    from shapes.synthetic.v1 import generate_shape
 
     def make(index: int) -> dict:
         shape = generate_shape(index, seed=seed, n_shapes=n_shapes)

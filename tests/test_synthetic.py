@@ -1,4 +1,4 @@
-"""Tests of the synthetic dataset generator (shapes/synthetic.py).
+"""Tests of the synthetic v1 generator (shapes/synthetic/v1.py).
 
 Fast: two shapes per category (indices 0 .. 2 * len(CATEGORIES) - 1, generated once per module)
 plus a few single shapes for the determinism checks.
@@ -12,13 +12,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from shapes.synthetic import (
-    CATEGORIES,
-    CATEGORY_DESCRIPTIONS,
-    SyntheticShape,
-    generate_dataset,
-    generate_shape,
-)
+from shapes.synthetic.shape import SyntheticShape
+from shapes.synthetic.v1 import CATEGORIES, CATEGORY_DESCRIPTIONS, generate_dataset, generate_shape
 
 N_SAMPLE = 2 * len(CATEGORIES)
 GENUS = {"mug": (1, 2)}  # every other category is genus 0

@@ -1,0 +1,48 @@
+"""The last steps of every synthetic shape: GT anchors mapped to vertices and checked, mild normal noise."""
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+from shapes.synthetic.fields import nearest_vertex
+from shapes.synthetic.meshing import GT_MAX_OFFSET, GT_MIN_SPACING, Reject
+
+# --------------------------------------------------------------------------------------------
+# Post-processing: GT mapping, noise, pose, checks
+# --------------------------------------------------------------------------------------------
+def gt_indices(mesh: trimesh.Trimesh, anchors: np.ndarray, on_surface: bool) -> np.ndarray:
+    """Map GT anchor points (K, 3) to vertex indices (K,), checking count and spacing.
+
+    With on_surface, the anchors must lie close to the mesh (guards against a part that was
+    swallowed by another one)."""
+    v = np.asarray(mesh.vertices)
+    idx = nearest_vertex(v, anchors)
+    if len(np.unique(idx)) != len(idx) or not 2 <= len(idx) <= 10:
+        raise Reject("GT count")
+    pts = v[idx]
+    dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(idx)) * 1e9
+    if dist.min() < GT_MIN_SPACING * np.sqrt(mesh.area):
+        raise Reject("GT points too close")
+    tol = max(GT_MAX_OFFSET * np.sqrt(mesh.area), float(mesh.edges_unique_length.mean()))
+    if on_surface and np.linalg.norm(pts - anchors, axis=1).max() > tol:
+        raise Reject("GT anchor off the surface")
+    return idx
+
+
+_NOISE_DIAG = (0.0005, 0.0025)  # normal-noise standard deviation, fraction of the bbox diagonal
+_NOISE_EDGE_CAP = 0.1  # ... and at most this fraction of the vertex's mean edge length
+
+
+def add_normal_noise(rng: np.random.Generator, mesh: trimesh.Trimesh) -> np.ndarray:
+    """Vertices (V, 3) moved along their normals by Gaussian noise.
+
+    Standard deviation drawn per shape in ``_NOISE_DIAG`` x bounding-box diagonal and capped per
+    vertex at ``_NOISE_EDGE_CAP`` x its mean edge length, so small triangles never fold."""
+    v = np.asarray(mesh.vertices)
+    diag = float(np.linalg.norm(v.max(0) - v.min(0)))
+    e = np.asarray(mesh.edges_unique)
+    length = np.asarray(mesh.edges_unique_length)
+    deg = np.bincount(e.ravel(), minlength=len(v))
+    mean_edge = np.bincount(e.ravel(), weights=np.repeat(length, 2), minlength=len(v)) / deg
+    sigma = np.minimum(rng.uniform(*_NOISE_DIAG) * diag, _NOISE_EDGE_CAP * mean_edge)
+    return v + np.asarray(mesh.vertex_normals) * (sigma * rng.normal(size=len(v)))[:, None]
