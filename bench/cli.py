@@ -57,13 +57,14 @@ def build_config(args):
     from bench.config import RunConfig
     from bench.evaluate import EvalParams
     from methods.registry import resolve_method_list
+    from shapes.catalog import canonical_dataset
 
     if not 0.0 < args.tuning_fraction < 1.0:
         raise SystemExit(f"bench: --tuning-fraction must be strictly between 0 and 1, got {args.tuning_fraction:g}")
     eval_params = EvalParams(tolerance=args.tolerance, normalize=args.normalize, geodesic=args.geodesic,
                              **({"top_percents": _parse_floats(args.t_grid)} if args.t_grid else {}),
                              **({"separations": _parse_floats(args.d_grid)} if args.d_grid else {}))
-    return RunConfig(methods=tuple(resolve_method_list(args.methods)), dataset=args.dataset,
+    return RunConfig(methods=tuple(resolve_method_list(args.methods)), dataset=canonical_dataset(args.dataset),
                      data_root=str(Path(args.data_root).resolve()) if args.data_root else None,
                      n_shapes=args.n_shapes, data_seed=args.data_seed, split_seed=args.split_seed,
                      tuning_fraction=args.tuning_fraction, seeds=_parse_ints(args.seed), profile=args.profile, device=args.device, limit=args.limit,
@@ -163,7 +164,8 @@ def cmd_profile(args) -> int:
 
 
 def add_run_options(run: argparse.ArgumentParser) -> None:
-    run.add_argument("--dataset", default="synthetic")
+    run.add_argument("--dataset", default="synthetic",
+                     help="dataset name (bench ls); synthetic = synthetic-v2; variants as synthetic[pose=random]")
     run.add_argument("--data-root", default=None, help="folder of the real dataset")
     run.add_argument("--out", default=DEFAULT_OUT, help="run folder (rerun the same command to resume)")
     run.add_argument("--seed", default="0", help="method seed(s), comma-separated")
@@ -212,9 +214,11 @@ def make_parser() -> argparse.ArgumentParser:
     prof.add_argument("--device", default="cpu")
     prof.set_defaults(func=cmd_profile)
 
+    from bench.dataset_commands import add_dataset_parsers
     from reports.cli_commands import add_report_parsers
 
     add_report_parsers(sub)
+    add_dataset_parsers(sub)
 
     pred = sub.add_parser("predict", help="predict Schelling points on one mesh file")
     pred.add_argument("mesh", help="OBJ/OFF/PLY/STL file")

@@ -9,12 +9,13 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 
 from bench.evaluate import EvalParams
+from shapes.catalog import DEFAULT_SYNTHETIC, recorded_dataset
 
 
 @dataclass(frozen=True)
 class RunConfig:
     methods: tuple[str, ...]
-    dataset: str = "synthetic"
+    dataset: str = DEFAULT_SYNTHETIC
     data_root: str | None = None
     n_shapes: int = 400  # synthetic only
     data_seed: int = 0  # synthetic generator seed
@@ -40,6 +41,7 @@ class RunConfig:
         known = {f.name for f in fields(cls)}
         values = {k: v for k, v in data.items() if k in known}
         values["methods"] = tuple(values["methods"])
+        values["dataset"] = recorded_dataset(values.get("dataset", "synthetic"))
         values["seeds"] = tuple(values.get("seeds", (0,)))
         ev = dict(values.get("eval", {}))
         for key in ("top_percents", "separations", "curve_tolerances"):

@@ -129,11 +129,11 @@ def choose_meshes(data: RunData, n_meshes: int = 3) -> list[tuple[str, str]]:
 def load_meshes(data: RunData, mesh_ids: list[str], *, cache_dir: str | Path | None = None) -> dict:
     """{mesh_id: Sample} rebuilt from the run's dataset (no method is run)."""
     from bench.cache import GeometryCache
-    from shapes.catalog import load_samples
+    from shapes.catalog import load_samples, recorded_dataset
 
     cfg = data.config
     cache = GeometryCache(cache_dir) if cache_dir else GeometryCache()
-    samples = load_samples(cfg["dataset"], data_root=cfg.get("data_root"), n_shapes=cfg.get("n_shapes", 400),
+    samples = load_samples(recorded_dataset(cfg["dataset"]), data_root=cfg.get("data_root"), n_shapes=cfg.get("n_shapes", 400),
                            seed=cfg.get("data_seed", 0), cache=cache)
     wanted = set(mesh_ids)
     return {s.mesh_id: s for s in samples if s.mesh_id in wanted}

@@ -17,9 +17,17 @@ class DatasetSpec:
     needs_root: bool
 
 
+DEFAULT_SYNTHETIC = "synthetic-v2"  # what `--dataset synthetic` means
+# What a bare "synthetic" in a run record written before v2 existed means (see recorded_dataset).
+LEGACY_SYNTHETIC = "synthetic-v1"
+
 DATASETS: dict[str, DatasetSpec] = {spec.name: spec for spec in (
-    DatasetSpec("synthetic", "embedded default: ~400 generated shapes in 6 categories with landmark GT "
-                             "(deterministic from a seed, no download)", False),
+    DatasetSpec("synthetic-v2", "embedded default (`synthetic`): 400 generated shapes in 16 real-like classes, "
+                                "canonical pose, interior landmarks, real-like resolution and triangles; options "
+                                "[pose=random, landmarks=extremities, resolution=v1] (deterministic, no download)",
+                False),
+    DatasetSpec("synthetic-v1", "the first embedded set: 400 generated shapes in 6 categories, random pose, "
+                                "extremity landmarks (kept so that older runs stay comparable)", False),
     DatasetSpec("schelling2012", "Chen et al. 2012 Schelling points on the SHREC 2007 watertight meshes "
                                  "(--data-root: your SchellingData copy)", True),
     DatasetSpec("shrec07-bim", "SHREC 2007 watertight meshes with BIM feature points "
@@ -28,27 +36,70 @@ DATASETS: dict[str, DatasetSpec] = {spec.name: spec for spec in (
 )}
 
 
+def parse_dataset_ref(ref: str) -> tuple[str, dict]:
+    """Split "name[key=value,...]" into the dataset name and its options, resolving the alias
+    "synthetic" to DEFAULT_SYNTHETIC and checking the name and the options.
+
+    ``synthetic[pose=random]`` -> ``("synthetic-v2", {"pose": "random"})``."""
+    ref = ref.strip()
+    name, options = ref, {}
+    if ref.endswith("]") and "[" in ref:
+        name, _, body = ref[:-1].partition("[")
+        for item in filter(None, (part.strip() for part in body.split(","))):
+            key, sep, value = item.partition("=")
+            if not sep:
+                raise DatasetError(f"dataset {ref!r}: expected key=value, got {item!r}")
+            options[key.strip()] = value.strip()
+    name = DEFAULT_SYNTHETIC if name == "synthetic" else name
+    if name not in DATASETS:
+        close = difflib.get_close_matches(name, [*DATASETS, "synthetic"], n=2)
+        raise DatasetError(f"unknown dataset {name!r}" + (f"; did you mean {', '.join(close)}?" if close else "")
+                           + f" (known: synthetic, {', '.join(DATASETS)})")
+    if options and name != "synthetic-v2":
+        raise DatasetError(f"dataset {ref!r}: only synthetic-v2 takes options")
+    if options:
+        from shapes.synthetic.v2 import V2Options
+
+        try:
+            V2Options(**options)
+        except (TypeError, ValueError) as exc:
+            known = "pose, landmarks, resolution"
+            raise DatasetError(f"dataset {ref!r}: {exc}" if isinstance(exc, ValueError)
+                               else f"dataset {ref!r}: unknown option (known: {known})") from None
+    return name, options
+
+
+def canonical_dataset(ref: str) -> str:
+    """The name a run records: the alias resolved, options sorted (``synthetic-v2[pose=random]``)."""
+    name, options = parse_dataset_ref(ref)
+    return name + (f"[{','.join(f'{k}={options[k]}' for k in sorted(options))}]" if options else "")
+
+
+def recorded_dataset(ref: str) -> str:
+    """The dataset a run record names: before v2, records said "synthetic" for v1."""
+    return LEGACY_SYNTHETIC if ref == "synthetic" else ref
+
+
 def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: int = 400, seed: int = 0,
                  cache=None, progress: Callable | None = None) -> list[Sample]:
     """All samples of a dataset.
 
     Args:
-        name: a key of DATASETS.
+        name: a key of DATASETS, "synthetic" (DEFAULT_SYNTHETIC), or synthetic-v2 with options
+            ("synthetic-v2[pose=random]", see parse_dataset_ref).
         data_root: folder of the real data (required by datasets with needs_root).
         n_shapes, seed: synthetic dataset size and generator seed.
         cache: optional object with `get_or_compute(key: dict, compute)` (see bench.cache).
         progress: optional tqdm-like wrapper for long loops.
     """
-    if name not in DATASETS:
-        close = difflib.get_close_matches(name, DATASETS, n=2)
-        raise DatasetError(f"unknown dataset {name!r}" + (f"; did you mean {', '.join(close)}?" if close else "")
-                           + f" (known: {', '.join(DATASETS)})")
+    name, options = parse_dataset_ref(name)
     if DATASETS[name].needs_root and data_root is None:
         raise DatasetError(f"dataset {name!r} needs --data-root DIR")
-    if name == "synthetic":
+    if name in ("synthetic-v1", "synthetic-v2"):
         from shapes.synthetic_dataset import load_synthetic
 
-        return load_synthetic(n_shapes=n_shapes, seed=seed, cache=cache, progress=progress)
+        return load_synthetic(n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
+                              version=int(name[-1]), options=options)
     if name == "schelling2012":
         from shapes.chen2012 import load_chen2012
 

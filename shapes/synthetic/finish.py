@@ -29,6 +29,30 @@ def gt_indices(mesh: trimesh.Trimesh, anchors: np.ndarray, on_surface: bool) -> 
     return idx
 
 
+def select_landmarks(mesh: trimesh.Trimesh, anchors: np.ndarray, kinds: tuple[str, ...], priority: dict[str, int],
+                     max_count: int) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Map GT anchors (K, 3) on the surface to vertex indices, keeping the spacing rule by
+    dropping rather than redrawing: in order of ``priority[kind]`` (then rule order), a landmark
+    is kept when its vertex is at least GT_MIN_SPACING x sqrt(area) from every kept one.
+
+    Returns (indices (K',) int64 in rule order, their kinds); rejects the draw when an anchor is
+    far from the mesh or fewer than 2 (more than max_count) remain."""
+    v = np.asarray(mesh.vertices)
+    idx = nearest_vertex(v, anchors)
+    tol = max(GT_MAX_OFFSET * np.sqrt(mesh.area), float(mesh.edges_unique_length.mean()))
+    if np.linalg.norm(v[idx] - anchors, axis=1).max() > tol:
+        raise Reject("GT anchor off the surface")
+    spacing = GT_MIN_SPACING * np.sqrt(mesh.area)
+    kept: list[int] = []
+    for i in sorted(range(len(idx)), key=lambda j: (priority[kinds[j]], j)):
+        if all(np.linalg.norm(v[idx[i]] - v[idx[j]]) >= spacing for j in kept):
+            kept.append(i)
+    kept.sort()
+    if not 2 <= len(kept) <= max_count:
+        raise Reject("GT count")
+    return idx[kept].astype(np.int64), tuple(kinds[i] for i in kept)
+
+
 _NOISE_DIAG = (0.0005, 0.0025)  # normal-noise standard deviation, fraction of the bbox diagonal
 _NOISE_EDGE_CAP = 0.1  # ... and at most this fraction of the vertex's mean edge length
 

@@ -24,8 +24,9 @@ class Reject(Exception):
     """A drawn shape failed a check; the caller redraws from the same random stream."""
 
 
-def _evaluate_grid(sdf: SDF, lo: np.ndarray, hi: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sample sdf on a regular grid of spacing h covering [lo, hi] padded by 2 cells.
+def _evaluate_grid(sdf: SDF, lo: np.ndarray, hi: np.ndarray, h) -> tuple[np.ndarray, np.ndarray]:
+    """Sample sdf on a regular grid of spacing h (a float, or (3,) per axis) covering [lo, hi]
+    padded by 2 cells.
 
     Narrow band: sdf is first evaluated at the centres of blocks of ``_BLOCK``^3 cells; a block
     whose centre is farther from the surface than ``_LIPSCHITZ`` x its half-diagonal cannot
@@ -34,13 +35,15 @@ def _evaluate_grid(sdf: SDF, lo: np.ndarray, hi: np.ndarray, h: float) -> tuple[
 
     Returns (volume (nx, ny, nz), origin (3,))."""
     c = _BLOCK
-    lo = lo - 2.0 * h
-    nb = np.ceil((hi + 2.0 * h - lo) / (c * h)).astype(int)  # blocks per axis
+    hv = np.broadcast_to(np.asarray(h, dtype=np.float64), (3,))
+    h_coarsest = float(hv.max())
+    lo = lo - 2.0 * hv
+    nb = np.ceil((hi + 2.0 * hv - lo) / (c * hv)).astype(int)  # blocks per axis
     n = nb * c + 1  # nodes per axis
-    centres = [lo[i] + c * h * (np.arange(nb[i]) + 0.5) for i in range(3)]
+    centres = [lo[i] + c * hv[i] * (np.arange(nb[i]) + 0.5) for i in range(3)]
     gx, gy, gz = np.meshgrid(*centres, indexing="ij")
     coarse = sdf(np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)).reshape(nb)
-    band = _LIPSCHITZ * 0.5 * np.sqrt(3.0) * c * h
+    band = _LIPSCHITZ * 0.5 * np.sqrt(3.0) * c * h_coarsest
     # Node i of an axis belongs to blocks i // c and (i - 1) // c: a node is near if any block
     # containing it is (a separable dilation, one axis at a time).
     near = np.abs(coarse) <= band
@@ -53,16 +56,16 @@ def _evaluate_grid(sdf: SDF, lo: np.ndarray, hi: np.ndarray, h: float) -> tuple[
         inside = np.take(inside, b0, axis=axis)
     vol = np.where(inside, -band, band)
     ii = np.nonzero(near)
-    values = sdf(np.stack([lo[k] + h * ii[k] for k in range(3)], axis=1))
+    values = sdf(np.stack([lo[k] + hv[k] * ii[k] for k in range(3)], axis=1))
     # Keep grid values off the iso-level so that no marching-cubes vertex sits on a grid node
     # (which would create zero-area triangles and, after merging, non-manifold vertices).
-    tiny = 1e-7 * h
+    tiny = 1e-7 * h_coarsest
     vol[ii] = np.where(np.abs(values) < tiny, np.where(values < 0, -tiny, tiny), values)
     return vol, lo
 
 
-def marching_cubes_mesh(sdf: SDF, lo: np.ndarray, hi: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Polygonise the zero level set of sdf inside [lo, hi] with grid spacing h.
+def marching_cubes_mesh(sdf: SDF, lo: np.ndarray, hi: np.ndarray, h) -> tuple[np.ndarray, np.ndarray]:
+    """Polygonise the zero level set of sdf inside [lo, hi] with grid spacing h (float or (3,)).
 
     Returns vertices (V, 3) float64 and faces (F, 3) int64, outward oriented."""
     from skimage.measure import marching_cubes
@@ -70,7 +73,7 @@ def marching_cubes_mesh(sdf: SDF, lo: np.ndarray, hi: np.ndarray, h: float) -> t
     vol, origin = _evaluate_grid(sdf, lo, hi, h)
     if vol.min() >= 0 or vol[[0, -1]].min() < 0 or vol[:, [0, -1]].min() < 0 or vol[:, :, [0, -1]].min() < 0:
         raise Reject("surface empty or not inside the grid")
-    verts, faces, _, _ = marching_cubes(vol, level=0.0, spacing=(h, h, h))
+    verts, faces, _, _ = marching_cubes(vol, level=0.0, spacing=tuple(float(x) for x in np.broadcast_to(h, (3,))))
     verts = verts.astype(np.float64) + origin
     faces = faces.astype(np.int64)
     return verts, faces
@@ -142,10 +145,10 @@ def _coarse_area(sdf: SDF, lo: np.ndarray, hi: np.ndarray) -> float:
     return float(trimesh.triangles.area(v[f]).sum())
 
 
-def _check_anchors(sdf: SDF, anchors: np.ndarray, area: float, on_surface: bool) -> None:
+def _check_anchors(sdf: SDF, anchors: np.ndarray, area: float, on_surface: bool, spacing: bool = True) -> None:
     """Early (before fine meshing) version of the GT checks on anchor points (K, 3)."""
     d = np.linalg.norm(anchors[:, None] - anchors[None], axis=-1) + 1e9 * np.eye(len(anchors))
-    if d.min() < GT_MIN_SPACING * 1.1 * np.sqrt(area):
+    if spacing and d.min() < GT_MIN_SPACING * 1.1 * np.sqrt(area):
         raise Reject("GT anchors too close")
     if on_surface and np.abs(sdf(anchors)).max() > GT_MAX_OFFSET * np.sqrt(area):
         raise Reject("GT anchor off the surface")
@@ -224,10 +227,19 @@ class MeshSpec:
     uniform (adaptive=False): marching cubes at the target resolution, relaxed: near-equilateral
     triangles of one size. adaptive: marching cubes at twice the target, relaxed, quadric
     simplification to the target, relaxed again: triangles graded by curvature, smallest angles
-    of a few degrees, like decimated scans."""
+    of a few degrees, like decimated scans. stretch > 1: marching cubes on a grid that is
+    ``stretch`` times coarser along one axis (capped at 1.5 h_max there), lightly relaxed:
+    strips of long thin triangles, like the triangulations of modelling tools."""
 
     target_faces: int
     adaptive: bool
+    stretch: float = 1.0  # grid spacing along stretch_axis / along the others (> 1: long thin triangles)
+    stretch_axis: int = 2
+    max_faces: int = _MAX_FACES  # a uniform mesh above this is simplified to its target
+    max_mc_faces: int = _MAX_MC_FACES  # a draw needing a finer marching-cubes grid is redrawn
+    relax_iters: int = 4
+    relax_after_simplify: int = 6  # 0 keeps the decimation's slivers
+    check_spacing: bool = True  # reject anchors closer than GT_MIN_SPACING before meshing
 
 
 def implicit_mesh(
@@ -250,19 +262,24 @@ def implicit_mesh(
 
     Returns (mesh, anchors (K, 3))."""
     area = _coarse_area(sdf, lo, hi)
-    _check_anchors(sdf, anchors, area, on_surface)
+    _check_anchors(sdf, anchors, area, on_surface, spec.check_spacing)
     n_faces = spec.target_faces * (2 if spec.adaptive else 1)
     h = min(float(np.sqrt(3.0 * area / n_faces)), h_max)
-    if 3.0 * area / h**2 > _MAX_MC_FACES:
+    if 3.0 * area / h**2 > spec.max_mc_faces:
         raise Reject("thin parts need too fine a grid")
-    v, f = marching_cubes_mesh(sdf, lo, hi, h)
+    spacing = h
+    if spec.stretch != 1.0:
+        spacing = np.full(3, h)
+        spacing[spec.stretch_axis] = min(h * spec.stretch, max(1.5 * h_max, h))
+    v, f = marching_cubes_mesh(sdf, lo, hi, spacing)
     mesh = clean_mesh(v, f)
     if mesh.euler_number != 2 - 2 * genus or not mesh.is_watertight:
         raise Reject("marching cubes output invalid (wrong genus or fused parts)")
-    mesh = relax_on_surface(sdf, mesh, iters=4)
-    if len(mesh.faces) > (1.15 * spec.target_faces if spec.adaptive else _MAX_FACES):
+    mesh = relax_on_surface(sdf, mesh, iters=spec.relax_iters)
+    if len(mesh.faces) > (1.15 * spec.target_faces if spec.adaptive else spec.max_faces):
         mesh = simplify_mesh(mesh, spec.target_faces, genus)
-        mesh = relax_on_surface(sdf, mesh, iters=6)
+        if spec.relax_after_simplify:
+            mesh = relax_on_surface(sdf, mesh, iters=spec.relax_after_simplify)
     if not is_valid_mesh(mesh, genus):
         raise Reject("relaxed mesh invalid")
     return mesh, (project_to_surface(sdf, anchors, steps=3) if on_surface else anchors)

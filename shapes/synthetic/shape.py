@@ -15,7 +15,9 @@ class SyntheticShape:
         category: one of ``CATEGORIES``.
         vertices: (V, 3) float64.
         faces: (F, 3) int64, outward oriented, watertight, manifold.
-        gt_points: (K,) int64 vertex indices of the landmarks, 2 <= K <= 10.
+        gt_points: (K,) int64 vertex indices of the landmarks (v1: 2 <= K <= 10; v2: 2 <= K <= 40).
+        gt_kinds: (K,) the construction's label of each landmark (v2: ``assembly.LANDMARK_KINDS``;
+            empty for v1).
     """
 
     mesh_id: str
@@ -23,3 +25,4 @@ class SyntheticShape:
     vertices: np.ndarray
     faces: np.ndarray
     gt_points: np.ndarray
+    gt_kinds: tuple[str, ...] = ()

@@ -1,0 +1,76 @@
+"""`bench datasets describe NAME ...`: how each dataset compares with the real collections."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+_ROWS = (("meshes", "meshes"), ("categories", "categories"), ("GT per mesh, median", "gt_median"),
+         ("GT per mesh, range", "gt_range"), ("GT per mesh, quartiles", "gt_quartiles"),
+         ("interior GT share (AGD rule)", "interior_gt_share"), ("faces, median", "faces_median"),
+         ("faces, range", "faces_range"), ("meshes above 12k faces", "faces_above_12k"),
+         ("sliver faces (< 10 deg), median share", "sliver_share_median"),
+         ("meshes with > 1 % slivers", "poor_mesh_share"), ("not one genus-0 component", "not_genus0"),
+         ("pose consistency (0.5 random, 1 aligned)", "pose_consistency"))
+
+
+def _cell(value) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        if value != value:
+            return "n/a"
+        return f"{value:.0f}" if abs(value) >= 100 else f"{value:.3g}"
+    return str(value)
+
+
+def describe_table(summaries: dict[str, dict], reference: dict) -> str:
+    """Markdown table: one column per dataset, then the real collection's published figures."""
+    names = list(summaries)
+    lines = ["| statistic | " + " | ".join(names) + " | real collection |",
+             "|---|" + "---|" * (len(names) + 1)]
+    for label, key in _ROWS:
+        cells = [_cell(summaries[n].get(key)) for n in names]
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {_cell(reference.get(key))} |")
+    return "\n".join(lines)
+
+
+def cmd_describe(args) -> int:
+    from bench.cache import GeometryCache
+    from bench.progress import progress
+    from shapes.catalog import canonical_dataset, load_samples
+    from shapes.statistics import REAL_COLLECTION, describe
+
+    cache = GeometryCache(args.cache_dir) if args.cache_dir else GeometryCache()
+    summaries, per_mesh = {}, {}
+    for ref in args.names:
+        name = canonical_dataset(ref)
+        samples = load_samples(name, data_root=args.data_root, n_shapes=args.n_shapes, seed=args.data_seed,
+                               cache=cache, progress=progress)
+        labelled = [s for s in samples if len(s.gt_points)]
+        if not labelled:
+            raise ValueError(f"dataset {name!r}: no mesh has ground-truth points")
+        summaries[name], per_mesh[name] = describe(labelled, progress=progress)
+    print(describe_table(summaries, REAL_COLLECTION))
+    print("\ninterior GT: GT points that are not a local maximum of the average geodesic distance "
+          "(shapes/statistics.py); the real collection's figures are the published ones.", file=sys.stderr)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"summaries": summaries, "meshes": per_mesh,
+                                               "real_collection": REAL_COLLECTION}, indent=1))
+        print(f"per-mesh statistics: {args.json}", file=sys.stderr)
+    return 0
+
+
+def add_dataset_parsers(sub) -> None:
+    datasets = sub.add_parser("datasets", help="inspect datasets")
+    inner = datasets.add_subparsers(dest="datasets_command", required=True)
+    describe = inner.add_parser("describe", help="GT, interior-GT, resolution, triangle, topology and pose "
+                                                 "statistics beside the real collection's")
+    describe.add_argument("names", nargs="+", help="dataset names (see bench ls), e.g. synthetic synthetic-v1")
+    describe.add_argument("--data-root", default=None, help="folder of a real dataset")
+    describe.add_argument("--n-shapes", type=int, default=400, help="synthetic dataset size")
+    describe.add_argument("--data-seed", type=int, default=0, help="synthetic generator seed")
+    describe.add_argument("--cache-dir", default=None)
+    describe.add_argument("--json", default=None, help="also write the per-mesh statistics to this file")
+    describe.set_defaults(func=cmd_describe)
+

@@ -1,0 +1,157 @@
+"""Statistics that say how much a dataset looks like the real Schelling collections.
+
+``describe(samples)`` measures, for any dataset (synthetic or real):
+- **GT**: landmarks per mesh (median, range, quartiles);
+- **interior GT**: the share of GT points that are *not* extremities, by a geometric rule that
+  needs no labels. Extremities are the local maxima of the average geodesic distance (AGD;
+  Katz, Leifman and Tal 2005 take feature points as such maxima): a GT vertex is an
+  extremity when its AGD is at least ``EXTREMITY_SLACK`` x the largest AGD within geodesic
+  radius ``EXTREMITY_RADIUS`` x sqrt(area) of it. The AGD is the mean geodesic distance to
+  ``AGD_SOURCES`` farthest-point-sampled vertices;
+- **resolution**: faces per mesh (median, range);
+- **triangles**: per mesh, the share of faces whose smallest angle is below ``SLIVER_DEGREES``
+  (median over meshes, and the share of meshes where it exceeds ``POOR_MESH_SHARE``);
+- **topology**: meshes that are not one genus-0 component;
+- **pose consistency**: per category, the mean |cos| between the major principal axes (area
+  weighted) of every pair of its meshes, averaged over categories; uniformly random poses give
+  0.5, one shared axis 1.
+
+``REAL_COLLECTION`` holds the published figures of the real collection for comparison.
+"""
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Callable, Sequence
+
+import numpy as np
+
+from geometry.geodesic import GeodesicSolver
+from geometry.mesh import Mesh
+from shapes.sample import Sample
+
+EXTREMITY_RADIUS = 0.1  # x sqrt(area): the neighbourhood in which an extremity is the AGD maximum
+EXTREMITY_SLACK = 0.99  # a GT vertex within 1 % of that maximum counts (GT sits on a vertex near it)
+AGD_SOURCES = 32
+SLIVER_DEGREES = 10.0
+POOR_MESH_SHARE = 0.01  # a mesh is "poorly triangulated" when more than 1 % of its faces are slivers
+
+# The SHREC 2007 watertight meshes with the Schelling (Chen et al. 2012) and feature-point
+# annotations: public figures (none for the interior share or pose, which are not published).
+REAL_COLLECTION = {
+    "meshes": 400, "categories": "19-20 (20 meshes each)", "gt_median": 16, "gt_range": "2-36",
+    "faces_median": 18000, "faces_range": "1.5k-56k", "not_genus0": "59 of 400",
+    "pose": "consistent per category (upright, facing one way)",
+    "triangles": "modelling-tool triangulations, some long thin triangles",
+}
+
+
+def _min_angles_degrees(mesh: Mesh) -> np.ndarray:
+    """Smallest interior angle of every face, (F,) in degrees."""
+    tri = mesh.vertices[mesh.faces]
+    angles = []
+    for i in range(3):
+        a = tri[:, (i + 1) % 3] - tri[:, i]
+        b = tri[:, (i + 2) % 3] - tri[:, i]
+        cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+        angles.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return np.min(angles, axis=0)
+
+
+def _genus_and_components(mesh: Mesh) -> tuple[int, int]:
+    """(total genus, number of connected components) from the Euler characteristic per component."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    f = mesh.faces
+    n = mesh.n_vertices
+    graph = sp.csr_matrix((np.ones(3 * len(f)), (f.ravel(), np.roll(f, 1, axis=1).ravel())), shape=(n, n))
+    n_comp, label = connected_components(graph, directed=False)
+    edges = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    used = np.unique(f)
+    euler = len(used) - len(edges) + len(f)
+    return int(round((2 * n_comp - euler) / 2)), int(len(np.unique(label[used])))
+
+
+def _farthest_points(mesh: Mesh, k: int) -> np.ndarray:
+    v = mesh.vertices
+    chosen = [int(np.argmax(np.linalg.norm(v - v.mean(0), axis=1)))]
+    dist = np.linalg.norm(v - v[chosen[0]], axis=1)
+    for _ in range(min(k, len(v)) - 1):
+        chosen.append(int(np.argmax(dist)))
+        dist = np.minimum(dist, np.linalg.norm(v - v[chosen[-1]], axis=1))
+    return np.array(chosen)
+
+
+def extremity_flags(mesh: Mesh, gt_points: np.ndarray, solver: GeodesicSolver) -> np.ndarray:
+    """(K,) bool: is each GT vertex an extremity by the AGD rule (module docstring)."""
+    if not len(gt_points):
+        return np.zeros(0, dtype=bool)
+    fields = solver.from_sources(_farthest_points(mesh, AGD_SOURCES))
+    agd = np.nanmean(np.where(np.isfinite(fields), fields, np.nan), axis=0)
+    radius = EXTREMITY_RADIUS * np.sqrt(mesh.area)
+    flags = []
+    for g in gt_points:
+        near = solver.from_source(int(g)) <= radius
+        flags.append(bool(agd[g] >= EXTREMITY_SLACK * agd[near].max()))
+    return np.array(flags)
+
+
+def _major_axis(mesh: Mesh) -> np.ndarray:
+    centroids, areas = mesh.face_centroids, mesh.face_areas
+    c = (centroids * areas[:, None]).sum(0) / areas.sum()
+    q = centroids - c
+    cov = (q * areas[:, None]).T @ q
+    return np.linalg.eigh(cov)[1][:, -1]
+
+
+def describe_mesh(sample: Sample) -> dict:
+    """Per-mesh statistics (see the module docstring)."""
+    mesh = sample.mesh
+    genus, components = _genus_and_components(mesh)
+    slivers = float((_min_angles_degrees(mesh) < SLIVER_DEGREES).mean())
+    flags = extremity_flags(mesh, sample.gt_points, GeodesicSolver(mesh))
+    return {"mesh_id": sample.mesh_id, "category": sample.category, "faces": mesh.n_faces,
+            "gt": int(len(sample.gt_points)), "gt_extremities": int(flags.sum()), "sliver_share": slivers,
+            "genus": genus, "components": components, "major_axis": _major_axis(mesh).tolist()}
+
+
+def pose_consistency(rows: Sequence[dict]) -> float:
+    """Mean over categories of the mean |cos| between major axes of pairs of its meshes."""
+    by_category = defaultdict(list)
+    for row in rows:
+        by_category[row["category"]].append(row["major_axis"])
+    scores = []
+    for axes in by_category.values():
+        if len(axes) < 2:
+            continue
+        a = np.array(axes)
+        cos = np.abs(a @ a.T)[np.triu_indices(len(a), 1)]
+        scores.append(float(cos.mean()))
+    return float(np.mean(scores)) if scores else float("nan")
+
+
+def summarise(rows: Sequence[dict]) -> dict:
+    """Dataset-level figures from describe_mesh rows."""
+    gt = np.array([r["gt"] for r in rows])
+    faces = np.array([r["faces"] for r in rows])
+    slivers = np.array([r["sliver_share"] for r in rows])
+    n_gt = int(gt.sum())
+    return {
+        "meshes": len(rows), "categories": len({r["category"] for r in rows}),
+        "gt_median": float(np.median(gt)), "gt_range": f"{gt.min()}-{gt.max()}",
+        "gt_quartiles": f"{np.percentile(gt, 25):g}-{np.percentile(gt, 75):g}",
+        "interior_gt_share": 1.0 - sum(r["gt_extremities"] for r in rows) / n_gt if n_gt else float("nan"),
+        "faces_median": float(np.median(faces)), "faces_range": f"{faces.min()}-{faces.max()}",
+        "faces_above_12k": float((faces > 12000).mean()),
+        "sliver_share_median": float(np.median(slivers)),
+        "poor_mesh_share": float((slivers > POOR_MESH_SHARE).mean()),
+        "not_genus0": f"{sum(1 for r in rows if r['genus'] != 0 or r['components'] != 1)} of {len(rows)}",
+        "pose_consistency": pose_consistency(rows),
+    }
+
+
+def describe(samples: Sequence[Sample], progress: Callable | None = None) -> tuple[dict, list[dict]]:
+    """(summary, per-mesh rows) of a dataset."""
+    items = progress(samples, desc="describing meshes") if progress else samples
+    rows = [describe_mesh(s) for s in items]
+    return summarise(rows), rows
