@@ -15,7 +15,7 @@ from bench.cli import main
 from bench.store import RESULT_COLUMNS
 from tests.conftest import REPO
 
-TINY = ["--dataset", "synthetic", "--n-shapes", "12", "--seed", "0"]
+TINY = ["--dataset", "synthetic-v1", "--n-shapes", "12", "--seed", "0"]
 
 
 def run_cli(args, tmp_path):
@@ -132,7 +132,7 @@ def test_one_tuning_split_for_every_method_and_seed(tmp_path):
     """Learned methods are fitted without the tuning split, validated on it, and every unit
     tunes (t, d) on the same meshes; the split is recorded."""
     out = tmp_path / "run"
-    assert run_cli(["--methods", "curvature,pointnet2", "--dataset", "synthetic", "--n-shapes", "18",
+    assert run_cli(["--methods", "curvature,pointnet2", "--dataset", "synthetic-v1", "--n-shapes", "18",
                     "--seed", "0,1", "--profile", "tiny", "--out", str(out)], tmp_path) == 0
     record = json.loads((out / "run.json").read_text())
     split = record["split"]
@@ -163,3 +163,39 @@ def test_diverged_training_is_one_line_and_keeps_finished_units(tmp_path, capsys
     assert code == 1 and err[-1].startswith("bench: error: pointnet2: training loss diverged"), err
     assert "grad_clip" in err[-1] and not any("Traceback" in line for line in err)
     assert (out / "units" / "random__seed0.json").exists()
+
+
+def test_default_dataset_is_v2_and_recorded_by_version(tmp_path, capsys):
+    out = tmp_path / "v2"
+    assert run_cli(["--methods", "random", "--n-shapes", "32", "--out", str(out)], tmp_path) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["config"]["dataset"] == "synthetic-v2"
+    assert record["split"]["n_test"] == 16 and all("-" in m for m in record["split"]["test_ids"])
+
+
+def test_a_record_from_before_v2_is_v1_and_refuses_v2(demo_run, tmp_path, capsys):
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(demo_run, old)
+    info = json.loads((old / "run.json").read_text())
+    info["config"]["dataset"] = "synthetic"  # as written before synthetic-v2 existed
+    (old / "run.json").write_text(json.dumps(info))
+    assert run_cli(["--methods", "random", *TINY, "--out", str(old)], tmp_path) == 0  # it was v1
+    capsys.readouterr()
+    assert run_cli(["--methods", "random", "--dataset", "synthetic", "--n-shapes", "12", "--out", str(old)],
+                   tmp_path) == 2
+    assert "dataset" in capsys.readouterr().err
+
+
+def test_datasets_describe_prints_the_real_collection_beside(tmp_path, capsys):
+    out_json = tmp_path / "stats.json"
+    assert main(["datasets", "describe", "synthetic-v1", "--n-shapes", "6", "--cache-dir", str(tmp_path / "cache"),
+                 "--json", str(out_json)]) == 0
+    table = capsys.readouterr().out
+    assert "| statistic | synthetic-v1 | real collection |" in table
+    assert "| GT per mesh, median |" in table and "| 16 |" in table.split("GT per mesh, median")[1].split("\n")[0] + "|"
+    stats = json.loads(out_json.read_text())
+    assert len(stats["meshes"]["synthetic-v1"]) == 6 and stats["summaries"]["synthetic-v1"]["meshes"] == 6
+    assert main(["datasets", "describe", "synthetic[pose=upside]"]) == 2
+    assert "pose='upside'" in capsys.readouterr().err

@@ -1,6 +1,8 @@
 """Every dataset layout, read from fixture folders the tests write themselves."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import trimesh
@@ -116,6 +118,22 @@ def test_unknown_dataset_suggests():
         load_samples("synthetc")
 
 
+def test_dataset_refs_alias_options_and_records():
+    from shapes.catalog import canonical_dataset, parse_dataset_ref, recorded_dataset
+
+    assert parse_dataset_ref("synthetic") == ("synthetic-v2", {})
+    assert parse_dataset_ref("synthetic[pose=random, landmarks=extremities]") == (
+        "synthetic-v2", {"pose": "random", "landmarks": "extremities"})
+    assert canonical_dataset("synthetic[resolution=v1,pose=random]") == "synthetic-v2[pose=random,resolution=v1]"
+    assert recorded_dataset("synthetic") == "synthetic-v1"  # what records said before v2
+    assert recorded_dataset("synthetic-v2") == "synthetic-v2"
+    for bad, message in (("synthetic[pose=upside]", "pose='upside'"), ("synthetic[colour=red]", "unknown option"),
+                         ("synthetic-v1[pose=random]", "only synthetic-v2 takes options"),
+                         ("synthetic[pose]", "expected key=value")):
+        with pytest.raises(DatasetError, match=re.escape(message)):
+            parse_dataset_ref(bad)
+
+
 def test_real_dataset_needs_root():
     with pytest.raises(DatasetError, match="needs --data-root"):
         load_samples("schelling2012")
@@ -125,12 +143,15 @@ def test_synthetic_samples_and_cache(tmp_path):
     from bench.cache import GeometryCache
 
     cache = GeometryCache(tmp_path)
-    first = load_synthetic(n_shapes=6, seed=3, cache=cache)
-    again = load_synthetic(n_shapes=6, seed=3, cache=cache)
-    assert cache.misses == 6 and cache.hits == 6
-    for a, b in zip(first, again):
-        assert a.mesh_id == b.mesh_id and a.mesh.content_hash == b.mesh.content_hash
-        assert np.array_equal(a.gt_points, b.gt_points)
+    for version in (1, 2):
+        first = load_synthetic(n_shapes=4, seed=3, cache=cache, version=version)
+        again = load_synthetic(n_shapes=4, seed=3, cache=cache, version=version)
+        for a, b in zip(first, again):
+            assert a.mesh_id == b.mesh_id and a.mesh.content_hash == b.mesh.content_hash
+            assert np.array_equal(a.gt_points, b.gt_points)
+    assert cache.misses == 8 and cache.hits == 8
+    posed = load_synthetic(n_shapes=1, seed=3, cache=cache, options={"pose": "random"})
+    assert cache.misses == 9 and posed[0].mesh.content_hash != first[0].mesh.content_hash
 
 
 def test_stratified_split_is_seeded_and_balanced():

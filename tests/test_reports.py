@@ -29,7 +29,7 @@ def workdir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def run_dir(workdir) -> Path:
     out = workdir / "run"
-    rc = bench_main(["run", "--methods", "random,curvature", "--n-shapes", "12", "--out", str(out),
+    rc = bench_main(["run", "--methods", "random,curvature", "--dataset", "synthetic-v1", "--n-shapes", "12", "--out", str(out),
                      "--cache-dir", str(workdir / "cache")])
     assert rc == 0
     return out
@@ -276,7 +276,7 @@ def test_golden_round_trip_and_update(run_dir, workdir):
     assert not path.exists()
     assert parse(["check", str(run_dir), "--golden", str(path), "--update", "--tol", "random/f1=0.5"]) == 0
     golden = json.loads(path.read_text())
-    assert golden["provenance"]["dataset"] == "synthetic" and golden["provenance"]["commit"] is not None
+    assert golden["provenance"]["dataset"] == "synthetic-v1" and golden["provenance"]["commit"] is not None
     entries = golden["entries"]
     for name in ("curvature/f1", "curvature/tpr", "curvature/fdr", "curvature/mde", "curvature/n_meshes",
                  "curvature/seed0/top_percent", "curvature/seed0/min_separation", "split/n_test"):
@@ -324,7 +324,7 @@ def test_changed_metric_definition_fails(run_dir, workdir, capsys):
     golden_path = workdir / "golden_def.json"
     assert parse(["check", str(run_dir), "--golden", str(golden_path), "--update"]) == 0
     other = workdir / "run_r010"
-    assert bench_main(["run", "--methods", "random,curvature", "--n-shapes", "12", "--out", str(other),
+    assert bench_main(["run", "--methods", "random,curvature", "--dataset", "synthetic-v1", "--n-shapes", "12", "--out", str(other),
                        "--cache-dir", str(workdir / "cache"), "--tolerance", "0.1"]) == 0
     assert parse(["check", str(other), "--golden", str(golden_path)]) == 1
     out = capsys.readouterr().out
