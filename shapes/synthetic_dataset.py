@@ -8,7 +8,7 @@ import numpy as np
 from geometry.mesh import Mesh
 from shapes.sample import Sample
 
-GENERATOR_VERSION = {1: 2, 2: 1}  # per dataset version: bump when its generator changes its output
+GENERATOR_VERSION = {1: 2, 2: 2}  # per dataset version: bump whenever its generator changes its output
 
 
 def load_synthetic(*, n_shapes: int = 400, seed: int = 0, cache=None, progress: Callable | None = None,

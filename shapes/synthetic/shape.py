@@ -26,3 +26,16 @@ class SyntheticShape:
     faces: np.ndarray
     gt_points: np.ndarray
     gt_kinds: tuple[str, ...] = ()
+
+
+def frozen_shape(category: str, index: int, vertices: np.ndarray, faces: np.ndarray, gt_points: np.ndarray,
+                 gt_kinds: tuple[str, ...] = ()) -> SyntheticShape:
+    """A SyntheticShape named ``<category>-<index:04d>`` with read-only contiguous arrays
+    (vertices (V, 3) float64, faces (F, 3) int64, gt_points (K,) int64)."""
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.array(faces, dtype=np.int64)
+    gt = np.ascontiguousarray(gt_points, dtype=np.int64)
+    for array in (v, f, gt):
+        array.setflags(write=False)
+    return SyntheticShape(mesh_id=f"{category}-{index:04d}", category=category, vertices=v, faces=f, gt_points=gt,
+                          gt_kinds=tuple(gt_kinds))

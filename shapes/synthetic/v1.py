@@ -65,7 +65,7 @@ from scipy.spatial.transform import Rotation
 
 from shapes.synthetic.finish import add_normal_noise, gt_indices
 from shapes.synthetic.meshing import MeshSpec, Reject
-from shapes.synthetic.shape import SyntheticShape
+from shapes.synthetic.shape import SyntheticShape, frozen_shape
 from shapes.synthetic.v1_limbs import build_creature, build_hand, build_star
 from shapes.synthetic.v1_solids import build_mug, build_polyhedron, build_vase
 
@@ -183,14 +183,7 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400) -> Synthet
     v = v * (2.0 / np.linalg.norm(v.max(0) - v.min(0)))
     rot = Rotation.random(random_state=rng).as_matrix()
     v = (v @ rot.T) * rng.uniform(0.5, 2.0) + rng.uniform(-1.0, 1.0, 3)
-    v = np.ascontiguousarray(v, dtype=np.float64)
-    v.setflags(write=False)
-    faces.setflags(write=False)
-    gt_idx = np.ascontiguousarray(gt_idx, dtype=np.int64)
-    gt_idx.setflags(write=False)
-    return SyntheticShape(
-        mesh_id=f"{category}-{index:04d}", category=category, vertices=v, faces=faces, gt_points=gt_idx
-    )
+    return frozen_shape(category, index, v, faces, gt_idx)
 
 
 def generate_dataset(n_shapes: int = 400, *, seed: int = 0) -> list[SyntheticShape]:

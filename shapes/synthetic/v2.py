@@ -51,7 +51,7 @@ from scipy.spatial.transform import Rotation
 from shapes.synthetic.assembly import KIND_PRIORITY
 from shapes.synthetic.finish import add_normal_noise, select_landmarks
 from shapes.synthetic.meshing import MeshSpec, Reject
-from shapes.synthetic.shape import SyntheticShape
+from shapes.synthetic.shape import SyntheticShape, frozen_shape
 from shapes.synthetic import v2_creatures as creatures
 from shapes.synthetic import v2_objects as objects
 
@@ -203,10 +203,4 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400,
     v = v - 0.5 * (v.max(0) + v.min(0))
     v = v * (2.0 / np.linalg.norm(v.max(0) - v.min(0)))
     v = v * pose_rng.uniform(*SCALE_RANGE) + pose_rng.uniform(-1.0, 1.0, 3)
-    v = np.ascontiguousarray(v, dtype=np.float64)
-    v.setflags(write=False)
-    faces.setflags(write=False)
-    gt_idx = np.ascontiguousarray(gt_idx, dtype=np.int64)
-    gt_idx.setflags(write=False)
-    return SyntheticShape(mesh_id=f"{category}-{index:04d}", category=category, vertices=v, faces=faces,
-                          gt_points=gt_idx, gt_kinds=kinds)
+    return frozen_shape(category, index, v, faces, gt_idx, kinds)
