@@ -21,7 +21,7 @@ class RunConfig:
     data_seed: int = 0  # synthetic generator seed
     split_seed: int = 0
     # [suite choice] share of train carved (stratified, seeded by split_seed) as the tuning split:
-    # 52 of 340 meshes on the synthetic default (stratified rounding per category)
+    # 48 of 336 meshes on the synthetic default (stratified rounding per category; 52 of 340 on v1)
     tuning_fraction: float = 0.15
     seeds: tuple[int, ...] = (0,)
     profile: str = "quick"

@@ -12,7 +12,6 @@ points (deterministic), so sizes are exact and every method sees the same inputs
 """
 from __future__ import annotations
 
-import json
 import multiprocessing as mp
 import platform
 import resource

@@ -11,6 +11,7 @@ from reports import figures
 from reports.run_tables import paired_table, training_table
 from reports.tables import (NA, TABLE3_CNN, Table, has_ablation_variants, load_run, per_category, table1, table2,
                             table3)
+from shapes.catalog import recorded_dataset
 
 
 def _fmt_seconds(v) -> str:
@@ -35,9 +36,9 @@ def _provenance_section(data) -> list[str]:
              f"| resumed from | {prov.get('resumed_from') or '–'} |",
              f"| status | {info.get('status', NA)} |",
              f"| python / platform | {prov.get('python', NA)} / {prov.get('platform', NA)} |",
-             f"| dataset | {cfg.get('dataset', NA)}"
+             f"| dataset | {recorded_dataset(cfg.get('dataset', NA))}"
              + (f" (n_shapes {cfg.get('n_shapes')}, data seed {cfg.get('data_seed')})"
-                if cfg.get("dataset") == "synthetic" else f" ({cfg.get('data_root') or NA})") + " |",
+                if str(cfg.get("dataset")).startswith("synthetic") else f" ({cfg.get('data_root') or NA})") + " |",
              f"| split | {split.get('n_train', NA)} train"
              + (f" ({split['n_fit']} fitted + {split['n_tune']} tuning split, shared by every method and seed)"
                 if "n_tune" in split else "")

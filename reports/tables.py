@@ -34,6 +34,7 @@ from metrics.detection import HIGHER_IS_BETTER
 from reports import reported as rep
 from reports import significance as sig
 from reports.table_model import DASH, NA, Cell, Table, fmt
+from shapes.catalog import recorded_dataset
 
 DIGITS = {"f1": 3, "tpr": 3, "fdr": 3, "mde": 4}
 LABELS = {"f1": "F1", "tpr": "TPR", "fdr": "FDR", "mde": "MDE"}
@@ -108,7 +109,7 @@ class RunData:
 
     @property
     def dataset(self) -> str:
-        return str(self.config.get("dataset", "unknown"))
+        return recorded_dataset(str(self.config.get("dataset", "unknown")))
 
     @property
     def comparable_with_paper(self) -> bool:
