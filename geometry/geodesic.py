@@ -10,7 +10,7 @@ Backends (PROTOCOL section 4):
 The robust mode alone does not save the heat method on every mesh: on a UV-capped capsule
 (long thin cylinder triangles) it still reports distances far below the straight-line
 distance. So the heat backend is guarded: at construction it solves from a few probe
-sources and checks the hard lower bound geodesic >= Euclidean distance. On a violation
+sources in every connected component and checks the hard lower bound geodesic >= Euclidean distance. On a violation
 larger than ``GUARD_TOLERANCE`` of the largest distance it retries with longer diffusion
 times (``RETRY_T_COEFS``; a longer time is smoother and more robust on poor triangles,
 Crane et al. 2013, section 3.2.4), and if every one fails it switches the mesh to the exact
@@ -98,16 +98,22 @@ class GeodesicSolver:
         self.backend_used = "heat" if self._heat is not None else "exact"
 
     def _passes_lower_bound_check(self) -> bool:
+        """Geodesic >= Euclidean distance (within GUARD_TOLERANCE of the component's extent)
+        from GUARD_PROBES probes in *every* connected component with a face: the min-x vertex,
+        then the farthest vertex from the previous probe."""
         vertices = self.mesh.vertices
-        probe = int(np.argmin(vertices[:, 0]))
-        for _ in range(GUARD_PROBES):
-            dist = self._compute(probe)
-            euclid = np.linalg.norm(vertices - vertices[probe], axis=1)
-            finite = np.isfinite(dist)
-            scale = float(euclid[finite].max()) or 1.0
-            if float(np.max(euclid[finite] - dist[finite])) > GUARD_TOLERANCE * scale:
-                return False
-            probe = int(np.argmax(np.where(finite, euclid, -1.0)))
+        on_faces = np.zeros(self.mesh.n_vertices, dtype=bool)
+        on_faces[self.mesh.faces.ravel()] = True
+        for label in np.unique(self._components[on_faces]):
+            members = np.nonzero((self._components == label) & on_faces)[0]
+            probe = int(members[np.argmin(vertices[members, 0])])
+            for _ in range(GUARD_PROBES):
+                dist = self._compute(probe)[members]
+                euclid = np.linalg.norm(vertices[members] - vertices[probe], axis=1)
+                scale = float(euclid.max()) or 1.0
+                if float(np.max(euclid - dist)) > GUARD_TOLERANCE * scale:
+                    return False
+                probe = int(members[np.argmax(euclid)])
         return True
 
     @property

@@ -121,6 +121,17 @@ def test_heat_guard_falls_back_to_exact_on_sliver_capsule():
     np.testing.assert_allclose(guarded.from_source(source), exact.from_source(source))
 
 
+def test_heat_guard_checks_every_component():
+    sphere = trimesh.creation.icosphere(2)
+    capsule = trimesh.creation.capsule(height=2.0, radius=0.5, count=[32, 32]).apply_translation([10.0, 0, 0])
+    both = trimesh.util.concatenate([sphere, capsule])  # the sphere holds the min-x vertex
+    mesh = Mesh(both.vertices, both.faces, name="sphere+capsule")
+    with pytest.warns(GeodesicFallbackWarning):
+        solver = GeodesicSolver(mesh)
+    assert solver.backend_used == "exact"
+    assert GeodesicSolver(Mesh(sphere.vertices, sphere.faces)).backend_used == "heat"
+
+
 def test_unreachable_component_is_infinite():
     a = trimesh.creation.icosphere(2)
     b = trimesh.creation.icosphere(2)
