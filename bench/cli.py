@@ -11,15 +11,9 @@ import json
 import sys
 from pathlib import Path
 
+from bench import cli_validation as V
+
 DEFAULT_OUT = "runs/latest"
-
-
-def _parse_floats(text: str) -> tuple[float, ...]:
-    return tuple(float(t) for t in text.split(",") if t.strip())
-
-
-def _parse_ints(text: str) -> tuple[int, ...]:
-    return tuple(int(t) for t in text.split(",") if t.strip())
 
 
 def _parse_options(items: list[str]) -> dict:
@@ -56,19 +50,23 @@ def cmd_ls(args) -> int:
 def build_config(args):
     from bench.config import RunConfig
     from bench.evaluate import EvalParams
-    from methods.registry import resolve_method_list
+    from methods.registry import check_method_options, resolve_method_list
     from shapes.catalog import canonical_dataset
 
     if not 0.0 < args.tuning_fraction < 1.0:
         raise SystemExit(f"bench: --tuning-fraction must be strictly between 0 and 1, got {args.tuning_fraction:g}")
     eval_params = EvalParams(tolerance=args.tolerance, normalize=args.normalize, geodesic=args.geodesic,
-                             **({"top_percents": _parse_floats(args.t_grid)} if args.t_grid else {}),
-                             **({"separations": _parse_floats(args.d_grid)} if args.d_grid else {}))
-    return RunConfig(methods=tuple(resolve_method_list(args.methods)), dataset=canonical_dataset(args.dataset),
+                             **({"top_percents": args.t_grid} if args.t_grid else {}),
+                             **({"separations": args.d_grid} if args.d_grid else {}))
+    methods = tuple(resolve_method_list(args.methods))
+    options = _parse_options(args.option)
+    for ref, method_opts in options.items():
+        check_method_options(ref, method_opts)
+    return RunConfig(methods=methods, dataset=canonical_dataset(args.dataset),
                      data_root=str(Path(args.data_root).resolve()) if args.data_root else None,
                      n_shapes=args.n_shapes, data_seed=args.data_seed, split_seed=args.split_seed,
-                     tuning_fraction=args.tuning_fraction, seeds=_parse_ints(args.seed), profile=args.profile, device=args.device, limit=args.limit,
-                     method_options=_parse_options(args.option), eval=eval_params)
+                     tuning_fraction=args.tuning_fraction, seeds=tuple(args.seed), profile=args.profile, device=args.device, limit=args.limit,
+                     method_options=options, eval=eval_params)
 
 
 def cmd_run(args) -> int:
@@ -155,7 +153,7 @@ def cmd_profile(args) -> int:
     from bench.profile import run_profile
     from methods.registry import resolve_method_list
 
-    path = run_profile(resolve_method_list(args.methods), out=Path(args.out), subdivisions=_parse_ints(args.sizes),
+    path = run_profile(resolve_method_list(args.methods), out=Path(args.out), subdivisions=tuple(args.sizes),
                        repeats=args.repeats, train_meshes=args.train_meshes, profile=args.profile, device=args.device,
                        log=lambda m: print(m, file=sys.stderr))
     print(path.read_text())
@@ -168,28 +166,28 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
                      help="dataset name (bench ls); synthetic = synthetic-v2; variants as synthetic[pose=random]")
     run.add_argument("--data-root", default=None, help="folder of the real dataset")
     run.add_argument("--out", default=DEFAULT_OUT, help="run folder (rerun the same command to resume)")
-    run.add_argument("--seed", default="0", help="method seed(s), comma-separated")
-    run.add_argument("--split-seed", type=int, default=0)
+    run.add_argument("--seed", default=(0,), type=V.seed_list, help="method seed(s), comma-separated")
+    run.add_argument("--split-seed", type=V.nonnegative_int, default=0)
     run.add_argument("--tuning-fraction", type=float, default=0.15,
                      help="share of train held out as the tuning split (checkpoints and t, d of every method)")
-    run.add_argument("--n-shapes", type=int, default=400, help="synthetic dataset size")
-    run.add_argument("--data-seed", type=int, default=0, help="synthetic generator seed")
-    run.add_argument("--limit", type=int, default=None, help="at most N meshes per split (smoke runs)")
+    run.add_argument("--n-shapes", type=V.positive_int, default=400, help="synthetic dataset size")
+    run.add_argument("--data-seed", type=V.nonnegative_int, default=0, help="synthetic generator seed")
+    run.add_argument("--limit", type=V.positive_int, default=None, help="at most N meshes per split (smoke runs)")
     run.add_argument("--profile", default="quick", help="training profile of learned methods: tiny, quick, paper")
     run.add_argument("--device", default="auto", help="auto, cpu or cuda")
-    run.add_argument("--jobs", type=int, default=0, help="worker processes for per-mesh work (0: one per core)")
-    run.add_argument("--tolerance", type=float, default=0.05, help="matching tolerance r (normalised)")
+    run.add_argument("--jobs", type=V.nonnegative_int, default=0, help="worker processes for per-mesh work (0: one per core)")
+    run.add_argument("--tolerance", type=V.positive, default=0.05, help="matching tolerance r (normalised)")
     run.add_argument("--normalize", default="sqrt_area", choices=("sqrt_area", "diameter"))
     run.add_argument("--geodesic", default="heat", choices=("heat", "exact"))
-    run.add_argument("--t-grid", default=None, help="candidate percentages, comma-separated")
-    run.add_argument("--d-grid", default=None, help="separations (normalised), comma-separated")
+    run.add_argument("--t-grid", type=V.percent_list, default=None, help="candidate percentages, comma-separated")
+    run.add_argument("--d-grid", type=V.positive_list, default=None, help="separations (normalised), comma-separated")
     run.add_argument("--option", action="append", help="METHOD.KEY=VALUE method option (repeatable)")
     run.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
     run.add_argument("--no-cache", action="store_true")
 
 
 def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bench", description="Schelling point detection benchmark suite")
+    parser = V.OneLineParser(prog="bench", description="Schelling point detection benchmark suite")
     sub = parser.add_subparsers(dest="command", required=True)
 
     sub.add_parser("ls", help="list methods and datasets").set_defaults(func=cmd_ls)
@@ -207,9 +205,9 @@ def make_parser() -> argparse.ArgumentParser:
     prof = sub.add_parser("profile", help="time each stage per method against mesh size")
     prof.add_argument("--methods", default="all")
     prof.add_argument("--out", default="runs/profile")
-    prof.add_argument("--sizes", default="3,4,5", help="icosphere subdivisions (faces = 20 * 4**s)")
-    prof.add_argument("--repeats", type=int, default=3)
-    prof.add_argument("--train-meshes", type=int, default=2, help="meshes per timed training epoch")
+    prof.add_argument("--sizes", default=(3, 4, 5), type=V.list_of(V.nonnegative_int), help="icosphere subdivisions (faces = 20 * 4**s)")
+    prof.add_argument("--repeats", type=V.positive_int, default=3)
+    prof.add_argument("--train-meshes", type=V.positive_int, default=2, help="meshes per timed training epoch")
     prof.add_argument("--profile", default="tiny", help="training profile of learned methods")
     prof.add_argument("--device", default="cpu")
     prof.set_defaults(func=cmd_profile)
@@ -224,11 +222,11 @@ def make_parser() -> argparse.ArgumentParser:
     pred.add_argument("mesh", help="OBJ/OFF/PLY/STL file")
     pred.add_argument("--method", default="curvature")
     pred.add_argument("--checkpoint", default=None, help="checkpoint of a learned method")
-    pred.add_argument("--seed", type=int, default=0)
+    pred.add_argument("--seed", type=V.nonnegative_int, default=0)
     pred.add_argument("--device", default="auto")
     pred.add_argument("--run", default=None, help="run folder: use its tuned t and d (and checkpoint) for --method")
-    pred.add_argument("--top-percent", type=float, default=2.0)
-    pred.add_argument("--min-separation", type=float, default=0.1, help="times sqrt(area)")
+    pred.add_argument("--top-percent", type=V.percent, default=2.0)
+    pred.add_argument("--min-separation", type=V.nonnegative, default=0.1, help="times sqrt(area)")
     pred.add_argument("--json", action="store_true")
     pred.set_defaults(func=cmd_predict)
     return parser

@@ -125,6 +125,55 @@ def create_method(name: str, **options):
     return cls(**options)
 
 
+def method_parameters(name: str) -> dict:
+    """{option: default} that `create_method(name, ...)` accepts (None: no default to compare).
+
+    Constructor keywords, plus the fields a method forwards through **kwargs
+    (``option_defaults()``, e.g. a learned method's LearnConfig fields)."""
+    import inspect
+
+    cls = method_class(parse_method_ref(name)[0])
+    params = {}
+    for p in list(inspect.signature(cls.__init__).parameters.values())[1:]:
+        if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            params[p.name] = None if p.default is p.empty else p.default
+    if hasattr(cls, "option_defaults"):
+        params.update(cls.option_defaults())
+    return params
+
+
+def _same_kind(value, default) -> bool:
+    if default is None:
+        return True
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, int):
+        return isinstance(value, int) and not isinstance(value, bool)
+    if isinstance(default, float):
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if isinstance(default, (tuple, list)):
+        return isinstance(value, (tuple, list))
+    return isinstance(value, type(default))
+
+
+def check_method_options(ref: str, options: dict, *, source: str = "--option") -> None:
+    """UnknownMethodError (one line) when an option of method `ref` (its variant options and
+    `options`) is not one of its parameters, or has the wrong type for its default."""
+    name, variant = parse_method_ref(ref)
+    get_spec(name)
+    params = method_parameters(name)
+    for key, value in {**variant, **options}.items():
+        label = f"{source} {ref}.{key}" if key in options else f"method variant {ref!r}: {key}"
+        if key not in params:
+            close = difflib.get_close_matches(key, params, n=2)
+            raise UnknownMethodError(f"{label}: {name} has no option {key!r}"
+                                     + (f" (did you mean {', '.join(close)}?)" if close else "")
+                                     + f"; its options: {', '.join(sorted(params))}")
+        if not _same_kind(value, params[key]):
+            raise UnknownMethodError(f"{label}={value!r}: expected {type(params[key]).__name__} like its default "
+                                     f"{params[key]!r}")
+
+
 def resolve_method_list(text: str) -> list[str]:
     """Parse "all" or a comma-separated list into validated names."""
     names = method_names() if text.strip() == "all" else _split_top_level(text)

@@ -199,3 +199,29 @@ def test_datasets_describe_prints_the_real_collection_beside(tmp_path, capsys):
     assert len(stats["meshes"]["synthetic-v1"]) == 6 and stats["summaries"]["synthetic-v1"]["meshes"] == 6
     assert main(["datasets", "describe", "synthetic[pose=upside]"]) == 2
     assert "pose='upside'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--tolerance", "nan"], "--tolerance"), (["--tolerance", "0"], "--tolerance"), (["--tolerance", "-1"], "--tolerance"),
+    (["--t-grid", ","], "--t-grid"), (["--t-grid", "0,2"], "--t-grid"), (["--t-grid", "150"], "--t-grid"),
+    (["--d-grid", "-0.1"], "--d-grid"), (["--limit", "0"], "--limit"), (["--seed", "abc"], "--seed"),
+    (["--seed", "-1"], "--seed"), (["--n-shapes", "0"], "--n-shapes"), (["--jobs", "-2"], "--jobs"),
+    (["--option", "msg.nosuch=1"], "msg.nosuch"), (["--option", "schellingformer.lr=fast"], "schellingformer.lr"),
+    (["--option", "curvature"], "--option"),
+])
+def test_bad_option_values_are_one_line_naming_the_option(args, option, tmp_path, capsys):
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as err:
+        code = main(["run", "--methods", "random,msg,schellingformer", *TINY, *args, "--out", str(out)])
+        raise SystemExit(code)
+    captured = capsys.readouterr()
+    message = (captured.err + str(err.value.code if not isinstance(err.value.code, int) else "")).strip()
+    assert err.value.code not in (0, None) and option in message, message
+    assert len(message.splitlines()) == 1 and "Traceback" not in message
+    assert not out.exists()
+
+
+def test_unknown_method_option_lists_its_parameters(tmp_path, capsys):
+    assert main(["run", "--methods", "msg", *TINY, "--option", "msg.scale_factor=[1,2]", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "did you mean scale_factors" in err and "suppression" in err

@@ -35,6 +35,16 @@ class LearnedMethod:
     def config(self) -> dict[str, Any]:
         return {"method": self.name, **self._cfg.to_dict()}
 
+    @classmethod
+    def option_defaults(cls) -> dict[str, Any]:
+        """The LearnConfig fields a caller may set, with their defaults (for option checks)."""
+        from dataclasses import MISSING, fields
+
+        from methods.learning.config import LearnConfig
+
+        return {f.name: (None if f.default is MISSING else f.default) for f in fields(LearnConfig)
+                if f.name not in ("model", "loss", "profile")}
+
     def fit(self, train: Sequence, *, seed: int, workdir: Path | None = None, validation: Sequence = (),
             val_score: ValidationScore | None = None) -> None:
         """Train on `train`; `validation` selects the checkpoint and drives the schedule, scored

@@ -1,0 +1,68 @@
+"""The one validation layer of command-line values: argparse types that reject a bad value with
+a one-line message naming the option (exit 2, nothing written), and a parser whose errors are
+one line (argparse's own print the whole usage first)."""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line: ``bench run: error: argument --tolerance: ...``."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _number(text: str, kind) -> float:
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, got {text!r}")
+    if kind is float and not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def number_in(low: float | None = None, high: float | None = None, *, kind=float, low_open: bool = True):
+    """An argparse type: a finite number (or integer) in (low, high] (low_open) or [low, high]."""
+    def parse(text: str):
+        value = _number(text.strip(), kind)
+        below = low is not None and (value <= low if low_open else value < low)
+        if below or (high is not None and value > high):
+            if kind is int and high is None:
+                want = f"an integer >= {low + 1 if low_open else low}"
+            elif high is None:
+                want = f"a number {'>' if low_open else '>='} {low:g}"
+            else:
+                want = f"a number in {'(' if low_open else '['}{low:g}, {high:g}]"
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}")
+        return value
+    return parse
+
+
+def list_of(item_type):
+    """An argparse type: a non-empty comma-separated list of item_type values, as a tuple."""
+    def parse(text: str):
+        items = [part for part in text.split(",") if part.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"expected a comma-separated list, got {text!r}")
+        return tuple(item_type(part) for part in items)
+    return parse
+
+
+positive = number_in(0.0)
+positive_int = number_in(0, kind=int)
+nonnegative_int = number_in(0, kind=int, low_open=False)
+percent = number_in(0.0, 100.0)
+nonnegative = number_in(0.0, low_open=False)
+seed_list = list_of(nonnegative_int)
+positive_list = list_of(positive)
+percent_list = list_of(percent)
+
+
+def fail(option: str, message: str) -> None:
+    """Exit 2 with ``bench: error: argument OPTION: MESSAGE``."""
+    print(f"bench: error: argument {option}: {message}", file=sys.stderr)
+    raise SystemExit(2)
