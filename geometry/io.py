@@ -4,9 +4,12 @@ Repairs (each reported in a warning with a count):
 - duplicate vertices (same position up to 1e-9 of the bounding-box diagonal) are merged;
 - polygons are triangulated (by trimesh's loaders);
 - degenerate faces (repeated vertex or zero area) are dropped;
+- duplicate faces (the same three vertices, in any order or orientation) are dropped, the
+  first kept (a doubled face would double its area and its curvature);
 - vertices no face uses are dropped.
-Errors (`MeshLoadError`, naming the file): missing or unreadable file, no faces or no
-vertices, NaN or infinite coordinates, face indices out of range.
+Errors (`MeshLoadError`, naming the file): missing or unreadable file, a folder, a point cloud
+(vertices but no faces), a truncated binary STL, bytes that are not the format, NaN, infinite or
+overflowing (> 1e150) coordinates, face indices out of range. File names need not be UTF-8.
 
 `load_mesh_with_map` also returns the map from the file's vertex indices to the mesh's, so
 that per-vertex ground truth stored against the file's indexing can be carried over.
@@ -23,6 +26,7 @@ from geometry.mesh import Mesh
 
 SUPPORTED_SUFFIXES = (".obj", ".off", ".ply", ".stl")
 MERGE_TOLERANCE = 1e-9  # relative to the bounding-box diagonal
+MAX_COORDINATE = 1e150  # beyond this, squared lengths (areas, distances) overflow float64
 
 
 class MeshLoadError(ValueError):
@@ -48,24 +52,59 @@ class LoadedMesh:
     repairs: dict
 
 
-def _read_raw(path: Path) -> tuple[np.ndarray, np.ndarray]:
+def _load_trimesh(path: Path, **kwargs):
+    """trimesh.load from an open file (a file name that is not valid UTF-8 is still read)."""
+    import io
+
     import trimesh
 
+    data = io.BytesIO(path.read_bytes())  # no file name reaches trimesh
+    return trimesh.load(file_obj=data, file_type=path.suffix.lower()[1:], process=False, **kwargs)
+
+
+def _why_empty(path: Path) -> str:
+    """The reason a file gave no triangles: a point cloud, a truncated binary STL, or not the format."""
+    try:
+        raw = _load_trimesh(path)
+        n_points = len(getattr(raw, "vertices", ()))
+    except Exception:
+        n_points = 0
+    if n_points:
+        return f"{n_points} vertices but no faces (a point cloud, not a mesh)"
+    if path.suffix.lower() == ".stl":
+        data = path.read_bytes()
+        if len(data) >= 84 and not data[:5].lower().startswith(b"solid"):
+            count = int.from_bytes(data[80:84], "little")
+            if len(data) != 84 + 50 * count:
+                return (f"truncated or damaged binary STL: its header announces {count} triangles "
+                        f"({84 + 50 * count} bytes) but the file has {len(data)} bytes")
+    return f"no vertices or faces could be read: not a valid {path.suffix.lower()[1:].upper()} file"
+
+
+def _read_raw(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if not path.exists():
         raise MeshLoadError(f"{path}: file does not exist")
+    if path.is_dir():
+        raise MeshLoadError(f"{path}: is a folder, not a mesh file")
     if path.stat().st_size == 0:
         raise MeshLoadError(f"{path}: file is empty")
     if path.suffix.lower() not in SUPPORTED_SUFFIXES:
         raise MeshLoadError(f"{path}: unsupported format {path.suffix!r}; use one of {SUPPORTED_SUFFIXES}")
     try:
-        loaded = trimesh.load(str(path), force="mesh", process=False, maintain_order=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # overflow in trimesh on absurd coordinates
+            loaded = _load_trimesh(path, force="mesh", maintain_order=True)
         vertices = np.asarray(loaded.vertices, dtype=np.float64)
         faces = np.asarray(loaded.faces, dtype=np.int64)
     except MeshLoadError:
         raise
+    except PermissionError:
+        raise MeshLoadError(f"{path}: permission denied") from None
     except Exception as exc:  # trimesh raises many kinds of errors for malformed files
         raise MeshLoadError(f"{path}: cannot be parsed as a mesh ({type(exc).__name__}: {exc})") from None
-    return vertices, faces.reshape(-1, 3) if faces.size else np.zeros((0, 3), np.int64)
+    if len(vertices) == 0 or faces.size == 0:
+        raise MeshLoadError(f"{path}: {_why_empty(path)}")
+    return vertices, faces.reshape(-1, 3)
 
 
 def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh"
@@ -91,6 +130,10 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh
     if bad.any():
         raise MeshLoadError(f"{source}: {int(bad.sum())} vertices have NaN or infinite coordinates "
                             f"(first: vertex {int(np.argmax(bad))})")
+    largest = float(np.abs(vertices).max())
+    if largest > MAX_COORDINATE:
+        raise MeshLoadError(f"{source}: coordinates too large (largest |x| = {largest:.3g} > {MAX_COORDINATE:g}): "
+                            f"squared lengths overflow float64; rescale the mesh")
     if not np.issubdtype(faces.dtype, np.integer):
         if not np.all(np.equal(np.mod(faces, 1), 0)):
             raise MeshLoadError(f"{source}: face indices are not integers")
@@ -100,7 +143,7 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh
         row = int(np.argmax(out_of_range.any(axis=1)))
         raise MeshLoadError(f"{source}: face {row} has vertex index {faces[row].tolist()} out of range "
                             f"[0, {len(vertices) - 1}]")
-    repairs = {"merged_vertices": 0, "degenerate_faces": 0, "unreferenced_vertices": 0}
+    repairs = {"merged_vertices": 0, "degenerate_faces": 0, "duplicate_faces": 0, "unreferenced_vertices": 0}
 
     diag = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) or 1.0
     keys = np.round((vertices - vertices.min(axis=0)) / (diag * MERGE_TOLERANCE)).astype(np.int64)
@@ -123,6 +166,9 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh
     faces = faces[~degenerate]
     if len(faces) == 0:
         raise MeshLoadError(f"{source}: every face is degenerate")
+    _, first_of_set = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+    repairs["duplicate_faces"] = int(len(faces) - len(first_of_set))
+    faces = faces[np.sort(first_of_set)]
 
     used = np.zeros(len(merged_vertices), dtype=bool)
     used[faces.reshape(-1)] = True

@@ -61,10 +61,16 @@ def read_index_file(path: Path, n_file_vertices: int, *, column: int = 0) -> np.
     lines = [line.split() for line in path.read_text().splitlines() if line.strip()]
     if not lines:
         raise DatasetError(f"{path}: empty ground-truth file")
-    try:
-        ids = np.array([int(float(fields[column])) for fields in lines], dtype=np.int64)
-    except (ValueError, IndexError):
-        raise DatasetError(f"{path}: expected a vertex index per line") from None
+    ids = []
+    for number, fields in enumerate(lines, start=1):
+        try:
+            value = float(fields[column])
+        except (ValueError, IndexError):
+            raise DatasetError(f"{path}: line {number}: expected a vertex index, got {' '.join(fields)!r}") from None
+        if not np.isfinite(value) or value != int(value):
+            raise DatasetError(f"{path}: line {number}: {fields[column]!r} is not a vertex index (an integer)")
+        ids.append(int(value))
+    ids = np.array(ids, dtype=np.int64)
     bad = (ids < 0) | (ids >= n_file_vertices)
     if bad.any():
         raise DatasetError(f"{path}: vertex index {int(ids[bad][0])} out of range for a mesh of "
@@ -96,7 +102,13 @@ def carry_points(ids: np.ndarray, vertex_map: np.ndarray, source: Path) -> np.nd
     if (mapped < 0).any():
         warnings.warn(f"{source}: {int((mapped < 0).sum())} ground-truth points lie on vertices no face "
                       f"uses; they are dropped", stacklevel=2)
-    return np.unique(mapped[mapped >= 0])
+    kept = mapped[mapped >= 0]
+    unique = np.unique(kept)
+    if len(unique) < len(kept):
+        warnings.warn(f"{source}: {len(kept) - len(unique)} ground-truth points repeat another one (the same "
+                      f"vertex in the file, or vertices merged as duplicates on load); each vertex is counted "
+                      f"once", stacklevel=2)
+    return unique
 
 
 def carry_values(values: np.ndarray, vertex_map: np.ndarray, n_vertices: int) -> np.ndarray:

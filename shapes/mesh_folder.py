@@ -1,9 +1,13 @@
 """Any folder of OBJ/OFF/PLY/STL meshes, without ground truth (for `predict` and robustness runs).
 
-A ``<stem>.pid`` file next to a mesh, if present, gives its ground-truth vertex ids.
+A ``<stem>.pid`` file next to a mesh, if present, gives its ground-truth vertex ids. The mesh id
+is the file stem; when two meshes share a stem (``g1.obj`` and ``g1.off``) both are named by
+their file name instead and their GT must be ``<file name>.pid`` (``g1.obj.pid``): a shared
+``g1.pid`` is refused as ambiguous.
 """
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -21,12 +25,20 @@ def load_mesh_folder(root: str | Path, *, progress=None) -> list[Sample]:
     paths = sorted(p for p in root.iterdir() if p.suffix.lower() in SUPPORTED_SUFFIXES)
     if not paths:
         raise DatasetError(f"{root}: no {'/'.join(SUPPORTED_SUFFIXES)} files")
+    stems = Counter(p.stem for p in paths)
+    for stem, count in stems.items():
+        shared = root / f"{stem}.pid"
+        if count > 1 and shared.exists():
+            names = ", ".join(p.name for p in paths if p.stem == stem)
+            raise DatasetError(f"{shared}: ambiguous, {names} share the stem {stem!r}; name it after one "
+                               f"mesh file ({stem}{paths[0].suffix}.pid)")
     samples = []
     for path in (progress(paths, desc="load folder") if progress else paths):
         loaded = load_mesh_checked(path)
-        pid = path.with_suffix(".pid")
+        unique = stems[path.stem] == 1
+        pid = path.with_suffix(".pid") if unique else path.with_name(path.name + ".pid")
         points = (carry_points(read_index_file(pid, len(loaded.vertex_map)), loaded.vertex_map, pid)
                   if pid.exists() else np.zeros(0, np.int64))
-        samples.append(Sample(mesh_id=path.stem, category=path.parent.name or "mesh", mesh=loaded.mesh,
-                              gt_points=points))
+        samples.append(Sample(mesh_id=path.stem if unique else path.name, category=path.parent.name or "mesh",
+                              mesh=loaded.mesh, gt_points=points))
     return samples

@@ -180,3 +180,27 @@ def test_heatmap_from_points_on_sphere():
     np.testing.assert_allclose(two, np.maximum(heat, heatmap_from_points(mesh, np.array([300]))), rtol=1e-12)
     chen = heatmap_from_points(mesh, np.array([0, 300]), params=HeatmapParams(style="chen", sigma_factor=0.01))
     assert chen.max() == pytest.approx(1.0) and chen.min() == 0.0
+
+
+def test_pid_values_must_be_integers_and_repeats_are_reported(tmp_path):
+    write_mesh(tmp_path / "a.obj")
+    (tmp_path / "a.pid").write_text("1\n1.5\n")
+    with pytest.raises(DatasetError, match=r"a\.pid: line 2: '1\.5' is not a vertex index"):
+        load_samples("folder", data_root=tmp_path)
+    (tmp_path / "a.pid").write_text("1\n4.0\n1\n")
+    with pytest.warns(UserWarning, match="1 ground-truth points repeat another one"):
+        samples = load_samples("folder", data_root=tmp_path)
+    assert samples[0].gt_points.tolist() == [1, 4]
+
+
+def test_folder_meshes_sharing_a_stem_keep_apart(tmp_path):
+    write_mesh(tmp_path / "g1.obj")
+    write_mesh(tmp_path / "g1.off", subdivisions=2)
+    (tmp_path / "g1.obj.pid").write_text("3\n")
+    samples = load_samples("folder", data_root=tmp_path)
+    assert [s.mesh_id for s in samples] == ["g1.obj", "g1.off"]
+    assert samples[0].gt_points.tolist() == [3] and len(samples[1].gt_points) == 0
+    assert samples[0].mesh.n_vertices != samples[1].mesh.n_vertices
+    (tmp_path / "g1.pid").write_text("3\n")
+    with pytest.raises(DatasetError, match="ambiguous"):
+        load_samples("folder", data_root=tmp_path)

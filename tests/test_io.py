@@ -115,3 +115,65 @@ def test_real_meshes_load(shared_meshes):
     from geometry.topology import connected_components
 
     assert len(np.unique(connected_components(spot.faces, spot.n_vertices))) == 1
+
+
+def _sphere():
+    import trimesh
+
+    return trimesh.creation.icosphere(2)
+
+
+def test_duplicate_faces_are_dropped_and_reported(tmp_path):
+    sphere = _sphere()
+    path = tmp_path / "dup.obj"
+    write_obj(path, sphere.vertices, np.vstack([sphere.faces, sphere.faces[:50], sphere.faces[:5, ::-1]]))
+    with pytest.warns(MeshRepairWarning, match="55 duplicate faces"):
+        loaded = load_mesh_with_map(path)
+    assert loaded.mesh.n_faces == len(sphere.faces) and loaded.repairs["duplicate_faces"] == 55
+    np.testing.assert_allclose(loaded.mesh.area, sphere.area)
+
+
+@pytest.mark.parametrize("kind, message", [
+    ("garbage", "not a valid OBJ file"), ("truncated_stl", "truncated or damaged binary STL"),
+    ("vertices_only", "162 vertices but no faces"), ("point_cloud", "162 vertices but no faces"),
+    ("huge", "coordinates too large"), ("folder", "is a folder"),
+])
+def test_bad_files_name_the_problem(kind, message, tmp_path):
+    import os
+
+    import trimesh
+
+    sphere = _sphere()
+    path = {"garbage": tmp_path / "g.obj", "truncated_stl": tmp_path / "t.stl", "vertices_only": tmp_path / "v.obj",
+            "point_cloud": tmp_path / "c.ply", "huge": tmp_path / "h.obj", "folder": tmp_path / "d.obj"}[kind]
+    if kind == "garbage":
+        path.write_bytes(np.random.default_rng(0).integers(0, 256, 3000, dtype=np.uint8).tobytes())
+    elif kind == "truncated_stl":
+        data = sphere.export(file_type="stl")
+        path.write_bytes(data[: len(data) // 2 + 7])
+    elif kind == "vertices_only":
+        path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in sphere.vertices))
+    elif kind == "point_cloud":
+        trimesh.PointCloud(sphere.vertices).export(path)
+    elif kind == "huge":
+        write_obj(path, sphere.vertices * 1e300, sphere.faces)
+    else:
+        os.mkdir(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no numpy overflow noise on the way
+        with pytest.raises(MeshLoadError, match=message) as err:
+            load_mesh(path)
+    assert str(path) in str(err.value)
+
+
+def test_valid_files_that_look_odd_are_read(tmp_path):
+    import os
+
+    sphere = _sphere()
+    latin1 = tmp_path / "latin1.obj"
+    latin1.write_bytes(b"# mod\xe8le caf\xe9\n" + sphere.export(file_type="obj").encode())
+    assert load_mesh(latin1).n_faces == len(sphere.faces)
+    odd_name = os.path.join(os.fsencode(tmp_path), b"caf\xe9.obj")
+    with open(odd_name, "wb") as handle:
+        handle.write(sphere.export(file_type="obj").encode())
+    assert load_mesh(os.fsdecode(odd_name)).n_faces == len(sphere.faces)
