@@ -114,8 +114,14 @@ def cmd_predict(args) -> int:
         cls = method_class(args.method)
         if not hasattr(cls, "load"):
             raise SystemExit(f"bench: method {args.method!r} takes no checkpoint")
-        method = cls.load(args.checkpoint, device=args.device) if "device" in cls.load.__code__.co_varnames \
-            else cls.load(args.checkpoint)
+        if not Path(args.checkpoint).is_file():
+            raise SystemExit(f"bench: error: --checkpoint {args.checkpoint}: no such file")
+        try:
+            method = cls.load(args.checkpoint, device=args.device) if "device" in cls.load.__code__.co_varnames \
+                else cls.load(args.checkpoint)
+        except Exception as exc:  # torch.load and load_state_dict fail in many ways on a bad file
+            raise SystemExit(f"bench: error: --checkpoint {args.checkpoint}: not a readable {args.method} "
+                             f"checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})") from None
     else:
         method = create_method(args.method, seed=args.seed)
         if method.needs_training:
@@ -242,6 +248,10 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (MeshLoadError, DatasetError, UnknownMethodError, ValueError) as exc:
         print(f"bench: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a folder that cannot be written, a file that is missing or is a folder
+        where = exc.filename if exc.filename is not None else "bench"
+        print(f"bench: error: {where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except FloatingPointError as exc:  # a diverged training: finished units are kept
         print(f"bench: error: {exc}; finished units are kept", file=sys.stderr)

@@ -225,3 +225,22 @@ def test_unknown_method_option_lists_its_parameters(tmp_path, capsys):
     assert main(["run", "--methods", "msg", *TINY, "--option", "msg.scale_factor=[1,2]", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert "did you mean scale_factors" in err and "suppression" in err
+
+
+def test_unwritable_out_and_bad_checkpoints_are_one_line(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    assert run_cli(["--methods", "random", *TINY, "--out", str(blocker / "run")], tmp_path) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"bench: error: {blocker / 'run'}: Not a directory" or "Not a directory" in err, err
+    mesh = tmp_path / "m.obj"
+    import trimesh
+
+    trimesh.creation.icosphere(2).export(mesh)
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(b"\x80\x04not a checkpoint at all" * 20)
+    for checkpoint, message in ((tmp_path / "none.pt", "no such file"), (garbage, "not a readable schellingformer")):
+        with pytest.raises(SystemExit) as exit_info:
+            main(["predict", str(mesh), "--method", "schellingformer", "--checkpoint", str(checkpoint)])
+        text = str(exit_info.value.code)
+        assert message in text and str(checkpoint) in text and len(text.splitlines()) == 1
