@@ -91,18 +91,23 @@ def cmd_run(args) -> int:
 def cmd_predict(args) -> int:
     import numpy as np
 
-    from geometry.geodesic import GeodesicSolver
+    from bench.config import RunConfig
+    from bench.evaluate import EvalParams, MeshEvaluator
     from geometry.io import load_mesh
     from methods.registry import create_method, method_class
     from metrics.extraction import extract_points
+    from shapes.sample import Sample
 
     mesh = load_mesh(args.mesh)
+    params = EvalParams()
     if args.run:
         run_dir = Path(args.run)
         record_path = run_dir / "run.json"
         if not record_path.exists():
             raise SystemExit(f"bench: {record_path}: no run record")
-        unit = json.loads(record_path.read_text()).get("units", {}).get(f"{args.method}__seed{args.seed}")
+        record = json.loads(record_path.read_text())
+        params = RunConfig.from_dict(record["config"]).eval  # the run's geodesics and normalisation
+        unit = record.get("units", {}).get(f"{args.method}__seed{args.seed}")
         if unit is None:
             raise SystemExit(f"bench: {run_dir} has no finished unit {args.method}__seed{args.seed}")
         args.top_percent = unit["extraction"]["top_percent"]
@@ -127,13 +132,14 @@ def cmd_predict(args) -> int:
         if method.needs_training:
             raise SystemExit(f"bench: method {args.method!r} is learned: pass --checkpoint FILE "
                              f"(runs store them under RUN_DIR/models/{args.method}/seed<k>/best.pt)")
-    saliency = method.predict(mesh)
-    solver = GeodesicSolver(mesh)
-    scale = float(np.sqrt(mesh.area))
-    points = extract_points(saliency=saliency, distance_from=lambda v: solver.from_source(v) / scale,
+    # As a run scores it: the map in its stored float32 form, the run's geodesics and normaliser.
+    saliency = np.asarray(method.predict(mesh), dtype=np.float32).astype(np.float64)
+    evaluator = MeshEvaluator(Sample(mesh_id=mesh.name or "mesh", category="mesh", mesh=mesh, gt_points=[]), params)
+    points = extract_points(saliency=saliency, distance_from=evaluator.distance_from,
                             top_percent=args.top_percent, min_separation=args.min_separation)
     result = {"mesh": str(args.mesh), "method": args.method, "n_vertices": mesh.n_vertices,
               "top_percent": args.top_percent, "min_separation": args.min_separation,
+              "geodesic": evaluator.solver.backend_used, "normalize": params.normalize,
               "points": [{"vertex": int(v), "xyz": [float(c) for c in mesh.vertices[v]],
                           "saliency": float(saliency[v])} for v in points]}
     if args.json:

@@ -244,3 +244,26 @@ def test_unwritable_out_and_bad_checkpoints_are_one_line(tmp_path, capsys):
             main(["predict", str(mesh), "--method", "schellingformer", "--checkpoint", str(checkpoint)])
         text = str(exit_info.value.code)
         assert message in text and str(checkpoint) in text and len(text.splitlines()) == 1
+
+
+@pytest.mark.parametrize("extra", [["--normalize", "diameter"], ["--geodesic", "exact"]])
+def test_predict_with_a_run_reproduces_its_points(extra, tmp_path, capsys):
+    import numpy as np
+    import trimesh
+
+    from shapes.catalog import load_samples
+
+    out = tmp_path / "run"
+    assert run_cli(["--methods", "curvature", "--dataset", "synthetic-v1", "--n-shapes", "12", *extra,
+                    "--out", str(out)], tmp_path) == 0
+    unit = json.loads((out / "units" / "curvature__seed0.json").read_text())
+    mesh_id, expected = next(iter(unit["predicted_points"].items()))
+    sample = next(s for s in load_samples("synthetic-v1", n_shapes=12) if s.mesh_id == mesh_id)
+    path = tmp_path / f"{mesh_id}.obj"
+    trimesh.Trimesh(sample.mesh.vertices, sample.mesh.faces, process=False).export(path)
+    capsys.readouterr()
+    assert main(["predict", str(path), "--method", "curvature", "--run", str(out), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert [p["vertex"] for p in result["points"]] == expected and expected
+    assert result["normalize"] == (extra[1] if extra[0] == "--normalize" else "sqrt_area")
+    assert np.isfinite([p["saliency"] for p in result["points"]]).all()
