@@ -11,7 +11,6 @@ it: it selects the checkpoint of learned methods (their validation F1 is the tun
 """
 from __future__ import annotations
 
-import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -25,7 +24,7 @@ from bench.config import RunConfig, flatten_dict
 from bench.evaluate import EvalParams, MeshEvaluator
 from bench.progress import progress
 from bench.provenance import provenance
-from bench.store import RunStore, atomic_write_json
+from bench.store import RunStore, atomic_write_json, read_json
 from methods.registry import create_method, get_spec
 from metrics.tuning import choose_extraction
 from shapes.catalog import load_samples
@@ -296,7 +295,9 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
     store = RunStore(out)
     store.root.mkdir(parents=True, exist_ok=True)
     record_path = store.root / "run.json"
-    previous = json.loads(record_path.read_text()) if record_path.exists() else None
+    previous = read_json(record_path, fix="move it away to rebuild it from units/ (the configuration "
+                                          "check against the finished units is then skipped)"
+                         ) if record_path.exists() else None
     check_resumable(store, config, previous)
     meta = {"provenance": provenance(), "jobs": jobs}
     unit_order = [store.unit_name(m, s) for m in config.methods for s in config.seeds]

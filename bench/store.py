@@ -6,7 +6,9 @@ Layout of RUN_DIR:
 - ``units/<unit>.csv`` and ``units/<unit>.json``: the rows and record of each finished unit
   (method x seed), written atomically when the unit ends: they are the source of truth,
   and results.csv and run.json are rebuilt from them, so a killed run loses no finished
-  unit and a rerun skips them;
+  unit and a rerun skips them; ``units/<unit>.sha256`` (written last) holds both files'
+  SHA-256: a unit whose files do not match it (or, in folders written before checksums, do
+  not parse) is reported by name and recomputed;
 - ``saliency/<method>/seed<k>/<mesh_id>.npy``: each predicted saliency map (float32),
   reused on resume and by the reports;
 - ``models/<method>/seed<k>/``: checkpoints and training logs of learned methods.
@@ -19,6 +21,9 @@ import json
 import os
 import tempfile
 from pathlib import Path
+
+import hashlib
+import warnings
 
 import numpy as np
 
@@ -48,6 +53,35 @@ def atomic_write_json(path: Path, data) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
 
 
+class RunFolderError(ValueError):
+    """A file of a run folder that cannot be used, named with the reason and the fix."""
+
+
+class DamagedFileWarning(UserWarning):
+    """A damaged file in a run folder was found and will be recomputed."""
+
+
+def read_json(path: Path, *, fix: str = "") -> dict:
+    """A JSON file of a run folder; RunFolderError naming it when it is damaged."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise RunFolderError(f"{path}: damaged, not valid JSON ({exc})" + (f"; {fix}" if fix else "")) from None
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _csv_is_whole(path: Path) -> bool:
+    """Header and every row have the result columns (a truncated file ends mid-row)."""
+    text = path.read_text()
+    if not text.endswith("\n"):
+        return False
+    rows = list(csv.reader(io.StringIO(text)))
+    return bool(rows) and tuple(rows[0]) == RESULT_COLUMNS and all(len(r) == len(RESULT_COLUMNS) for r in rows)
+
+
 def rows_to_csv(rows: list[dict]) -> str:
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=RESULT_COLUMNS, lineterminator="\n")
@@ -71,18 +105,47 @@ class RunStore:
     def unit_json(self, unit: str) -> Path:
         return self.root / "units" / f"{unit}.json"
 
+    def unit_checksum(self, unit: str) -> Path:
+        return self.root / "units" / f"{unit}.sha256"
+
+    def _unit_is_intact(self, unit: str) -> bool:
+        rows, record, sums = self.unit_csv(unit), self.unit_json(unit), self.unit_checksum(unit)
+        if sums.exists():
+            try:
+                expected = json.loads(sums.read_text())
+                return expected == {"csv": _sha256(rows), "json": _sha256(record)}
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                return False
+        try:  # a folder written before checksums: the files must at least parse whole
+            json.loads(record.read_text())
+            return _csv_is_whole(rows)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            return False
+
     def is_done(self, unit: str) -> bool:
-        return self.unit_csv(unit).exists() and self.unit_json(unit).exists()
+        """Both files of the unit exist and are intact; a damaged unit is named, removed and
+        so recomputed by the run."""
+        if not (self.unit_csv(unit).exists() and self.unit_json(unit).exists()):
+            return False
+        if self._unit_is_intact(unit):
+            return True
+        warnings.warn(f"{self.root / 'units' / unit}.{{csv,json}}: damaged (checksum or format mismatch); "
+                      f"the unit is recomputed", DamagedFileWarning, stacklevel=2)
+        for path in (self.unit_checksum(unit), self.unit_json(unit), self.unit_csv(unit)):
+            path.unlink(missing_ok=True)
+        return False
 
     def finish_unit(self, unit: str, rows: list[dict], record: dict) -> None:
-        """Write a unit's rows and record (rows first: the record marks completion)."""
+        """Write a unit's rows, record, then their checksums (which mark completion)."""
         atomic_write_text(self.unit_csv(unit), rows_to_csv(rows))
         atomic_write_json(self.unit_json(unit), record)
+        atomic_write_json(self.unit_checksum(unit), {"csv": _sha256(self.unit_csv(unit)),
+                                                     "json": _sha256(self.unit_json(unit))})
 
     def unit_records(self) -> dict[str, dict]:
         out = {}
         for path in sorted((self.root / "units").glob("*.json")):
-            if self.unit_csv(path.stem).exists():
+            if self.is_done(path.stem):
                 out[path.stem] = json.loads(path.read_text())
         return out
 
@@ -101,11 +164,18 @@ class RunStore:
 
     def load_saliency(self, method: str, seed: int, mesh_id: str, n_vertices: int) -> np.ndarray | None:
         path = self.saliency_path(method, seed, mesh_id)
+        if not path.exists():
+            return None
         try:
             values = np.load(path)
-        except (FileNotFoundError, ValueError, OSError):
+            intact = values.shape == (n_vertices,) and bool(np.isfinite(values).all())
+        except (ValueError, OSError, EOFError):
+            intact = False
+        if not intact:
+            warnings.warn(f"{path}: damaged saliency map (unreadable, wrong length or not finite); recomputed",
+                          DamagedFileWarning, stacklevel=2)
             return None
-        return values.astype(np.float64) if values.shape == (n_vertices,) and np.isfinite(values).all() else None
+        return values.astype(np.float64)
 
     def save_saliency(self, method: str, seed: int, mesh_id: str, saliency: np.ndarray) -> None:
         buffer = io.BytesIO()

@@ -12,7 +12,20 @@ HEADLINE = ("f1", "tpr", "fdr", "mde")
 
 
 def load_results(path: str | Path) -> pd.DataFrame:
-    return pd.read_csv(path, dtype={"mesh_id": str, "category": str})
+    """The long results table; RunFolderError naming the file when it is missing columns or damaged."""
+    from bench.store import RESULT_COLUMNS, RunFolderError
+
+    fix = "rerun the same bench run command: it rebuilds results.csv from units/"
+    if not Path(path).exists():
+        raise RunFolderError(f"{path}: missing; {fix}")
+    try:
+        table = pd.read_csv(path, dtype={"mesh_id": str, "category": str})
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise RunFolderError(f"{path}: damaged ({str(exc).strip().splitlines()[0]}); {fix}") from None
+    missing = [c for c in RESULT_COLUMNS if c not in table.columns]
+    if missing or pd.to_numeric(table["value"], errors="coerce").isna().any():
+        raise RunFolderError(f"{path}: damaged ({'missing columns ' + ', '.join(missing) if missing else 'non-numeric values'}); {fix}")
+    return table
 
 
 def summarise(results: pd.DataFrame, *, metrics=HEADLINE, n_resamples: int = 2000, seed: int = 0,

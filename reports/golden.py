@@ -37,6 +37,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from bench.summary import HEADLINE, summarise
+from bench.store import read_json
 from reports.tables import load_run
 
 FORMAT = "schelling-bench-golden/1"
@@ -151,7 +152,7 @@ def _policy(tolerances: dict | None) -> dict:
 def make_golden(run_dir: str | Path, *, tolerances: dict | None = None) -> dict:
     """The golden record of a run folder (see module docstring for entries and tolerances)."""
     run_dir = Path(run_dir)
-    info = json.loads((run_dir / "run.json").read_text())
+    info = read_json(run_dir / "run.json")
     policy = _policy(tolerances)
     entries = {name: {"value": value, "tolerance": tolerance_for(name, cls, policy)}
                for name, (value, cls) in sorted(run_entries(run_dir).items())}
@@ -187,7 +188,7 @@ def check_against_golden(run_dir: str | Path, golden: dict) -> list[Difference]:
     dataset, seeds...) are reported too, so a changed metric definition is named as such.
     """
     run_dir = Path(run_dir)
-    info = json.loads((run_dir / "run.json").read_text())
+    info = read_json(run_dir / "run.json")
     entries = golden.get("entries", {})
     current = run_entries(run_dir)
     diffs = _config_differences(golden.get("provenance", {}).get("config", {}), info.get("config", {}))

@@ -22,7 +22,6 @@ from __future__ import annotations
 from methods.ablations import ABLATION_GRID as _PAPER_ABLATION_GRID
 from methods.ablations import ablation_method_name
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +29,7 @@ from pathlib import Path
 import pandas as pd
 
 from bench.summary import HEADLINE, arrow, load_results, summarise
+from bench.store import read_json
 from metrics.detection import HIGHER_IS_BETTER
 from reports import reported as rep
 from reports import significance as sig
@@ -151,7 +151,7 @@ def seed_spread(results: pd.DataFrame, metrics=HEADLINE) -> dict:
 
 def load_run(run_dir: str | Path) -> RunData:
     root = Path(run_dir)
-    info = json.loads((root / "run.json").read_text())
+    info = read_json(root / "run.json")
     results = select_test_rows(load_results(root / "results.csv"))
     configured = list(info.get("config", {}).get("methods", []))
     methods = [m for m in dict.fromkeys(configured + list(dict.fromkeys(results["method"])))

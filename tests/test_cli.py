@@ -267,3 +267,53 @@ def test_predict_with_a_run_reproduces_its_points(extra, tmp_path, capsys):
     assert [p["vertex"] for p in result["points"]] == expected and expected
     assert result["normalize"] == (extra[1] if extra[0] == "--normalize" else "sqrt_area")
     assert np.isfinite([p["saliency"] for p in result["points"]]).all()
+
+
+def _copy(run, tmp_path, name):
+    import shutil
+
+    target = tmp_path / name
+    shutil.copytree(run, target)
+    return target
+
+
+def test_damaged_unit_files_are_named_and_recomputed(demo_run, tmp_path, capsys):
+    from bench.store import DamagedFileWarning
+
+    expected = (demo_run / "results.csv").read_text()
+    for damage in ("truncate_csv", "edit_json", "legacy_truncated_csv"):
+        run = _copy(demo_run, tmp_path, damage)
+        unit_csv, unit_json = run / "units" / "curvature__seed0.csv", run / "units" / "curvature__seed0.json"
+        if damage == "truncate_csv":
+            unit_csv.write_text(unit_csv.read_text()[:-40])
+        elif damage == "edit_json":
+            unit_json.write_text(unit_json.read_text().replace('"seed": 0', '"seed": 7'))
+        else:  # a folder written before checksums
+            (run / "units" / "curvature__seed0.sha256").unlink()
+            unit_csv.write_text(unit_csv.read_text()[:-40])
+        with pytest.warns(DamagedFileWarning, match="curvature__seed0"):
+            assert run_cli(["--methods", "random,curvature", *TINY, "--out", str(run)], tmp_path) == 0
+        assert (run / "results.csv").read_text() == expected, damage
+
+
+def test_damaged_run_record_and_results_are_one_line(demo_run, tmp_path, capsys):
+    run = _copy(demo_run, tmp_path, "record")
+    (run / "run.json").write_text((run / "run.json").read_text()[:200])
+    assert run_cli(["--methods", "random,curvature", *TINY, "--out", str(run)], tmp_path) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{run / 'run.json'}: damaged" in err and "move it away" in err and len(err.splitlines()) == 1
+    run = _copy(demo_run, tmp_path, "results")
+    (run / "results.csv").write_text((run / "results.csv").read_text()[:-30])
+    assert main(["report", str(run)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{run / 'results.csv'}: damaged" in err and "rebuilds results.csv" in err
+
+
+def test_damaged_saliency_map_is_named_and_recomputed(demo_run, tmp_path):
+    from bench.store import DamagedFileWarning, RunStore
+
+    run = _copy(demo_run, tmp_path, "saliency")
+    path = next((run / "saliency" / "curvature" / "seed0").glob("*.npy"))
+    path.write_bytes(path.read_bytes()[:60])
+    with pytest.warns(DamagedFileWarning, match=path.name):
+        assert RunStore(run).load_saliency("curvature", 0, path.stem, 10) is None
