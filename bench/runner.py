@@ -12,10 +12,8 @@ it: it selects the checkpoint of learned methods (their validation F1 is the tun
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -25,6 +23,7 @@ from bench.evaluate import EvalParams, MeshEvaluator
 from bench.progress import progress
 from bench.provenance import provenance
 from bench.store import RunStore, atomic_write_json, read_json
+from bench.workers import parallel_imap, parallel_map
 from methods.registry import create_method, get_spec
 from metrics.tuning import choose_extraction
 from shapes.catalog import load_samples
@@ -96,28 +95,6 @@ def classical_saliency(name: str, options: dict, mesh, cache: GeometryCache | No
 def _predict_task(args):
     name, options, mesh, cache = args
     return classical_saliency(name, options, mesh, cache)
-
-
-def _single_threaded_worker() -> None:
-    """Worker initialiser: one BLAS thread per process, so `--jobs N` does not oversubscribe."""
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(1)
-
-
-def parallel_imap(fn, items: Sequence, *, jobs: int, desc: str, chunksize: int | None = None):
-    """Lazy `map` with a progress bar, over `jobs` processes when jobs > 1 (order kept)."""
-    if jobs <= 1 or len(items) < 2:
-        yield from (fn(item) for item in progress(items, desc=desc))
-        return
-    chunksize = chunksize or max(1, len(items) // (4 * jobs))
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_single_threaded_worker) as pool:
-        yield from progress(pool.map(fn, items, chunksize=chunksize), total=len(items), desc=desc)
-
-
-def parallel_map(fn, items: Sequence, *, jobs: int, desc: str) -> list:
-    """`parallel_imap` collected into a list."""
-    return list(parallel_imap(fn, items, jobs=jobs, desc=desc))
 
 
 def limit_per_category(samples: list[Sample], limit: int | None) -> list[Sample]:

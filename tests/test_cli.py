@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -70,18 +71,53 @@ def test_changed_config_refuses_to_mix(demo_run, tmp_path, capsys):
     assert "different configuration" in capsys.readouterr().err
 
 
+def _children(pid: int) -> set[int]:
+    """Pids whose parent is `pid` (Linux /proc)."""
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_kill_and_resume_gives_same_table(demo_run, tmp_path):
+    """SIGKILL while worker processes are busy: finished units survive, no worker outlives the
+    run, and the resumed run gives the uninterrupted run's table."""
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     cmd = [sys.executable, "-m", "bench", "run", "--methods", "random,curvature", *TINY, "--out", str(out),
-           "--cache-dir", str(tmp_path / "cache")]
+           "--cache-dir", str(tmp_path / "cache"), "--jobs", "2"]
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
-    while not (out / "units" / "random__seed0.json").exists() and time.time() < deadline:
-        time.sleep(0.05)
+    workers: set[int] = set()
+    while time.time() < deadline and proc.poll() is None:
+        if (out / "units" / "random__seed0.json").exists():
+            workers = _children(proc.pid)
+            if workers:
+                break
+        time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    assert workers, "the run had no worker processes when it was killed"
     assert (out / "units" / "random__seed0.json").exists()
+    assert not (out / "units" / "curvature__seed0.sha256").exists(), "the kill landed after the run finished"
+    deadline = time.time() + 10
+    while any(_alive(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers), "worker processes outlived the killed run"
     subprocess.run(cmd, cwd=REPO, env=env, check=True, capture_output=True)
     assert (out / "results.csv").read_text() == (demo_run / "results.csv").read_text()
 

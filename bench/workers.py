@@ -1,0 +1,62 @@
+"""Worker processes for per-mesh work: one BLAS thread each, and none outlives the run.
+
+A run killed with SIGKILL cannot stop its pool, and idle pool workers would wait on their
+queue for ever. Each worker therefore asks Linux to send it SIGTERM when its parent dies
+(``prctl(PR_SET_PDEATHSIG)``) and, everywhere, watches its parent's pid from a daemon thread
+and exits once the parent is gone (``PARENT_POLL_S``).
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Sequence
+
+from bench.progress import progress
+
+PARENT_POLL_S = 1.0
+_PR_SET_PDEATHSIG = 1
+
+
+def _exit_with_parent(parent: int) -> None:
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        except (OSError, AttributeError):
+            pass
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="parent-watchdog").start()
+
+
+def init_worker(parent: int) -> None:
+    """Pool initialiser: one BLAS thread per process (so `--jobs N` does not oversubscribe) and
+    exit when the parent process `parent` dies."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+    _exit_with_parent(parent)
+
+
+def parallel_imap(fn, items: Sequence, *, jobs: int, desc: str, chunksize: int | None = None):
+    """Lazy `map` with a progress bar, over `jobs` processes when jobs > 1 (order kept)."""
+    if jobs <= 1 or len(items) < 2:
+        yield from (fn(item) for item in progress(items, desc=desc))
+        return
+    chunksize = chunksize or max(1, len(items) // (4 * jobs))
+    with ProcessPoolExecutor(max_workers=jobs, initializer=init_worker, initargs=(os.getpid(),)) as pool:
+        yield from progress(pool.map(fn, items, chunksize=chunksize), total=len(items), desc=desc)
+
+
+def parallel_map(fn, items: Sequence, *, jobs: int, desc: str) -> list:
+    """`parallel_imap` collected into a list."""
+    return list(parallel_imap(fn, items, jobs=jobs, desc=desc))
