@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup bench test benchmarks golden clean
+.PHONY: setup bench test benchmarks mutants golden clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ test: $(STAMP)
 
 benchmarks: $(STAMP)
 	$(PY) -m pytest tests/benchmarks -o addopts="" --benchmark-only -q --benchmark-columns=median,min,max,rounds
+
+# Hand-made mutants of metrics/: each must make tests/test_metrics.py fail.
+mutants: $(STAMP)
+	$(PY) -m tests.benchmarks.metric_mutants
 
 # Explicitly rewrite the golden numbers of tests/test_golden.py (commit the result with a reason).
 golden: $(STAMP)

@@ -97,3 +97,54 @@ def test_bootstrap_ci_brackets_mean_and_shrinks():
     assert bootstrap_mean_ci(values=np.array([0.3]), seed=0).low == 0.3
     with pytest.raises(ValueError):
         bootstrap_mean_ci(values=np.array([0.1, np.nan]))
+
+
+# ---- tests aimed at specific wrong implementations (each fails on the bug it names) ----
+
+def test_mde_is_over_matched_pairs_not_nearest_gt():
+    from metrics.detection import detection_scores
+
+    # Two predictions near GT 0 (distances 0.01 and 0.03), GT 1 far from both: only the 0.01
+    # pair matches; a "nearest GT per prediction" MDE would give (0.01 + 0.03) / 2 = 0.02.
+    distances = np.array([[0.01, 0.9], [0.03, 0.8]])
+    scores = detection_scores(distances=distances, tolerance=0.05)
+    assert scores.tp == 1 and scores.mde == pytest.approx(0.01)
+    # One-to-one: the matching may not give the closer GT to both predictions.
+    distances = np.array([[0.01, 0.04], [0.02, 0.30]])
+    scores = detection_scores(distances=distances, tolerance=0.05)
+    assert scores.tp == 2 and scores.mde == pytest.approx((0.04 + 0.02) / 2)
+
+
+def test_empty_prediction_means_nothing_predicted_not_nothing_matched():
+    from metrics.detection import detection_scores
+
+    missed = detection_scores(distances=np.array([[0.5, 0.6]]), tolerance=0.05)
+    assert missed.tp == 0 and not missed.empty_prediction and missed.fdr == 1.0 and missed.mde is None
+    empty = detection_scores(distances=np.zeros((0, 2)), tolerance=0.05)
+    assert empty.empty_prediction and empty.fdr == 0.0 and empty.tpr == 0.0 and empty.f1 == 0.0
+
+
+def test_matching_never_keeps_a_pair_beyond_the_tolerance():
+    from metrics.matching import match_points
+
+    # The minimum-total-distance full assignment pairs (0, 1) at 0.06 > r: it must be dropped.
+    distances = np.array([[0.04, 0.06], [0.03, 0.50]])
+    pred, gt = match_points(distances=distances, tolerance=0.05)
+    assert (distances[pred, gt] <= 0.05).all() and len(pred) == 1
+    # Maximum cardinality first: two allowed pairs beat one cheaper pair.
+    distances = np.array([[0.01, 0.045], [0.04, np.inf]])
+    pred, gt = match_points(distances=distances, tolerance=0.05)
+    assert sorted(zip(pred.tolist(), gt.tolist())) == [(0, 1), (1, 0)]
+    assert len(match_points(distances=np.zeros((0, 3)), tolerance=0.05)[0]) == 0
+    assert len(match_points(distances=np.full((2, 2), np.inf), tolerance=0.05)[0]) == 0
+
+
+def test_choose_extraction_takes_the_best_mean_cell():
+    from metrics.tuning import choose_extraction
+
+    grid = [{(1.0, 0.1): 0.2, (2.0, 0.1): 0.9, (3.0, 0.1): 0.5},
+            {(1.0, 0.1): 0.4, (2.0, 0.1): 0.7, (3.0, 0.1): 0.6}]
+    tuned = choose_extraction(f1_per_mesh=grid)
+    assert (tuned.top_percent, tuned.min_separation) == (2.0, 0.1) and tuned.tuned_f1 == pytest.approx(0.8)
+    ties = [{(1.0, 0.1): 0.5, (2.0, 0.1): 0.5}]
+    assert choose_extraction(f1_per_mesh=ties).top_percent == 1.0  # ties: the earliest cell
