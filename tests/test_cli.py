@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -41,13 +42,18 @@ def test_run_writes_long_results_and_record(demo_run, capsys):
     record = json.loads((demo_run / "run.json").read_text())
     assert len(per_mesh) == 2 * record["split"]["n_test"]
     assert record["status"] == "finished"
-    assert record["provenance"]["git"]["commit"] is None or len(record["provenance"]["git"]["commit"]) == 40
+    commit = record["provenance"]["git"]["commit"]
+    if (REPO / ".git").exists():  # a checkout records its commit; only an exported tree has none
+        assert re.fullmatch(r"[0-9a-f]{40}", commit), commit
+    else:
+        assert commit is None
     assert set(record["provenance"]["packages"]) >= {"numpy", "trimesh", "libigl"}
     for unit in ("random__seed0", "curvature__seed0"):
         ext = record["units"][unit]["extraction"]
         assert ext["top_percent"] in record["config"]["eval"]["top_percents"]
         assert ext["min_separation"] in record["config"]["eval"]["separations"]
-        assert record["units"][unit]["times"]["predict_s"] >= 0
+        times = record["units"][unit]["times"]
+        assert 0 < times["predict_s"] < 600 and 0 < times["score_s"] < 600
 
 
 def test_run_prints_markdown_summary(tmp_path, capsys):

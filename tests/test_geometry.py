@@ -139,8 +139,10 @@ def test_unreachable_component_is_infinite():
     both = trimesh.util.concatenate([a, b])
     mesh = Mesh(both.vertices, both.faces)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", GeodesicFallbackWarning)
-        dist = GeodesicSolver(mesh).from_source(0)
+        warnings.simplefilter("error", GeodesicFallbackWarning)  # both spheres keep the heat method
+        solver = GeodesicSolver(mesh)
+        dist = solver.from_source(0)
+    assert solver.backend_used == "heat"
     assert np.isinf(dist[len(a.vertices):]).all() and np.isfinite(dist[:len(a.vertices)]).all()
 
 

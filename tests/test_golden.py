@@ -27,8 +27,11 @@ def test_tiny_run_matches_golden(tiny_run, capsys):
 
 
 def test_golden_covers_every_method_of_the_run(tiny_run):
-    golden = json.loads(GOLDEN_FILE.read_text())
+    from methods.registry import method_names
+
+    entries = json.loads(GOLDEN_FILE.read_text())["entries"]
     run = json.loads((tiny_run / "run.json").read_text())
-    text = json.dumps(golden)
-    for method in run["config"]["methods"]:
-        assert method in text
+    assert run["config"]["methods"] == method_names()  # the golden run is --methods all
+    for method in method_names():
+        for metric in ("f1", "tpr", "fdr", "n_meshes"):
+            assert f"{method}/{metric}" in entries, f"{method}/{metric}"

@@ -62,9 +62,11 @@ def test_unknown_method_suggests_near_match():
         resolve_method_list("random,nope")
 
 
-def test_all_expands_to_registered_methods():
-    assert resolve_method_list("all") == method_names()
-    assert set(method_names()) <= set(REGISTRY)
+def test_all_expands_to_the_finished_methods_in_table_order():
+    assert resolve_method_list("all") == ["random", "curvature", "msg", "sp", "schellingformer", "pointnet2",
+                                          "dgcnn", "pointnet2-sphm", "dgcnn-sphm"]
+    hidden = [name for name, spec in REGISTRY.items() if not spec.in_all]
+    assert not set(hidden) & set(resolve_method_list("all"))
 
 
 def test_listing_and_classical_run_do_not_import_torch():

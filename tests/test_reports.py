@@ -476,3 +476,27 @@ def test_mesh_choice_is_deterministic(run_dir):
     assert chosen == choose_meshes(tb.load_run(run_dir), 3)
     cats = [c for _, c in chosen]
     assert cats == sorted(cats) and len(chosen) == min(3, data.results["mesh_id"].nunique())
+
+
+def test_table1_means_recomputed_from_results_csv_by_hand(run_dir, workdir):
+    """Table 1's means against an independent computation: the csv module and plain averages
+    over results.csv (seeds first averaged per mesh), not the summary code the tables use."""
+    import csv
+    from collections import defaultdict
+
+    assert bench_main(["report", str(run_dir)]) == 0
+    per_mesh = defaultdict(list)
+    with open(run_dir / "results.csv") as handle:
+        for row in csv.DictReader(handle):
+            if row["split"] == "test" and row["metric"] in ("f1", "tpr", "fdr"):
+                per_mesh[(row["method"], row["metric"], row["mesh_id"])].append(float(row["value"]))
+    means = defaultdict(list)
+    for (method, metric, _), values in per_mesh.items():
+        means[(method, metric)].append(sum(values) / len(values))
+    with open(run_dir / "report" / "table1.csv") as handle:
+        table = {row["method"]: row for row in csv.DictReader(handle) if row["f1"] not in ("", "n/a")}
+    for method in ("random", "curvature"):
+        for metric in ("f1", "tpr", "fdr"):
+            values = means[(method, metric)]
+            assert float(table[method][metric]) == pytest.approx(sum(values) / len(values), abs=1e-12)
+            assert int(table[method][f"n_{metric}"]) == len(values)
