@@ -557,3 +557,18 @@ def test_device_resident_batches_equal_host_batches(name, samples):
         assert a.keys() == b.keys()
         for key in a:
             assert torch.allclose(a[key].double(), b[key].double(), atol=1e-5), key
+
+
+def test_damaged_checkpoint_is_named_and_training_restarts(samples, tmp_path):
+    first = create_method("pointnet2", profile="tiny", epochs=2)
+    first.fit(samples, seed=0, workdir=tmp_path)
+    last = tmp_path / "last.pt"
+    last.write_bytes(last.read_bytes()[:300])
+    again = create_method("pointnet2", profile="tiny", epochs=2)
+    with pytest.warns(UserWarning, match=r"last\.pt: damaged checkpoint"):
+        again.fit(samples, seed=0, workdir=tmp_path)
+    assert again.training_summary["resumed_from_step"] == 0 and again.training_summary["steps"] == 4
+    fresh = create_method("pointnet2", profile="tiny", epochs=2)
+    fresh.fit(samples, seed=0, workdir=tmp_path / "fresh")
+    for mesh in samples[:2]:
+        np.testing.assert_array_equal(again.predict(mesh.mesh), fresh.predict(mesh.mesh))

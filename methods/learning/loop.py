@@ -62,6 +62,18 @@ def mean_loss(cfg: LearnConfig, model: torch.nn.Module, items: Sequence[dict], d
     return total / max(count, 1)
 
 
+def _read_checkpoint(path: Path, device) -> dict | None:
+    """A stored checkpoint, or None (with a warning naming it) when it is damaged."""
+    try:
+        return torch.load(path, map_location=device, weights_only=True)
+    except Exception as exc:  # a truncated or overwritten file fails in many ways inside torch.load
+        import warnings
+
+        warnings.warn(f"{path}: damaged checkpoint ({type(exc).__name__}); training restarts from step 0",
+                      stacklevel=3)
+        return None
+
+
 def train_model(cfg: LearnConfig, train: Sequence, validation: Sequence = (), workdir: Path | None = None,
                 name: str = "", val_score: ValidationScore | None = None) -> tuple[torch.nn.Module, dict]:
     """Fit a model; returns (model with the best weights, summary dict)."""
@@ -90,8 +102,15 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     if workdir is not None:
         workdir.mkdir(parents=True, exist_ok=True)
         last = workdir / "last.pt"
-        if last.exists():
-            ck = torch.load(last, map_location=device, weights_only=True)
+        ck = _read_checkpoint(last, device) if last.exists() else None
+        best_ck = _read_checkpoint(workdir / "best.pt", device) if ck is not None and (workdir / "best.pt").exists() \
+            else None
+        if ck is not None and (workdir / "best.pt").exists() and best_ck is None:
+            ck = None  # a damaged best.pt cannot be trusted to hold the best weights: start over
+        if ck is None:
+            for name in ("last.pt", "best.pt", "train_log.csv"):
+                (workdir / name).unlink(missing_ok=True)
+        if ck is not None:
             diff = incompatible_fields(ck["config"], cfg)
             if diff:
                 raise ValueError(f"{last} was trained with another config (fields {diff}); use a fresh workdir")
@@ -102,9 +121,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
             model.load_state_dict(ck["model"])
             optimizer.load_state_dict(ck["optimizer"])
             state = LoopState(**ck["state"])
-            best_path = workdir / "best.pt"
-            if best_path.exists():
-                best_ck = torch.load(best_path, map_location=device, weights_only=True)
+            if best_ck is not None:
                 best_state = best_ck["model"]
                 finished = bool(best_ck.get("bn_recalibrated")) or not cfg.bn_recalibrate
             truncate_log(workdir / "train_log.csv", state.step)
