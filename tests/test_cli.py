@@ -359,3 +359,30 @@ def test_damaged_saliency_map_is_named_and_recomputed(demo_run, tmp_path):
     path.write_bytes(path.read_bytes()[:60])
     with pytest.warns(DamagedFileWarning, match=path.name):
         assert RunStore(run).load_saliency("curvature", 0, path.stem, 10) is None
+
+
+def test_jobs_do_not_change_results(demo_run, tmp_path):
+    out = tmp_path / "serial"
+    assert run_cli(["--methods", "random,curvature", *TINY, "--jobs", "1", "--out", str(out)], tmp_path) == 0
+    assert (out / "results.csv").read_text() == (demo_run / "results.csv").read_text()  # demo: --jobs default (2)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_kill_during_learned_training_resumes_to_the_same_table(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    args = ["--methods", "pointnet2", *TINY, "--profile", "tiny", "--option", "pointnet2.epochs=8",
+            "--cache-dir", str(tmp_path / "cache")]
+    reference = tmp_path / "reference"
+    assert run_cli([*args[:-2], "--out", str(reference)], tmp_path) == 0
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "bench", "run", *args, "--out", str(out)]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    last = out / "models" / "pointnet2" / "seed0" / "last.pt"
+    deadline = time.time() + 120
+    while not last.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert last.exists() and not (out / "units" / "pointnet2__seed0.json").exists(), "kill missed the training"
+    subprocess.run(cmd, cwd=REPO, env=env, check=True, capture_output=True)
+    assert (out / "results.csv").read_text() == (reference / "results.csv").read_text()
