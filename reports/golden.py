@@ -20,6 +20,9 @@ Tolerances (absolute) and how they are chosen, `DEFAULT_TOLERANCES`:
   folder): CPU float nondeterminism across machines and thread counts (reduction order in
   torch kernels) perturbs training, which can flip a few matches; 0.02 is a few such flips on
   a 60-mesh split while still catching a broken model (which moves F1 by far more).
+- ``learned_distance`` = 0.002 for the MDE of learned methods: MDE values are about 0.02-0.03
+  (normalised distances below r = 0.05), so 0.02 would accept any value; 0.002 is about one
+  vertex spacing of the tiny meshes.
 - ``counts`` = 0 for integer entries (mesh counts, split sizes) and ``extraction`` = 0 for the
   chosen t and d (grid values: any change is worth seeing, for learned methods too unless
   overridden).
@@ -41,8 +44,8 @@ from bench.store import read_json
 from reports.tables import load_run
 
 FORMAT = "schelling-bench-golden/1"
-DEFAULT_TOLERANCES = {"deterministic": 1e-9, "learned": 0.02, "counts": 0.0, "extraction": 0.0,
-                      "overrides": {}}
+DEFAULT_TOLERANCES = {"deterministic": 1e-9, "learned": 0.02, "learned_distance": 0.002, "counts": 0.0,
+                      "extraction": 0.0, "overrides": {}}
 # config keys that do not change a number (machine-specific paths, devices)
 CONFIG_IGNORED = ("data_root", "device", "methods")
 
@@ -116,8 +119,9 @@ def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str]
         cls = "learned" if _is_learned(method, run_dir) else "deterministic"
         for metric in HEADLINE:
             v = row[metric]
+            metric_cls = "learned_distance" if (cls == "learned" and metric == "mde") else cls
             out[f"{method}/{metric}"] = (None if v is None or (isinstance(v, float) and math.isnan(v))
-                                         else float(v), cls)
+                                         else float(v), metric_cls)
         out[f"{method}/n_meshes"] = (int(row["n_f1"]), "counts")
         out[f"{method}/n_mde"] = (int(row["n_mde"]), "counts")
     for unit, rec in data.info.get("units", {}).items():

@@ -12,9 +12,10 @@ from pathlib import Path
 from bench.cli import main
 
 GOLDEN_FILE = Path(__file__).resolve().parent / "golden" / "tiny_synthetic.json"
-# synthetic v1 (its numbers predate v2 and stay comparable), 18 shapes (3 per category: 6 fitted + 6 tuning / 6 test), the tiny learned profile, SP on 1,000
+# synthetic v1 (its numbers predate v2 and stay comparable), 60 shapes (10 per category: 41 fitted + 7 tuning /
+# 12 test), the tiny learned profile, SP on 1,000
 # simplified vertices instead of the paper's 3,000: it checks the pipeline, not paper settings.
-RUN_ARGS = ["--methods", "all", "--dataset", "synthetic-v1", "--n-shapes", "18", "--profile", "tiny",
+RUN_ARGS = ["--methods", "all", "--dataset", "synthetic-v1", "--n-shapes", "60", "--profile", "tiny",
             "--device", "cpu", "--seed", "0", "--option", "sp.target_vertices=1000"]
 
 
