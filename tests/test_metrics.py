@@ -148,3 +148,12 @@ def test_choose_extraction_takes_the_best_mean_cell():
     assert (tuned.top_percent, tuned.min_separation) == (2.0, 0.1) and tuned.tuned_f1 == pytest.approx(0.8)
     ties = [{(1.0, 0.1): 0.5, (2.0, 0.1): 0.5}]
     assert choose_extraction(f1_per_mesh=ties).top_percent == 1.0  # ties: the earliest cell
+
+
+def test_scores_without_ground_truth_and_without_reachable_pairs():
+    from metrics.detection import detection_scores
+
+    no_gt = detection_scores(distances=np.zeros((3, 0)), tolerance=0.05)
+    assert (no_gt.tp, no_gt.fp, no_gt.fn, no_gt.tpr, no_gt.fdr, no_gt.f1) == (0, 3, 0, 0.0, 1.0, 0.0)
+    unreachable = detection_scores(distances=np.full((2, 2), np.inf), tolerance=0.05)
+    assert unreachable.tp == 0 and unreachable.fn == 2 and unreachable.mde is None
