@@ -108,8 +108,8 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
         if ck is not None and (workdir / "best.pt").exists() and best_ck is None:
             ck = None  # a damaged best.pt cannot be trusted to hold the best weights: start over
         if ck is None:
-            for name in ("last.pt", "best.pt", "train_log.csv"):
-                (workdir / name).unlink(missing_ok=True)
+            for stale in ("last.pt", "best.pt", "train_log.csv"):
+                (workdir / stale).unlink(missing_ok=True)
         if ck is not None:
             diff = incompatible_fields(ck["config"], cfg)
             if diff:
