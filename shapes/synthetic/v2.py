@@ -15,7 +15,7 @@ v2 removes, each a named parameter below:
   interior ones too: joints, waists, junctions of parts, centres of a chest or a seat, a
   plier's pivot. v1 had 2-10 per shape, nearly all extremities. v2's rules (``assembly``)
   label every landmark extremity / joint / junction / centre / corner; ``"extremities"`` keeps
-  only the first kind, the v1-like rule.
+  v1's kinds (free ends and corners; a base centre where fewer than 2 remain).
 - **Categories**: 16 classes that mirror the real 19-20 (human, four-legged animal, ant,
   octopus, bird, fish, hand, airplane, plier, chair, table, glasses, cup, vase, spring,
   mechanical part); the real bust, teddy, armadillo and bearing have no counterpart.
@@ -60,6 +60,9 @@ __all__ = ["CATEGORIES", "CATEGORY_DESCRIPTIONS", "V2Options", "generate_shape"]
 POSE_JITTER_DEG = 5.0  # canonical pose turned about a random axis by at most this angle
 SCALE_RANGE = (0.5, 2.0)  # uniform scale after normalisation to bounding-box diagonal 2
 MAX_GT = 40  # the real collections: 2-36 per mesh
+# landmarks="extremities" keeps v1's kinds of GT: free ends and the corners of box-like parts
+# (v1's polyhedra), and the centres only where fewer than 2 remain (v1's vases and mugs).
+V1_LIKE_KINDS = ("extremity", "corner")
 # (share of meshes, (fewest, most) target faces drawn log-uniformly)
 FACE_RANGES = {"real-like": ((0.6, (2500, 12000)), (0.4, (12000, 36000))),
                "v1": ((1.0, (1500, 8000)),)}
@@ -130,7 +133,7 @@ class V2Options:
     """The ablatable choices of v2 (defaults: the v2 dataset)."""
 
     pose: str = "canonical"  # or "random": a uniform random rotation, as v1
-    landmarks: str = "all"  # or "extremities": only the extremity rules, as v1
+    landmarks: str = "all"  # or "extremities": v1's kinds only (see V1_LIKE_KINDS)
     resolution: str = "real-like"  # or "v1": v1's face range and triangulations
 
     def __post_init__(self) -> None:
@@ -186,7 +189,9 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400,
         try:
             mesh, anchors, kinds, _genus = build(shape_rng, spec)
             if options.landmarks == "extremities":
-                keep = [i for i, kind in enumerate(kinds) if kind == "extremity"]
+                keep = [i for i, kind in enumerate(kinds) if kind in V1_LIKE_KINDS]
+                if len(keep) < 2:  # as v1's vases and mugs: their base centre too
+                    keep = [i for i, kind in enumerate(kinds) if kind in V1_LIKE_KINDS + ("centre",)]
                 anchors, kinds = anchors[keep], tuple(kinds[i] for i in keep)
             gt_idx, kinds = select_landmarks(mesh, np.asarray(anchors, dtype=np.float64), tuple(kinds),
                                              KIND_PRIORITY, MAX_GT)
