@@ -98,8 +98,10 @@ def test_landmark_ablation_keeps_the_extremities_of_the_same_mesh():
     assert set(ends.gt_kinds) == {"extremity"} and len(ends.gt_points) < len(full.gt_points)
     assert set(full.gt_points[[k == "extremity" for k in full.gt_kinds]]) <= set(ends.gt_points)
     for category in ("cup", "mech", "vase", "spring"):  # few or no free ends: corners, then centres
-        shape = generate_shape(CATEGORIES.index(category), options=V2Options(landmarks="extremities"))
+        index = CATEGORIES.index(category)
+        shape = generate_shape(index, options=V2Options(landmarks="extremities"))
         assert len(shape.gt_points) >= 2 and set(shape.gt_kinds) <= {"extremity", "corner", "centre"}
+        assert np.array_equal(shape.vertices, generate_shape(index).vertices)  # the same mesh, always
 
 
 def test_resolution_ablation_uses_v1_face_counts():

@@ -188,13 +188,16 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400,
         spec = draw_mesh_spec(spec_rng, options.resolution)
         try:
             mesh, anchors, kinds, _genus = build(shape_rng, spec)
+            # Every option accepts or redraws exactly the draws the full rules do, so an option
+            # changes its own choice and never the mesh.
+            full = select_landmarks(mesh, np.asarray(anchors, dtype=np.float64), tuple(kinds), KIND_PRIORITY, MAX_GT)
             if options.landmarks == "extremities":
                 keep = [i for i, kind in enumerate(kinds) if kind in V1_LIKE_KINDS]
                 if len(keep) < 2:  # as v1's vases and mugs: their base centre too
                     keep = [i for i, kind in enumerate(kinds) if kind in V1_LIKE_KINDS + ("centre",)]
                 anchors, kinds = anchors[keep], tuple(kinds[i] for i in keep)
             gt_idx, kinds = select_landmarks(mesh, np.asarray(anchors, dtype=np.float64), tuple(kinds),
-                                             KIND_PRIORITY, MAX_GT)
+                                             KIND_PRIORITY, MAX_GT) if options.landmarks != "all" else full
             break
         except Reject:
             continue
