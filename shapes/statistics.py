@@ -27,6 +27,7 @@ import numpy as np
 
 from geometry.geodesic import GeodesicSolver
 from geometry.mesh import Mesh
+from geometry.topology import connected_components, euler_characteristic
 from shapes.sample import Sample
 
 EXTREMITY_RADIUS = 0.1  # x sqrt(area): the neighbourhood in which an extremity is the AGD maximum
@@ -47,29 +48,17 @@ REAL_COLLECTION = {
 
 def _min_angles_degrees(mesh: Mesh) -> np.ndarray:
     """Smallest interior angle of every face, (F,) in degrees."""
-    tri = mesh.vertices[mesh.faces]
-    angles = []
-    for i in range(3):
-        a = tri[:, (i + 1) % 3] - tri[:, i]
-        b = tri[:, (i + 2) % 3] - tri[:, i]
-        cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-        angles.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
-    return np.min(angles, axis=0)
+    import trimesh
+
+    return np.degrees(trimesh.triangles.angles(mesh.vertices[mesh.faces]).min(axis=1))
 
 
 def _genus_and_components(mesh: Mesh) -> tuple[int, int]:
-    """(total genus, number of connected components) from the Euler characteristic per component."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-
-    f = mesh.faces
-    n = mesh.n_vertices
-    graph = sp.csr_matrix((np.ones(3 * len(f)), (f.ravel(), np.roll(f, 1, axis=1).ravel())), shape=(n, n))
-    n_comp, label = connected_components(graph, directed=False)
-    edges = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
-    used = np.unique(f)
-    euler = len(used) - len(edges) + len(f)
-    return int(round((2 * n_comp - euler) / 2)), int(len(np.unique(label[used])))
+    """(total genus, number of connected components) from the Euler characteristic V - E + F."""
+    used = np.unique(mesh.faces)
+    n_components = len(np.unique(connected_components(mesh.faces, mesh.n_vertices)[used]))
+    euler = euler_characteristic(mesh.faces, mesh.n_vertices)
+    return int(round((2 * n_components - euler) / 2)), int(n_components)
 
 
 def _farthest_points(mesh: Mesh, k: int) -> np.ndarray:

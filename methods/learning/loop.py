@@ -103,11 +103,12 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
         workdir.mkdir(parents=True, exist_ok=True)
         last = workdir / "last.pt"
         ck = _read_checkpoint(last, device) if last.exists() else None
-        best_ck = _read_checkpoint(workdir / "best.pt", device) if ck is not None and (workdir / "best.pt").exists() \
-            else None
-        if ck is not None and (workdir / "best.pt").exists() and best_ck is None:
-            ck = None  # a damaged best.pt cannot be trusted to hold the best weights: start over
-        if ck is None:
+        best_ck = None
+        if ck is not None and (workdir / "best.pt").exists():
+            best_ck = _read_checkpoint(workdir / "best.pt", device)
+            if best_ck is None:  # a damaged best.pt cannot be trusted to hold the best weights
+                ck = None
+        if ck is None:  # start over
             for stale in ("last.pt", "best.pt", "train_log.csv"):
                 (workdir / stale).unlink(missing_ok=True)
         if ck is not None:

@@ -29,6 +29,17 @@ def gt_indices(mesh: trimesh.Trimesh, anchors: np.ndarray, on_surface: bool) -> 
     return idx
 
 
+def first_valid(draw, *, attempts: int, what: str):
+    """The result of the first call of draw() that does not raise Reject (each call continues the
+    same random stream); RuntimeError naming `what` after `attempts` rejected draws."""
+    for _attempt in range(attempts):
+        try:
+            return draw()
+        except Reject:
+            continue
+    raise RuntimeError(f"could not generate a valid {what}")  # pragma: no cover - a broken builder
+
+
 def select_landmarks(mesh: trimesh.Trimesh, anchors: np.ndarray, kinds: tuple[str, ...], priority: dict[str, int],
                      max_count: int) -> tuple[np.ndarray, tuple[str, ...]]:
     """Map GT anchors (K, 3) on the surface to vertex indices, keeping the spacing rule by

@@ -63,8 +63,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from shapes.synthetic.finish import add_normal_noise, gt_indices
-from shapes.synthetic.meshing import MeshSpec, Reject
+from shapes.synthetic.finish import add_normal_noise, first_valid, gt_indices
+from shapes.synthetic.meshing import MeshSpec
 from shapes.synthetic.shape import SyntheticShape, frozen_shape
 from shapes.synthetic.v1_limbs import build_creature, build_hand, build_star
 from shapes.synthetic.v1_solids import build_mug, build_polyhedron, build_vase
@@ -164,18 +164,13 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400) -> Synthet
     category = CATEGORIES[index % len(CATEGORIES)]
     build, (f_lo, f_hi), adaptive_share = _BUILDERS[category]
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
-    for _attempt in range(50):
+    def draw():
         n_faces = int(np.exp(rng.uniform(np.log(f_lo), np.log(f_hi))))
         spec = MeshSpec(n_faces, bool(rng.random() < adaptive_share))
-        try:
-            mesh, anchors, on_surface = build(rng, spec)
-            gt_idx = gt_indices(mesh, np.asarray(anchors, dtype=np.float64), on_surface)
-            break
-        except Reject:
-            continue
-    else:  # pragma: no cover - would mean a builder is broken for this seed
-        raise RuntimeError(f"could not generate a valid {category} for index={index}, seed={seed}")
+        mesh, anchors, on_surface = build(rng, spec)
+        return mesh, gt_indices(mesh, np.asarray(anchors, dtype=np.float64), on_surface)
 
+    mesh, gt_idx = first_valid(draw, attempts=50, what=f"{category} for index={index}, seed={seed}")
     faces = np.array(mesh.faces, dtype=np.int64)
     v = add_normal_noise(rng, mesh)
     # Pose: centre, normalise to bounding-box diagonal 2, then random scale, rotation, shift.

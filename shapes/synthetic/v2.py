@@ -49,8 +49,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from shapes.synthetic.assembly import KIND_PRIORITY
-from shapes.synthetic.finish import add_normal_noise, select_landmarks
-from shapes.synthetic.meshing import MeshSpec, Reject
+from shapes.synthetic.finish import add_normal_noise, first_valid, select_landmarks
+from shapes.synthetic.meshing import MeshSpec
 from shapes.synthetic.shape import SyntheticShape, frozen_shape
 from shapes.synthetic import v2_creatures as creatures
 from shapes.synthetic import v2_objects as objects
@@ -144,6 +144,13 @@ class V2Options:
                                  f"{', '.join(allowed)}")
 
 
+def _v1_like(kinds) -> list[int]:
+    """Indices of the rules landmarks="extremities" keeps (V1_LIKE_KINDS; centres too where
+    fewer than 2 remain, as v1's vases and mugs)."""
+    keep = [i for i, kind in enumerate(kinds) if kind in V1_LIKE_KINDS]
+    return keep if len(keep) >= 2 else [i for i, kind in enumerate(kinds) if kind in V1_LIKE_KINDS + ("centre",)]
+
+
 def _stream(seed: int, index: int, which: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, index, 2, which]))
 
@@ -184,26 +191,18 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400,
     category = CATEGORIES[index % len(CATEGORIES)]
     build = _BUILDERS[category]
     shape_rng, spec_rng = _stream(seed, index, 0), _stream(seed, index, 1)
-    for _attempt in range(60):
-        spec = draw_mesh_spec(spec_rng, options.resolution)
-        try:
-            mesh, anchors, kinds, _genus = build(shape_rng, spec)
-            # Every option accepts or redraws exactly the draws the full rules do, so an option
-            # changes its own choice and never the mesh.
-            full = select_landmarks(mesh, np.asarray(anchors, dtype=np.float64), tuple(kinds), KIND_PRIORITY, MAX_GT)
-            if options.landmarks == "extremities":
-                keep = [i for i, kind in enumerate(kinds) if kind in V1_LIKE_KINDS]
-                if len(keep) < 2:  # as v1's vases and mugs: their base centre too
-                    keep = [i for i, kind in enumerate(kinds) if kind in V1_LIKE_KINDS + ("centre",)]
-                anchors, kinds = anchors[keep], tuple(kinds[i] for i in keep)
-            gt_idx, kinds = select_landmarks(mesh, np.asarray(anchors, dtype=np.float64), tuple(kinds),
-                                             KIND_PRIORITY, MAX_GT) if options.landmarks != "all" else full
-            break
-        except Reject:
-            continue
-    else:  # pragma: no cover - would mean a builder is broken for this seed
-        raise RuntimeError(f"could not generate a valid {category} for index={index}, seed={seed}")
+    def draw():
+        mesh, anchors, kinds, _genus = build(shape_rng, draw_mesh_spec(spec_rng, options.resolution))
+        anchors = np.asarray(anchors, dtype=np.float64)
+        # Every option accepts or redraws exactly the draws the full rules do, so an option
+        # changes its own choice and never the mesh.
+        full = select_landmarks(mesh, anchors, tuple(kinds), KIND_PRIORITY, MAX_GT)
+        if options.landmarks == "all":
+            return mesh, full
+        keep = _v1_like(kinds)
+        return mesh, select_landmarks(mesh, anchors[keep], tuple(kinds[i] for i in keep), KIND_PRIORITY, MAX_GT)
 
+    mesh, (gt_idx, kinds) = first_valid(draw, attempts=60, what=f"{category} for index={index}, seed={seed}")
     faces = np.array(mesh.faces, dtype=np.int64)
     v = add_normal_noise(_stream(seed, index, 2), mesh)
     pose_rng = _stream(seed, index, 3)
