@@ -35,6 +35,10 @@ class EvalParams:
         """The largest normalised distance any comparison of the protocol needs exactly."""
         return max([self.tolerance, *self.separations, *self.curve_tolerances])
 
+    def largest_tolerance(self) -> float:
+        """The largest normalised distance a predicted point is compared with a GT point at."""
+        return max([self.tolerance, *self.curve_tolerances])
+
 
 class MeshEvaluator:
     """Scores saliency maps on one sample.
@@ -55,11 +59,14 @@ class MeshEvaluator:
             self.scale = GeodesicSolver(sample.mesh, backend=params.geodesic).diameter()
         self.solver = GeodesicSolver(sample.mesh, backend=params.geodesic,
                                      exact_radius=params.largest_threshold() * self.scale * TRUNCATION_MARGIN)
-        self._gt_fields = self.solver.from_sources(sample.gt_points) / self.scale  # (G, V)
+        self._gt_fields = self.solver.from_sources(
+            sample.gt_points, radius=params.largest_tolerance() * self.scale) / self.scale  # (G, V)
 
-    def distance_from(self, vertex: int) -> np.ndarray:
-        """(V,) normalised geodesic distances from a vertex."""
-        return self.solver.from_source(vertex) / self.scale
+    def distance_from(self, vertex: int, within: float | None = None) -> np.ndarray:
+        """(V,) normalised geodesic distances from a vertex, exact below `within` (normalised;
+        None: below the largest threshold of the protocol) and >= `within` or inf beyond."""
+        radius = None if within is None else within * self.scale
+        return self.solver.from_source(vertex, radius) / self.scale
 
     def pred_gt_distances(self, points: np.ndarray) -> np.ndarray:
         """(P, G) normalised distances between predicted and GT points."""
@@ -80,8 +87,13 @@ class MeshEvaluator:
         return MeshResult(points=points,
                           scores=detection_scores(distances=distances, tolerance=self.params.tolerance),
                           curve=tolerance_curve(distances=distances, tolerances=self.params.curve_tolerances),
-                          geodesic_backend=(self.solver.backend_used if self.solver.t_coef_used in (None, 1.0)
-                                            else f"heat(t_coef={self.solver.t_coef_used:g})"))
+                          geodesic_backend=self.geodesic_backend)
+
+    @property
+    def geodesic_backend(self) -> str:
+        """The backend this mesh's distances came from, as recorded per unit."""
+        t_coef = self.solver.t_coef_used
+        return self.solver.backend_used if t_coef in (None, 1.0) else f"heat(t_coef={t_coef:g})"
 
 
 @dataclass(frozen=True)

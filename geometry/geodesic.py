@@ -2,27 +2,34 @@
 
 Backends (PROTOCOL section 4):
 - ``heat``: the heat method (Crane et al. 2013) via potpourri3d, with its robust mode
-  (intrinsic Delaunay refinement and mollification, Sharp and Crane 2020) on by default:
-  the plain heat method is badly wrong on sliver triangles, the robust one is not
-  (``tests/test_geodesic.py`` checks both against exact geodesics on a UV-capped capsule).
-- ``exact``: the MMP exact polyhedral geodesics of libigl, per source; slow, for final tables.
+  (intrinsic Delaunay triangulation and mollification, Sharp and Crane 2020) on by default:
+  the plain heat method is badly wrong on sliver triangles, the robust one less so.
+- ``steiner``: shortest paths through Steiner points on the edges
+  (`geometry.steiner_geodesic`, Lanthier et al. 1997): upper bounds of the exact distances
+  whose error depends on the point spacing, not on the shape of the triangles.
+- ``exact``: the MMP exact polyhedral geodesics of libigl, per source; slow, for checks.
 
-The robust mode alone does not save the heat method on every mesh: on a UV-capped capsule
-(long thin cylinder triangles) it still reports distances far below the straight-line
-distance. So the heat backend is guarded: at construction it solves from a few probe
-sources in every connected component and checks the hard lower bound geodesic >= Euclidean distance. On a violation
-larger than ``GUARD_TOLERANCE`` of the largest distance it retries with longer diffusion
-times (``RETRY_T_COEFS``; a longer time is smoother and more robust on poor triangles,
-Crane et al. 2013, section 3.2.4), and if every one fails it switches the mesh to the exact
-backend with a warning. ``backend_used`` and ``t_coef_used`` record what was used.
+The robust mode does not save the heat method on every mesh: on a UV-capped capsule (a band
+of 20:1 cylinder triangles) it reports distances up to 0.26 sqrt(area) below the exact ones,
+far below the straight-line distance. So the heat backend is guarded: at construction it
+solves from a few probe sources in every connected component and checks the hard lower
+bound geodesic >= Euclidean distance. On a violation larger than ``GUARD_TOLERANCE`` of the
+component's extent the mesh switches to the Steiner backend, with a warning;
+``backend_used`` records it. Chosen by measurement against exact geodesics
+(``tests/benchmarks/test_geodesic_fallback.py``, docs/geodesics.md): longer diffusion times
+(t_coef 2, 4, 8, the former retries) do not pass the capsule (still 0.16 below at 8) and
+make well-shaped meshes worse (fandisk: max error 0.024 -> 0.055 sqrt(area)); the Steiner
+graph at 3 points per median edge has a max error of 0.007 (capsule), 0.010 (fandisk) and
+0.022 (an anisotropically decimated CAD box) sqrt(area), is never below the exact distance,
+and costs a few milliseconds per truncated source.
 
 Vertices in another connected component than every source get ``inf``.
 
-Exact geodesics can be *truncated* (``exact_radius=R``): every use in the protocol compares
-distances with thresholds of at most 0.2 sqrt(area), and a shortest path of length < R from
-a source never leaves the Euclidean ball of radius R around it. So the exact solve runs on
-the faces within R + (longest edge) of the source only: distances below R are exact, those
-beyond are >= R or inf. This makes the exact backend (and the heat fallback) affordable.
+Exact and Steiner geodesics can be *truncated* (``exact_radius=R``): every use in the protocol
+compares distances with thresholds of at most 0.2 sqrt(area), so distances beyond R need not
+be known. Exact solves then run on the faces within R + (longest edge) of the source only
+(a shortest path of length < R never leaves the Euclidean ball of radius R), Steiner solves
+stop Dijkstra at R: distances below R are as without truncation, those beyond are >= R or inf.
 """
 from __future__ import annotations
 
@@ -32,20 +39,35 @@ from typing import Iterable
 import numpy as np
 
 from geometry.mesh import Mesh
+from geometry.steiner_geodesic import SteinerGraph, median_edge_length
 from geometry.topology import connected_components
 
-BACKENDS = ("heat", "exact")
+BACKENDS = ("heat", "steiner", "exact")
 # Allowed shortfall below the Euclidean bound, relative to the largest distance. The heat
 # method's ordinary error on real meshes reaches 1-7% of the largest distance (PROTOCOL
 # section 4) and is mostly far from the source; the failure it guards against is larger
 # (16% on the UV-capped capsule).
 GUARD_TOLERANCE = 0.05
 GUARD_PROBES = 3
-RETRY_T_COEFS = (2.0, 4.0, 8.0)
+# [suite choice] Steiner points: an edge as long as the median edge gets 2 interior points
+# (spacing = median edge / 3); measured against exact geodesics in docs/geodesics.md.
+STEINER_POINTS_PER_MEDIAN_EDGE = 3
+# [suite choice] memory for cached distance fields per solver (the GT fields and the
+# separation checks of the (t, d) grid reuse them); about 1,100 fields at 28k vertices
+FIELD_CACHE_BYTES = 256 * 2 ** 20
 
 
 class GeodesicFallbackWarning(UserWarning):
-    """The heat method failed its lower-bound check on a mesh; exact geodesics are used instead."""
+    """The heat method failed its lower-bound check on a mesh; Steiner-graph geodesics are used instead."""
+
+
+def _unreached_as_inf(dist: np.ndarray, source: int) -> np.ndarray:
+    """libigl's exact geodesics report 0, not inf, at vertices the propagation did not reach
+    (on a truncated patch of an anisotropic CAD mesh: 2 vertices 0.4 sqrt(area) away); the
+    mesh has no duplicate vertices, so 0 anywhere but at the source means unreached."""
+    dist = np.where(dist > 0, dist, np.inf)
+    dist[int(source)] = 0.0
+    return dist
 
 
 class GeodesicSolver:
@@ -53,16 +75,18 @@ class GeodesicSolver:
 
     Args:
         mesh: the mesh.
-        backend: "heat" (default) or "exact".
+        backend: one of BACKENDS ("heat" by default).
         robust: heat backend only: use potpourri3d's robust (intrinsic Delaunay) operator.
         t_coef: heat backend only: diffusion time as a multiple of the mean edge length squared.
-        cache_size: how many single-source distance fields to keep.
-        guard: heat backend only: run the lower-bound check and fall back to exact on failure.
-        exact_radius: truncate exact solves at this distance (see module docstring); None = full.
+        cache_bytes: memory for stored single-source distance fields (least recently used go;
+            at least 8 fields are kept).
+        guard: heat backend only: run the lower-bound check and switch to Steiner on failure.
+        exact_radius: truncate exact and Steiner solves at this distance (see module
+            docstring); None = full.
     """
 
     def __init__(self, mesh: Mesh, *, backend: str = "heat", robust: bool = True,
-                 t_coef: float = 1.0, cache_size: int = 512, guard: bool = True,
+                 t_coef: float = 1.0, cache_bytes: int = FIELD_CACHE_BYTES, guard: bool = True,
                  exact_radius: float | None = None) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"unknown geodesic backend {backend!r}; choose from {BACKENDS}")
@@ -73,29 +97,29 @@ class GeodesicSolver:
         self.exact_radius = exact_radius
         self._tree = None
         self._components = connected_components(mesh.faces, mesh.n_vertices)
-        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._cache_size = cache_size
+        self._cache: OrderedDict[int, tuple[np.ndarray, float]] = OrderedDict()  # source -> (field, radius)
+        self._cache_size = max(8, int(cache_bytes) // (8 * max(mesh.n_vertices, 1)))
         self._heat = None
+        self._steiner = None
         self.t_coef_used = None
+        self.backend_used = backend
         if backend == "heat":
             import potpourri3d as pp3d
 
-            tries = (t_coef, *[t for t in RETRY_T_COEFS if t > t_coef]) if guard else (t_coef,)
-            for t in tries:
-                self._heat = pp3d.MeshHeatMethodDistanceSolver(
-                    np.ascontiguousarray(mesh.vertices), np.ascontiguousarray(mesh.faces),
-                    t_coef=t, use_robust=robust)
-                if not guard or self._passes_lower_bound_check():
-                    self.t_coef_used = t
-                    break
-            else:
+            self._heat = pp3d.MeshHeatMethodDistanceSolver(
+                np.ascontiguousarray(mesh.vertices), np.ascontiguousarray(mesh.faces), t_coef=t_coef,
+                use_robust=robust)
+            self.t_coef_used = t_coef
+            if guard and not self._passes_lower_bound_check():
                 import warnings
 
                 warnings.warn(f"{mesh.name or 'mesh'}: heat-method geodesics fall below the Euclidean "
-                              f"lower bound; using exact geodesics for this mesh", GeodesicFallbackWarning,
-                              stacklevel=2)
-                self._heat = None
-        self.backend_used = "heat" if self._heat is not None else "exact"
+                              f"lower bound; using Steiner-graph geodesics for this mesh",
+                              GeodesicFallbackWarning, stacklevel=2)
+                self._heat, self.t_coef_used, self.backend_used = None, None, "steiner"
+        if self.backend_used == "steiner":
+            spacing = median_edge_length(mesh.vertices, mesh.faces) / STEINER_POINTS_PER_MEDIAN_EDGE
+            self._steiner = SteinerGraph(mesh.vertices, mesh.faces, spacing=spacing)
 
     def _passes_lower_bound_check(self) -> bool:
         """Geodesic >= Euclidean distance (within GUARD_TOLERANCE of the component's extent)
@@ -120,26 +144,42 @@ class GeodesicSolver:
     def params(self) -> dict:
         """The backend settings, for provenance."""
         return {"backend": self.backend, "backend_used": self.backend_used, "robust": self.robust,
-                "t_coef": self.t_coef, "t_coef_used": self.t_coef_used, "exact_radius": self.exact_radius}
+                "t_coef": self.t_coef, "t_coef_used": self.t_coef_used, "exact_radius": self.exact_radius,
+                "steiner_points_per_median_edge": STEINER_POINTS_PER_MEDIAN_EDGE}
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the cached fields and the Steiner graph (the heat factorisation,
+        inside potpourri3d, is not counted)."""
+        fields = sum(f.nbytes for f, _ in self._cache.values())
+        return fields + (self._steiner.nbytes if self._steiner is not None else 0)
 
     def _compute(self, source: int) -> np.ndarray:
+        return self._compute_many([source], self._radius(None))[0]
+
+    def _compute_many(self, sources: list[int], radius: float) -> np.ndarray:
+        """(S, V) fresh fields (not cached) truncated at `radius`, clamped at 0, inf outside
+        each source's component."""
         if self._heat is not None:
-            dist = np.asarray(self._heat.compute_distance(int(source)), dtype=np.float64)
+            fields = np.stack([np.asarray(self._heat.compute_distance(int(s)), dtype=np.float64) for s in sources])
+        elif self._steiner is not None:
+            fields = self._steiner.distances(np.asarray(sources), limit=radius)
         else:
-            dist = self._exact(source, self.exact_radius)
-        dist = np.maximum(dist, 0.0)
-        dist[int(source)] = 0.0
-        dist[self._components != self._components[source]] = np.inf
-        return dist
+            fields = np.stack([self._exact(s, None if np.isinf(radius) else radius) for s in sources])
+        fields = np.maximum(fields, 0.0)
+        for row, source in zip(fields, sources):
+            row[int(source)] = 0.0
+            row[self._components != self._components[source]] = np.inf
+        return fields
 
     def _exact(self, source: int, radius: float | None) -> np.ndarray:
         import igl
 
         vertices, faces = self.mesh.vertices, self.mesh.faces
         if radius is None:
-            return np.asarray(igl.exact_geodesic(
+            return _unreached_as_inf(np.asarray(igl.exact_geodesic(
                 vertices, faces, np.array([source], dtype=np.int64), np.array([], dtype=np.int64),
-                np.arange(len(vertices), dtype=np.int64), np.array([], dtype=np.int64)), dtype=np.float64)
+                np.arange(len(vertices), dtype=np.int64), np.array([], dtype=np.int64)), dtype=np.float64), source)
         if self._tree is None:
             from scipy.spatial import cKDTree
 
@@ -158,36 +198,65 @@ class GeodesicSolver:
             dtype=np.float64)
         dist = np.full(len(vertices), np.inf)
         dist[used] = local
-        return dist
+        return _unreached_as_inf(dist, source)
 
     def clear_cache(self) -> None:
         """Forget stored distance fields (the factorisation is kept)."""
         self._cache.clear()
 
-    def from_source(self, source: int) -> np.ndarray:
-        """(V,) distances from one vertex (cached, read-only)."""
-        source = int(source)
+    def _radius(self, radius: float | None) -> float:
+        """The truncation a request runs with: none for heat (its fields are global)."""
+        if self._heat is not None:
+            return np.inf
+        if radius is None:
+            return np.inf if self.exact_radius is None else float(self.exact_radius)
+        return float(radius)
+
+    def _cached(self, source: int, radius: float) -> np.ndarray | None:
         hit = self._cache.get(source)
-        if hit is not None:
-            self._cache.move_to_end(source)
-            return hit
-        dist = self._compute(source)
+        if hit is None or hit[1] < radius:
+            return None
+        self._cache.move_to_end(source)
+        return hit[0]
+
+    def _store(self, source: int, dist: np.ndarray, radius: float) -> None:
         dist.setflags(write=False)
-        self._cache[source] = dist
-        if len(self._cache) > self._cache_size:
+        self._cache[source] = (dist, radius)
+        self._cache.move_to_end(source)
+        while len(self._cache) > self._cache_size:
             self._cache.popitem(last=False)
+
+    def from_source(self, source: int, radius: float | None = None) -> np.ndarray:
+        """(V,) distances from one vertex (cached, read-only).
+
+        Args:
+            source: vertex id.
+            radius: the distances are needed only below it: exact and Steiner solves stop
+                there (entries beyond are >= radius or inf); None = the solver's
+                `exact_radius`. The heat method always returns the whole field.
+        """
+        source, radius = int(source), self._radius(radius)
+        hit = self._cached(source, radius)
+        if hit is not None:
+            return hit
+        dist = self._compute_many([source], radius)[0]
+        self._store(source, dist, radius)
         return dist
 
-    def from_sources(self, sources: Iterable[int]) -> np.ndarray:
-        """(S, V) distance fields, one row per source."""
-        sources = [int(s) for s in sources]
+    def from_sources(self, sources: Iterable[int], radius: float | None = None) -> np.ndarray:
+        """(S, V) distance fields, one row per source (the uncached ones solved in one batch)."""
+        sources, radius = [int(s) for s in sources], self._radius(radius)
         if not sources:
             return np.zeros((0, self.mesh.n_vertices))
-        return np.stack([self.from_source(s) for s in sources])
+        missing = list(dict.fromkeys(s for s in sources if self._cached(s, radius) is None))
+        fresh = dict(zip(missing, self._compute_many(missing, radius))) if missing else {}
+        for s, dist in fresh.items():
+            self._store(s, dist, radius)
+        return np.stack([fresh[s] if s in fresh else self._cached(s, radius) for s in sources])
 
-    def to_nearest(self, sources: Iterable[int]) -> np.ndarray:
+    def to_nearest(self, sources: Iterable[int], radius: float | None = None) -> np.ndarray:
         """(V,) distance to the nearest of several sources (min over per-source fields)."""
-        fields = self.from_sources(sources)
+        fields = self.from_sources(sources, radius)
         if len(fields) == 0:
             return np.full(self.mesh.n_vertices, np.inf)
         return fields.min(axis=0)
@@ -197,7 +266,12 @@ class GeodesicSolver:
         (untruncated, whatever `exact_radius` is)."""
         labels, counts = np.unique(self._components, return_counts=True)
         start = int(np.nonzero(self._components == labels[np.argmax(counts)])[0][0])
-        full = (lambda v: self._exact(v, None)) if self._heat is None else self.from_source
+        if self._heat is not None:
+            full = self.from_source
+        elif self._steiner is not None:
+            full = lambda v: self._steiner.distances(np.array([v]))[0]  # noqa: E731
+        else:
+            full = lambda v: self._exact(v, None)  # noqa: E731
         far = full(start)
         a = int(np.argmax(np.where(np.isfinite(far), far, -1.0)))
         dist_a = full(a)

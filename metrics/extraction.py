@@ -14,7 +14,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-DistanceField = Callable[[int], np.ndarray]  # vertex -> (V,) geodesic distances
+# (vertex, within) -> (V,) geodesic distances from the vertex, exact wherever they are below
+# `within` (entries at or beyond it may be any value >= within, e.g. inf: a solver may stop there)
+DistanceField = Callable[[int, float], np.ndarray]
 
 
 def normalise_saliency(saliency: np.ndarray) -> np.ndarray:
@@ -44,7 +46,8 @@ def greedy_separated(candidates: np.ndarray, *, distance_from: DistanceField, mi
 
     Args:
         candidates: (C,) vertex ids in priority order.
-        distance_from: vertex -> (V,) geodesic distances from it.
+        distance_from: (vertex, within) -> (V,) geodesic distances from it (`DistanceField`);
+            called with within = d.
         min_separation: d, in the same units as the distances.
         n_vertices: V.
     Returns:
@@ -57,7 +60,7 @@ def greedy_separated(candidates: np.ndarray, *, distance_from: DistanceField, mi
         if nearest[vertex] >= min_separation:
             accepted.append(int(vertex))
             ranks.append(rank)
-            nearest = np.minimum(nearest, distance_from(int(vertex)))
+            nearest = np.minimum(nearest, distance_from(int(vertex), min_separation))
     return np.asarray(accepted, dtype=np.int64), np.asarray(ranks, dtype=np.int64)
 
 
@@ -67,8 +70,8 @@ def extract_points(*, saliency: np.ndarray, distance_from: DistanceField, top_pe
 
     Args:
         saliency: (V,) per-vertex saliency, any finite range.
-        distance_from: vertex -> (V,) geodesic distances (e.g. `GeodesicSolver.from_source`),
-            in the units of `min_separation`.
+        distance_from: (vertex, within) -> (V,) geodesic distances (`DistanceField`, e.g.
+            `MeshEvaluator.distance_from`), in the units of `min_separation`.
         top_percent: t, percentage of vertices kept as candidates.
         min_separation: d, minimum geodesic distance between accepted points.
     Returns:

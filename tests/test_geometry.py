@@ -105,7 +105,7 @@ def test_sphere_geodesics_match_great_circles(backend, tol):
         assert np.abs(solver.from_source(source) - exact).max() < tol * np.pi
 
 
-def test_heat_guard_falls_back_to_exact_on_sliver_capsule():
+def test_heat_guard_falls_back_to_steiner_on_sliver_capsule():
     capsule = trimesh.creation.capsule(height=2.0, radius=0.5, count=[32, 32])
     mesh = Mesh(capsule.vertices, capsule.faces, name="capsule")
     unguarded = GeodesicSolver(mesh, guard=False)
@@ -117,8 +117,10 @@ def test_heat_guard_falls_back_to_exact_on_sliver_capsule():
     assert (euclid - exact.from_source(source)).max() <= 1e-9
     with pytest.warns(GeodesicFallbackWarning):
         guarded = GeodesicSolver(mesh)
-    assert guarded.backend_used == "exact"
-    np.testing.assert_allclose(guarded.from_source(source), exact.from_source(source))
+    assert guarded.backend_used == "steiner"
+    # upper bounds of the exact distances, within 1% of sqrt(area) (measured: 0.7%)
+    error = guarded.from_source(source) - exact.from_source(source)
+    assert error.min() >= -1e-9 and error.max() < 0.01 * np.sqrt(mesh.area)
 
 
 def test_heat_guard_checks_every_component():
@@ -128,7 +130,7 @@ def test_heat_guard_checks_every_component():
     mesh = Mesh(both.vertices, both.faces, name="sphere+capsule")
     with pytest.warns(GeodesicFallbackWarning):
         solver = GeodesicSolver(mesh)
-    assert solver.backend_used == "exact"
+    assert solver.backend_used == "steiner"
     assert GeodesicSolver(Mesh(sphere.vertices, sphere.faces)).backend_used == "heat"
 
 
@@ -156,3 +158,42 @@ def test_truncated_exact_geodesics_are_exact_below_the_radius():
         np.testing.assert_allclose(b[inside], a[inside], atol=1e-9)
         assert (b[~inside] >= 0.6 - 1e-9).all()
         assert np.isinf(b).sum() > 0  # it really is truncated
+
+
+def test_truncated_exact_geodesics_never_report_unreached_vertices_as_zero():
+    from shapes.poor_meshes import anisotropic_cad
+
+    mesh = anisotropic_cad().mesh  # source 1533: two vertices of its patch are cut off from it
+    radius = 0.25 * np.sqrt(mesh.area)
+    full = GeodesicSolver(mesh, backend="exact").from_source(1533)
+    truncated = GeodesicSolver(mesh, backend="exact", exact_radius=radius).from_source(1533)
+    finite = np.isfinite(truncated)
+    assert (truncated[finite] >= full[finite] - 1e-9).all()
+    inside = full < radius
+    np.testing.assert_allclose(truncated[inside], full[inside], atol=1e-9)
+
+
+@pytest.mark.parametrize("radius", [None, 0.5])
+def test_steiner_geodesics_bound_exact_from_above_and_converge(radius):
+    mesh = icosphere(3)
+    exact = GeodesicSolver(mesh, backend="exact")
+    steiner = GeodesicSolver(mesh, backend="steiner", exact_radius=radius)
+    for source in (0, 77, 500):
+        a, b = exact.from_source(source), steiner.from_source(source)
+        inside = b < (np.inf if radius is None else radius)
+        assert (b[inside] >= a[inside] - 1e-9).all()
+        assert (b[inside] - a[inside]).max() < 0.01 * np.sqrt(mesh.area)
+        if radius is not None:
+            assert (a[~inside] >= radius - 0.01).all() and np.isinf(b).sum() > 0
+
+
+def test_steiner_batches_equal_single_solves_and_radius_requests_are_honoured():
+    mesh = icosphere(3)
+    solver = GeodesicSolver(mesh, backend="steiner")
+    batch = solver.from_sources([3, 40, 3, 200])
+    fresh = GeodesicSolver(mesh, backend="steiner")
+    np.testing.assert_array_equal(batch, np.stack([fresh.from_source(s) for s in (3, 40, 3, 200)]))
+    near = GeodesicSolver(mesh, backend="steiner")
+    short = near.from_source(7, radius=0.3)
+    assert np.isinf(short).any() and np.isfinite(near.from_source(7, radius=None)).all()  # a wider request recomputes
+    np.testing.assert_array_equal(near.from_source(7, radius=0.3), fresh.from_source(7))  # the wider field serves

@@ -50,7 +50,17 @@ def test_tolerance_is_inclusive_and_pairs_beyond_are_forbidden():
 def path_distances(n):
     """Geodesics on a path graph of n vertices with unit spacing."""
     positions = np.arange(n, dtype=float)
-    return lambda v: np.abs(positions - positions[v])
+    return lambda v, within=np.inf: np.abs(positions - positions[v])
+
+
+def truncated_path_distances(n):
+    """As `path_distances`, but inf at and beyond `within`, as a truncated solver returns them."""
+    full = path_distances(n)
+
+    def distances(v, within=np.inf):
+        d = full(v)
+        return np.where(d < within, d, np.inf)
+    return distances
 
 
 def test_greedy_extraction_respects_separation():
@@ -63,6 +73,14 @@ def test_greedy_extraction_respects_separation():
     # at least one candidate even for a tiny t
     assert extract_points(saliency=saliency, distance_from=path_distances(10), top_percent=0.01,
                           min_separation=1).tolist() == [1]
+
+
+def test_extraction_needs_distances_only_below_the_separation():
+    rng = np.random.default_rng(1)
+    saliency = rng.random(300)
+    grids = [extract_for_grid(saliency=saliency, distance_from=dist, top_percents=(2, 10, 40),
+                              min_separations=(1, 3, 8)) for dist in (path_distances(300), truncated_path_distances(300))]
+    assert {k: v.tolist() for k, v in grids[0].items()} == {k: v.tolist() for k, v in grids[1].items()}
 
 
 def test_grid_extraction_equals_individual_runs():
