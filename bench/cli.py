@@ -245,6 +245,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from bench.runner import UnitFailed
     from geometry.io import MeshLoadError
     from methods.registry import UnknownMethodError
     from shapes.errors import DatasetError
@@ -261,6 +262,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except FloatingPointError as exc:  # a diverged training: finished units are kept
         print(f"bench: error: {exc}; finished units are kept", file=sys.stderr)
+        return 1
+    except UnitFailed as exc:  # a unit raised: the others are finished and kept
+        print(f"bench: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("bench: interrupted; finished units are kept: rerun the same command to resume", file=sys.stderr)

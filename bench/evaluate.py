@@ -62,6 +62,10 @@ class MeshEvaluator:
         self._gt_fields = self.solver.from_sources(
             sample.gt_points, radius=params.largest_tolerance() * self.scale) / self.scale  # (G, V)
 
+    @property
+    def gt_fields_nbytes(self) -> int:
+        return int(self._gt_fields.nbytes)
+
     def distance_from(self, vertex: int, within: float | None = None) -> np.ndarray:
         """(V,) normalised geodesic distances from a vertex, exact below `within` (normalised;
         None: below the largest threshold of the protocol) and >= `within` or inf beyond."""

@@ -19,20 +19,17 @@ import numpy as np
 
 from bench.cache import GeometryCache
 from bench.config import RunConfig, flatten_dict
-from bench.evaluate import EvalParams, MeshEvaluator
+from bench.evaluate import EvalParams
+from bench.mesh_major import UnitRef, evaluator_for, grids_per_unit, scores_per_unit
 from bench.progress import progress
 from bench.provenance import provenance
 from bench.store import RunStore, atomic_write_json, read_json
-from bench.workers import parallel_imap, parallel_map
+from bench.workers import parallel_imap
 from methods.registry import create_method, get_spec
 from metrics.tuning import choose_extraction
 from shapes.catalog import load_samples
 from shapes.sample import Sample
 from shapes.splits import stratified_split, tuning_split
-
-_EVALUATORS: dict = {}
-_EVALUATOR_LIMIT = 400
-
 
 _FINGERPRINTS: dict[str, str] = {}
 
@@ -61,25 +58,8 @@ class RunFolderMismatch(ValueError):
     """The output folder holds a run with a different configuration."""
 
 
-def evaluator_for(sample: Sample, params: EvalParams) -> MeshEvaluator:
-    """A cached per-process evaluator (geodesic factorisation + GT fields) for a sample."""
-    key = (sample.mesh_id, sample.mesh.content_hash, tuple(sample.gt_points.tolist()), params)
-    hit = _EVALUATORS.get(key)
-    if hit is None:
-        if len(_EVALUATORS) >= _EVALUATOR_LIMIT:
-            _EVALUATORS.pop(next(iter(_EVALUATORS)))
-        hit = _EVALUATORS[key] = MeshEvaluator(sample, params)
-    return hit
-
-
-def _grid_task(args):
-    sample, saliency, params = args
-    return evaluator_for(sample, params).grid_f1(saliency)
-
-
-def _score_task(args):
-    sample, saliency, params, t, d = args
-    return evaluator_for(sample, params).score(saliency, top_percent=t, min_separation=d)
+class UnitFailed(RuntimeError):
+    """A unit of the run raised; the others were finished."""
 
 
 def classical_saliency(name: str, options: dict, mesh, cache: GeometryCache | None) -> np.ndarray:
@@ -185,62 +165,112 @@ def tuned_f1_scorer(samples: list[Sample], params: EvalParams):
     return score
 
 
-def run_unit(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int,
-             cache: GeometryCache | None = None) -> dict:
-    """Fit, predict, tune (t, d) on the tuning split, score test; write the unit's rows and record."""
-    unit = store.unit_name(name, seed)
+def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int,
+                 cache: GeometryCache | None = None) -> dict:
+    """Fit a unit and store its saliency maps of the tuning and test meshes; returns what its
+    record needs (options, method config, fit and predict times, training summary)."""
     options = method_options(config, name, seed)
     method = create_method(name, **options)
-    params = config.eval
     times = {}
     start = time.perf_counter()
     if method.needs_training:
         method.fit(data.fit, seed=seed, workdir=store.model_dir(name, seed), validation=data.tune,
-                   val_score=tuned_f1_scorer(data.tune, params))
+                   val_score=tuned_f1_scorer(data.tune, config.eval))
     else:
         method.fit(data.fit, seed=seed)
     times["fit_s"] = time.perf_counter() - start
-
     start = time.perf_counter()
-    tune_maps = predict_all(method, name, options, data.tune, store, seed, jobs=jobs, cache=cache,
-                            desc=f"{name} predict tuning split")
-    test_maps = predict_all(method, name, options, data.test, store, seed, jobs=jobs, cache=cache,
-                            desc=f"{name} predict test")
+    n_maps = 0
+    for split, samples in (("tuning split", data.tune), ("test", data.test)):
+        n_maps += len(predict_all(method, name, options, samples, store, seed, jobs=jobs, cache=cache,
+                                  desc=f"{name} predict {split}"))
     times["predict_s"] = time.perf_counter() - start
-    times["predict_per_mesh_s"] = times["predict_s"] / max(1, len(tune_maps) + len(test_maps))
-
-    start = time.perf_counter()
-    grid_jobs = 1 if method.needs_training else jobs  # the validation rounds already built these evaluators here
-    grids = parallel_map(_grid_task, [(s, m, params) for s, m in zip(data.tune, tune_maps)], jobs=grid_jobs,
-                         desc=f"{name} tune t,d")
-    tuned = choose_extraction(f1_per_mesh=grids)
-    times["tune_s"] = time.perf_counter() - start
-
-    start = time.perf_counter()
-    results = parallel_map(_score_task, [(s, m, params, tuned.top_percent, tuned.min_separation)
-                                         for s, m in zip(data.test, test_maps)], jobs=jobs, desc=f"{name} score test")
-    times["score_s"] = time.perf_counter() - start
-
-    rows = []
-    for sample, result in zip(data.test, results):
-        for metric, value in result.metric_rows():
-            rows.append({"method": name, "dataset": config.dataset, "split": "test", "mesh_id": sample.mesh_id,
-                         "category": sample.category, "seed": seed, "perturbation": "none",
-                         "top_percent": tuned.top_percent, "min_separation": tuned.min_separation,
-                         "metric": metric, "value": float(value)})
-    backends = sorted({r.geodesic_backend for r in results})
-    record = {"unit": unit, "method": name, "seed": seed, "options": options, "method_config": method.config(),
-              "extraction": {"top_percent": tuned.top_percent, "min_separation": tuned.min_separation,
-                             "tune_f1": tuned.tuned_f1, "grid_f1": tuned.grid_f1},
-              "geodesic_backends_used": backends, "times": times,
-              "predicted_points": {s.mesh_id: r.points.tolist() for s, r in zip(data.test, results)}}
+    times["predict_per_mesh_s"] = times["predict_s"] / max(1, n_maps)
+    work = {"method": name, "seed": seed, "options": options, "method_config": method.config(), "times": times}
     summary = getattr(method, "training_summary", None)
     if summary:
-        record["training"] = {k: summary.get(k) for k in ("steps", "max_steps", "best_step", "best_metric",
-                                                          "stop_reason", "lr_drops", "n_train", "n_val")}
-        record["training"]["best_val_f1"] = record["training"].pop("best_metric")
-    store.finish_unit(unit, rows, record)
-    return record
+        training = {k: summary.get(k) for k in ("steps", "max_steps", "best_step", "best_metric", "stop_reason",
+                                                "lr_drops", "n_train", "n_val")}
+        training["best_val_f1"] = training.pop("best_metric")
+        work["training"] = training
+    return work
+
+
+def _learned_unit_task(args) -> dict:
+    """`produce_maps` of one learned unit in a worker process; a failure comes back as a value
+    so that the other units still finish."""
+    config, data, root, name, seed = args
+    try:
+        return produce_maps(config, data, RunStore(root), name, seed, jobs=1)
+    except Exception as exc:  # noqa: BLE001 - reported by the parent, naming the unit
+        import traceback
+
+        # a diverged training or a bad option explains itself; anything else is a bug: keep its trace
+        explained = isinstance(exc, (FloatingPointError, ValueError))
+        return {"method": name, "seed": seed, "error": str(exc) if explained else f"{type(exc).__name__}: {exc}",
+                "traceback": None if explained else traceback.format_exc()}
+
+
+def evaluate_units(config: RunConfig, data: PreparedData, store: RunStore, works: list[dict], jobs: int) -> list[dict]:
+    """Tune (t, d) of every unit on the tuning split and score the test split, mesh by mesh
+    (`bench.mesh_major`), then finish each unit (rows + record); returns the records."""
+    params = config.eval
+    units = [UnitRef(w["method"], w["seed"]) for w in works]
+    start = time.perf_counter()
+    grids = grids_per_unit(data.tune, units, params, store.root, jobs=jobs)
+    tuned = [choose_extraction(f1_per_mesh=g) for g in grids]
+    tune_s = time.perf_counter() - start
+    start = time.perf_counter()
+    frozen = [UnitRef(u.method, u.seed, t.top_percent, t.min_separation) for u, t in zip(units, tuned)]
+    results = scores_per_unit(data.test, frozen, params, store.root, jobs=jobs)
+    score_s = time.perf_counter() - start
+    records = []
+    for work, choice, unit_results in zip(works, tuned, results):
+        name, seed = work["method"], work["seed"]
+        rows = [{"method": name, "dataset": config.dataset, "split": "test", "mesh_id": sample.mesh_id,
+                 "category": sample.category, "seed": seed, "perturbation": "none",
+                 "top_percent": choice.top_percent, "min_separation": choice.min_separation,
+                 "metric": metric, "value": float(value)}
+                for sample, result in zip(data.test, unit_results) for metric, value in result.metric_rows()]
+        # tuning and scoring are shared by the units evaluated together: each records its share
+        times = {**work["times"], "tune_s": tune_s / len(works), "score_s": score_s / len(works),
+                 "evaluated_with_units": len(works)}
+        record = {"unit": store.unit_name(name, seed), "method": name, "seed": seed, "options": work["options"],
+                  "method_config": work["method_config"],
+                  "extraction": {"top_percent": choice.top_percent, "min_separation": choice.min_separation,
+                                 "tune_f1": choice.tuned_f1, "grid_f1": choice.grid_f1},
+                  "geodesic_backends_used": sorted({r.geodesic_backend for r in unit_results}), "times": times,
+                  "predicted_points": {s.mesh_id: r.points.tolist() for s, r in zip(data.test, unit_results)}}
+        if "training" in work:
+            record["training"] = work["training"]
+        store.finish_unit(record["unit"], rows, record)
+        records.append(record)
+    return records
+
+
+def produce_all_maps(config: RunConfig, data: PreparedData, store: RunStore, pending: list[tuple[str, int]], *,
+                     jobs: int, cache: GeometryCache | None, log=print) -> tuple[list[dict], list[dict]]:
+    """Maps of every pending unit: classical ones in turn (their meshes over `jobs` workers),
+    then the learned ones, up to `jobs` trainings at once, one process and one torch thread
+    each (so each trains exactly as it would alone). Returns (works, failures)."""
+    works, failures = [], []
+    for name, seed in pending:
+        if not get_spec(name).learned:
+            start = time.perf_counter()
+            works.append(produce_maps(config, data, store, name, seed, jobs, cache))
+            log(f"{store.unit_name(name, seed)}: maps in {time.perf_counter() - start:.1f} s")
+    learned = [(name, seed) for name, seed in pending if get_spec(name).learned]
+    tasks = [(config, data, store.root, name, seed) for name, seed in learned]
+    for work in parallel_imap(_learned_unit_task, tasks, jobs=min(jobs, len(tasks)), chunksize=1,
+                              desc=f"train {len(tasks)} learned unit(s), {min(jobs, len(tasks))} at a time"):
+        unit = store.unit_name(work["method"], work["seed"])
+        if "error" in work:
+            log(f"{unit}: FAILED: {work['error']}")
+            failures.append(work)
+        else:
+            log(f"{unit}: trained and predicted in {work['times']['fit_s'] + work['times']['predict_s']:.1f} s")
+            works.append(work)
+    return works, failures
 
 
 def write_run_json(store: RunStore, config: RunConfig, data: PreparedData, meta: dict, unit_order: list[str],
@@ -286,19 +316,31 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
     write_run_json(store, config, data, meta, unit_order, "running")
     log(f"{config.dataset}: {len(data.fit)} train + {len(data.tune)} tuning / {len(data.test)} test meshes "
         f"-> {store.root}")
+    pending = []
     for name in config.methods:
         for seed in config.seeds:
-            unit = store.unit_name(name, seed)
-            if store.is_done(unit):
-                log(f"{unit}: already finished, kept")
-                continue
-            start = time.perf_counter()
-            record = run_unit(config, data, store, name, seed, jobs, cache)
-            store.rebuild_results(unit_order)
-            write_run_json(store, config, data, meta, unit_order, "running")
+            if store.is_done(store.unit_name(name, seed)):
+                log(f"{store.unit_name(name, seed)}: already finished, kept")
+            else:
+                pending.append((name, seed))
+    works, failures = produce_all_maps(config, data, store, pending, jobs=jobs, cache=cache, log=log)
+    if works:
+        start = time.perf_counter()
+        records = evaluate_units(config, data, store, works, jobs)
+        store.rebuild_results(unit_order)
+        write_run_json(store, config, data, meta, unit_order, "running")
+        log(f"evaluated {len(records)} unit(s) mesh by mesh in {time.perf_counter() - start:.1f} s")
+        for record in records:
             ext = record["extraction"]
-            log(f"{unit}: done in {time.perf_counter() - start:.1f} s (t={ext['top_percent']:g}%, "
-                f"d={ext['min_separation']:g})")
+            log(f"{record['unit']}: t={ext['top_percent']:g}%, d={ext['min_separation']:g}, "
+                f"tuning F1 {ext['tune_f1']:.3f}")
+    if failures:
+        for failure in failures:
+            if failure["traceback"]:
+                log(failure["traceback"])
+        names = ", ".join(store.unit_name(f["method"], f["seed"]) for f in failures)
+        raise UnitFailed(f"{failures[0]['error']}; finished units are kept (failed: {names}; the same command "
+                         f"retries them)")
     path = store.rebuild_results(unit_order)
     write_run_json(store, config, data, meta, unit_order, "finished")
     return path

@@ -104,13 +104,15 @@ def test_kill_and_resume_gives_same_table(demo_run, tmp_path):
     run, and the resumed run gives the uninterrupted run's table."""
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    cmd = [sys.executable, "-m", "bench", "run", "--methods", "random,curvature", *TINY, "--out", str(out),
-           "--cache-dir", str(tmp_path / "cache"), "--jobs", "2"]
+    base = [sys.executable, "-m", "bench", "run", *TINY, "--out", str(out), "--cache-dir", str(tmp_path / "cache"),
+            "--jobs", "2"]
+    subprocess.run([*base, "--methods", "random"], cwd=REPO, env=env, check=True, capture_output=True)
+    cmd = [*base, "--methods", "random,curvature"]
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     workers: set[int] = set()
     while time.time() < deadline and proc.poll() is None:
-        if (out / "units" / "random__seed0.json").exists():
+        if (out / "saliency" / "curvature").exists():
             workers = _children(proc.pid)
             if workers:
                 break

@@ -22,7 +22,11 @@ from bench.cli import main
 from geometry.io import MeshLoadError, MeshRepairWarning, load_mesh
 
 FORMATS = ("obj", "off", "ply", "stl")
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# derandomize: the same examples on every run, so that CI is reproducible (a failure found by
+# chance once would otherwise come and go between runs)
+SETTINGS = settings(max_examples=40, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture])
+FLOAT32_FORMATS = ("ply", "stl")  # what trimesh writes their coordinates as
 
 
 @st.composite
@@ -65,10 +69,11 @@ def test_valid_meshes_round_trip_in_every_format(mesh, fmt, tmp_path):
     loaded = _load_quietly(path)
     _assert_valid(loaded)
     assert loaded.n_faces == len(mesh.faces)
-    assert loaded.area == pytest.approx(mesh.area, rel=1e-5)
+    written = mesh.vertices.astype(np.float32).astype(np.float64) if fmt in FLOAT32_FORMATS else mesh.vertices
+    assert loaded.area == pytest.approx(trimesh.Trimesh(written, mesh.faces, process=False).area, rel=1e-6)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(fmt=st.sampled_from(FORMATS), edits=st.lists(
     st.tuples(st.sampled_from(["flip", "cut", "insert"]), st.floats(0.0, 1.0), st.binary(min_size=1, max_size=8)),
     min_size=1, max_size=4))
@@ -95,7 +100,7 @@ def test_corrupted_files_raise_only_mesh_load_errors(fmt, edits, tmp_path):
     _assert_valid(loaded)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(mesh=meshes(), fmt=st.sampled_from(FORMATS), method=st.sampled_from(["curvature", "msg", "random"]))
 def test_predict_on_random_meshes_gives_points_on_the_mesh(mesh, fmt, method, tmp_path, capsys):
     path = tmp_path / f"p.{fmt}"

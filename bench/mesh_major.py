@@ -1,0 +1,99 @@
+"""Mesh-major evaluation: each mesh's geodesic solver and GT fields are built once per run
+and shared by every unit (method x seed) and every cell of the (t, d) grid.
+
+A task is one mesh and the list of units to evaluate on it. The worker builds the mesh's
+`MeshEvaluator`, reads each unit's stored saliency map from the run folder, evaluates them
+all, and drops the evaluator before its next mesh: a worker holds one mesh's solver at a
+time (the memory bound is one evaluator, measured in `bench profile` and docs/geodesics.md),
+and maps never travel through the pool.
+
+Training-time validation (learned methods select their checkpoint on tuning-split F1)
+happens before the maps exist, inside the training process; it keeps its evaluators in
+`evaluator_for`'s cache, bounded in bytes (`EVALUATOR_CACHE_BYTES`) rather than in count.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+
+from bench.evaluate import EvalParams, MeshEvaluator, MeshResult
+from bench.store import RunStore
+from bench.workers import parallel_map
+from shapes.sample import Sample
+
+# [suite choice] memory for the evaluators kept between validation rounds of a training
+# process: an evaluator counts its cached fields, GT fields and Steiner graph, plus
+# FACTOR_BYTES_PER_VERTEX for the heat factorisation (measured: 2.8 KiB per vertex at 17k
+# vertices, 3.3 KiB at 28k: resident memory before and after building three solvers)
+EVALUATOR_CACHE_BYTES = 1536 * 2 ** 20
+FACTOR_BYTES_PER_VERTEX = 3500
+
+_EVALUATORS: OrderedDict = OrderedDict()
+
+
+def evaluator_bytes(evaluator: MeshEvaluator) -> int:
+    """Approximate memory held by one evaluator."""
+    return (evaluator.solver.nbytes + evaluator.gt_fields_nbytes
+            + FACTOR_BYTES_PER_VERTEX * evaluator.sample.mesh.n_vertices)
+
+
+def evaluator_for(sample: Sample, params: EvalParams) -> MeshEvaluator:
+    """A cached per-process evaluator (geodesic factorisation + GT fields) for a sample;
+    least recently used ones are dropped once the cache holds EVALUATOR_CACHE_BYTES."""
+    key = (sample.mesh_id, sample.mesh.content_hash, tuple(sample.gt_points.tolist()), params)
+    hit = _EVALUATORS.get(key)
+    if hit is not None:
+        _EVALUATORS.move_to_end(key)
+        return hit
+    hit = _EVALUATORS[key] = MeshEvaluator(sample, params)
+    while len(_EVALUATORS) > 1 and sum(evaluator_bytes(e) for e in _EVALUATORS.values()) > EVALUATOR_CACHE_BYTES:
+        _EVALUATORS.popitem(last=False)
+    return hit
+
+
+@dataclass(frozen=True)
+class UnitRef:
+    """A unit whose stored maps a mesh task evaluates; (t, d) only when scoring."""
+
+    method: str
+    seed: int
+    top_percent: float | None = None
+    min_separation: float | None = None
+
+
+def _load_map(store: RunStore, unit: UnitRef, sample: Sample):
+    saliency = store.load_saliency(unit.method, unit.seed, sample.mesh_id, sample.mesh.n_vertices)
+    if saliency is None:
+        raise FileNotFoundError(f"{store.saliency_path(unit.method, unit.seed, sample.mesh_id)}: saliency map "
+                                f"missing or damaged before evaluation")
+    return saliency
+
+
+def _grid_task(args) -> list[dict]:
+    sample, params, root, units = args
+    store, evaluator = RunStore(root), MeshEvaluator(sample, params)
+    return [evaluator.grid_f1(_load_map(store, u, sample)) for u in units]
+
+
+def _score_task(args) -> list[MeshResult]:
+    sample, params, root, units = args
+    store, evaluator = RunStore(root), MeshEvaluator(sample, params)
+    return [evaluator.score(_load_map(store, u, sample), top_percent=u.top_percent, min_separation=u.min_separation)
+            for u in units]
+
+
+def grids_per_unit(samples: list[Sample], units: list[UnitRef], params: EvalParams, root: Path, *,
+                   jobs: int) -> list[list[dict]]:
+    """For each unit, the (t, d) -> F1 grid of every sample (unit-major lists of mesh grids)."""
+    per_mesh = parallel_map(_grid_task, [(s, params, root, units) for s in samples], jobs=jobs,
+                            desc=f"tune t,d on {len(samples)} meshes x {len(units)} units")
+    return [[mesh[i] for mesh in per_mesh] for i in range(len(units))]
+
+
+def scores_per_unit(samples: list[Sample], units: list[UnitRef], params: EvalParams, root: Path, *,
+                    jobs: int) -> list[list[MeshResult]]:
+    """For each unit (with its frozen t, d), the MeshResult of every sample."""
+    per_mesh = parallel_map(_score_task, [(s, params, root, units) for s in samples], jobs=jobs,
+                            desc=f"score {len(samples)} test meshes x {len(units)} units")
+    return [[mesh[i] for mesh in per_mesh] for i in range(len(units))]
