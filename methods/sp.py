@@ -60,10 +60,15 @@ none on the real test meshes: shortest edge 0.13 - 0.21 of the mean; fast-simpli
 default leaves edges of 0.004 of the mean, which then dominate the map), and why on an
 undecimated, near-uniform mesh SP finds little.
 
-Cost: one dense symmetric eigen-decomposition of n x n (scipy.linalg.eigh, LAPACK syevd) per
-map: at n = 3,000, 4 s on this machine's 2 cores when they are free, 6 - 9 s with one BLAS
-thread and 15 - 19 s with two when other jobs share the cores; decimation 0.2 - 0.3 s. The
-multi-scale variant needs 2 decompositions per scale.
+Cost: one dense symmetric eigen-decomposition of n x n per map, 80% of SP's time at n = 3,000
+(profiled on a 15k-vertex synthetic fish: eigh 2.9 s of 3.5 s, edge entries 0.35 s, QSlim
+0.27 s). The solver is LAPACK's MRRR (`eigen_driver="evr"`, syevr) [suite choice]: at
+n = 3,001 it takes 4.2 s against divide and conquer's (syevd, scipy's default) 6.1 s on one
+BLAS thread, 2.8 s against 3.7 s on two, and the saliency differs by at most 2.4e-13 of its
+maximum (`tests/test_sp.py` holds it to 1e-9). Ruled out by measurement: the banded solver
+after a reverse Cuthill-McKee ordering (bandwidth 105: 8.5 s, eigenvectors still cost n^3)
+and single precision (1.5 s on two threads, but the saliency moves by 8e-5 of its maximum).
+The multi-scale variant needs 2 decompositions per scale.
 """
 from __future__ import annotations
 
@@ -78,6 +83,7 @@ from methods.base import ClassicalMethod
 from methods.msg import DIAGONALS, mesh_diagonal
 
 TRANSFERS = ("barycentric", "nearest")
+EIGEN_DRIVERS = ("evr", "evd")
 
 
 def unique_edges(faces: np.ndarray) -> np.ndarray:
@@ -163,7 +169,7 @@ def degenerate_group_mean(values: np.ndarray, eigenvalues: np.ndarray, tolerance
 def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
                       zero_tolerance: float = 1e-9, average_degenerate: bool = True,
                       degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
-                      diagonal: str = "principal", chunk_edges: int = 1024) -> np.ndarray:
+                      diagonal: str = "principal", chunk_edges: int = 1024, eigen_driver: str = "evr") -> np.ndarray:
     """Single-scale spectral saliency s (module docstring) of the mesh as given (no decimation).
 
     Args:
@@ -175,6 +181,7 @@ def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
         normalise_scale: divide positions by the bounding-box diagonal first.
         diagonal: which box, see `scale_normalised`.
         chunk_edges: edges per block when reading the edge entries of B diag(exp R) B^T.
+        eigen_driver: scipy.linalg.eigh driver, "evr" (MRRR) or "evd" (divide and conquer).
     Returns:
         (n,) float64, >= 0.
     """
@@ -184,7 +191,10 @@ def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
     n = len(vertices)
     edges = unique_edges(np.asarray(faces, dtype=np.int64))
     weights = edge_weights(vertices, edges)
-    eigenvalues, basis = scipy.linalg.eigh(dense_laplacian(n, edges, weights), check_finite=False, driver="evd")
+    if eigen_driver not in EIGEN_DRIVERS:
+        raise ValueError(f"eigen_driver must be one of {EIGEN_DRIVERS}, got {eigen_driver!r}")
+    eigenvalues, basis = scipy.linalg.eigh(dense_laplacian(n, edges, weights), check_finite=False,
+                                           driver=eigen_driver)
     gain = spectral_gain(eigenvalues, taps=taps, zero_tolerance=zero_tolerance,
                          degenerate_tolerance=degenerate_tolerance if average_degenerate else None)
     contribution = np.abs(edge_entries(basis, gain, edges, chunk_edges=chunk_edges) * weights)
@@ -267,8 +277,8 @@ class SpectralSaliency(ClassicalMethod):
         filter_cutoff: multi-scale filter radius in units of sqrt(t).
         transfer: "barycentric" or "nearest", how values reach the full mesh.
         simplifier: `geometry.decimation.simplify` backend, "qslim" or "fast_simplification".
-        zero_tolerance, average_degenerate, degenerate_tolerance, normalise_scale, diagonal:
-            see `spectral_saliency` (`diagonal` also sizes eps).
+        zero_tolerance, average_degenerate, degenerate_tolerance, normalise_scale, diagonal,
+            eigen_driver: see `spectral_saliency` (`diagonal` also sizes eps).
     """
 
     name = "sp"
@@ -277,7 +287,7 @@ class SpectralSaliency(ClassicalMethod):
                  eps_fraction: float = 0.002, filter_cutoff: float = 2.5, transfer: str = "barycentric",
                  zero_tolerance: float = 1e-9, average_degenerate: bool = True,
                  degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
-                 diagonal: str = "principal", simplifier: str = "qslim") -> None:
+                 diagonal: str = "principal", simplifier: str = "qslim", eigen_driver: str = "evr") -> None:
         if simplifier not in BACKENDS:
             raise ValueError(f"simplifier must be one of {BACKENDS}, got {simplifier!r}")
         if diagonal not in DIAGONALS:
@@ -296,6 +306,9 @@ class SpectralSaliency(ClassicalMethod):
         self.normalise_scale = bool(normalise_scale)
         self.diagonal = diagonal
         self.simplifier = simplifier
+        if eigen_driver not in EIGEN_DRIVERS:
+            raise ValueError(f"eigen_driver must be one of {EIGEN_DRIVERS}, got {eigen_driver!r}")
+        self.eigen_driver = eigen_driver
 
     def config(self) -> dict:
         return {"target_vertices": self.target_vertices, "taps": self.taps,
@@ -305,13 +318,14 @@ class SpectralSaliency(ClassicalMethod):
                 "average_degenerate": self.average_degenerate,
                 "degenerate_tolerance": self.degenerate_tolerance,
                 "normalise_scale": self.normalise_scale, "diagonal": self.diagonal,
-                "simplifier": self.simplifier}
+                "simplifier": self.simplifier, "eigen_driver": self.eigen_driver}
 
     def _saliency(self, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
         return spectral_saliency(vertices, faces, taps=self.taps, zero_tolerance=self.zero_tolerance,
                                  average_degenerate=self.average_degenerate,
                                  degenerate_tolerance=self.degenerate_tolerance,
-                                 normalise_scale=self.normalise_scale, diagonal=self.diagonal)
+                                 normalise_scale=self.normalise_scale, diagonal=self.diagonal,
+                                 eigen_driver=self.eigen_driver)
 
     def coarse_mesh(self, mesh: Mesh) -> Mesh:
         """The mesh the spectrum is taken on (simplified, or `mesh` itself)."""

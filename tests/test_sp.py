@@ -92,6 +92,18 @@ def test_spectral_saliency_matches_dense_reference(two_components):
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-8 * expected.max())
 
 
+def test_eigen_drivers_give_the_same_saliency():
+    """MRRR (the default, faster) against divide and conquer on a 3k-vertex mesh; documented
+    tolerance 1e-9 of the maximum (measured 2.4e-13 at n = 3,001)."""
+    mesh = noisy_ellipsoid(4)
+    coarse = SpectralSaliency().coarse_mesh(mesh)
+    evr = spectral_saliency(coarse.vertices, coarse.faces, eigen_driver="evr")
+    evd = spectral_saliency(coarse.vertices, coarse.faces, eigen_driver="evd")
+    np.testing.assert_allclose(evr, evd, rtol=0, atol=1e-9 * evd.max())
+    with pytest.raises(ValueError, match="eigen_driver"):
+        SpectralSaliency(eigen_driver="qr")
+
+
 def test_adaptive_factor_matches_loop():
     mesh = noisy_ellipsoid(1)
     edges = unique_edges(mesh.faces)

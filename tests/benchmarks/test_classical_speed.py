@@ -79,7 +79,12 @@ def test_sp_decimation_10k_to_3k(benchmark, mesh10k):
 
 
 @pytest.mark.benchmark
-def test_sp_spectrum_3k(benchmark, coarse3k):
-    benchmark.group = "sp-parts"
-    out = benchmark.pedantic(spectral_saliency, args=(coarse3k.vertices, coarse3k.faces), rounds=2)
-    assert out.shape == (coarse3k.n_vertices,)
+@pytest.mark.parametrize("driver", ["evr", "evd"])
+def test_sp_spectrum_3k(benchmark, coarse3k, driver):
+    """SP's single-scale map at 3k vertices with MRRR (the default) and with divide and
+    conquer (the earlier solver): read the ratio from one run; the maps agree to 1e-9."""
+    benchmark.group = "sp-spectrum-3k"
+    out = benchmark.pedantic(spectral_saliency, args=(coarse3k.vertices, coarse3k.faces),
+                             kwargs={"eigen_driver": driver}, rounds=2)
+    other = spectral_saliency(coarse3k.vertices, coarse3k.faces, eigen_driver="evd" if driver == "evr" else "evr")
+    np.testing.assert_allclose(out, other, rtol=0, atol=1e-9 * other.max())
