@@ -166,7 +166,7 @@ def cmd_profile(args) -> int:
     from methods.registry import resolve_method_list
 
     path = run_profile(resolve_method_list(args.methods), out=Path(args.out), subdivisions=tuple(args.sizes),
-                       repeats=args.repeats, train_meshes=args.train_meshes, profile=args.profile, device=args.device,
+                       poor_meshes=tuple(args.meshes), repeats=args.repeats, train_meshes=args.train_meshes, profile=args.profile, device=args.device,
                        log=lambda m: print(m, file=sys.stderr))
     print(path.read_text())
     print(f"table and plot: {Path(args.out)}/profile.{{md,csv,json,png}}")
@@ -218,6 +218,10 @@ def make_parser() -> argparse.ArgumentParser:
     prof.add_argument("--methods", default="all")
     prof.add_argument("--out", default="runs/profile")
     prof.add_argument("--sizes", default=(3, 4, 5), type=V.list_of(V.nonnegative_int), help="icosphere subdivisions (faces = 20 * 4**s)")
+    prof.add_argument("--meshes", default="real-size,needle-scan,capsule-56k", type=V.poor_mesh_list,
+                      help="real-like poor-triangle meshes to add (comma-separated, or 'none'): "
+                           "real-size (56k faces), needle-scan (slivers), capsule-56k (fails the heat guard), "
+                           "uv-capsule, anisotropic-cad")
     prof.add_argument("--repeats", type=V.positive_int, default=3)
     prof.add_argument("--train-meshes", type=V.positive_int, default=2, help="meshes per timed training epoch")
     prof.add_argument("--profile", default="tiny", help="training profile of learned methods")

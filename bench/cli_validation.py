@@ -52,6 +52,19 @@ def list_of(item_type):
     return parse
 
 
+def poor_mesh_list(text: str) -> tuple[str, ...]:
+    """An argparse type: comma-separated names of `shapes.poor_meshes.POOR_MESHES`, or 'none'."""
+    from shapes.poor_meshes import POOR_MESHES
+
+    if text.strip() == "none":
+        return ()
+    names = tuple(part.strip() for part in text.split(",") if part.strip())
+    unknown = [n for n in names if n not in POOR_MESHES]
+    if not names or unknown:
+        raise argparse.ArgumentTypeError(f"expected 'none' or names from {', '.join(POOR_MESHES)}, got {text!r}")
+    return names
+
+
 positive = number_in(0.0)
 positive_int = number_in(0, kind=int)
 nonnegative_int = number_in(0, kind=int, low_open=False)

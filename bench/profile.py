@@ -6,9 +6,17 @@ Stages, each timed with one warm-up and the median of `repeats` repetitions:
 - ``train_epoch``: one training epoch on `train_meshes` meshes of that size (learned only);
 - ``inference``: `predict` on one mesh;
 - ``extract_metrics``: shared extraction and scoring of one saliency map.
-Each (method, size) runs in a forked child process so that its peak resident memory
+Each (method, mesh) runs in a forked child process so that its peak resident memory
 (ru_maxrss) is its own. Meshes are bumpy icospheres of increasing resolution with a few GT
-points (deterministic), so sizes are exact and every method sees the same inputs.
+points (deterministic), so sizes are exact and every method sees the same inputs, and the
+real-like poor-triangle meshes of `shapes.poor_meshes` (`--meshes`: by default the 56k-face
+`real-size` mesh, the sliver-heavy `needle-scan` and `capsule-56k`, whose 100:1 band
+triangles fail the heat guard).
+
+A second table covers the evaluation alone, per mesh, each in its own child: the geodesic
+backend the guard chose, the evaluator's construction (solver, guard, GT fields), the whole
+(t, d) grid for a smooth saliency map and for uniform noise (the random baseline, the worst
+case: hundreds of separated points), and the peak resident memory of that worker.
 """
 from __future__ import annotations
 
@@ -30,6 +38,7 @@ from methods.registry import create_method, get_spec
 from shapes.sample import Sample
 
 DEFAULT_SUBDIVISIONS = (3, 4, 5)  # 1,280 / 5,120 / 20,480 faces
+DEFAULT_POOR_MESHES = ("real-size", "needle-scan", "capsule-56k")
 
 
 def profile_mesh(subdivisions: int, seed: int = 0) -> Sample:
@@ -59,11 +68,27 @@ def timed(fn: Callable, repeats: int) -> tuple[float, object]:
     return statistics.median(times), result
 
 
-def _profile_one(name: str, options: dict, subdivisions: int, repeats: int, train_meshes: int, queue) -> None:
+def profile_input(key) -> Sample:
+    """An icosphere subdivision level (int) or a poor mesh name (str) -> the Sample to time."""
+    if isinstance(key, str):
+        from shapes.poor_meshes import poor_mesh
+
+        return poor_mesh(key)
+    return profile_mesh(key)
+
+
+def _training_inputs(key, train_meshes: int) -> list[Sample]:
+    if isinstance(key, str):
+        return [profile_input(key)] * train_meshes
+    return [profile_mesh(key, seed=1 + i) for i in range(train_meshes)]
+
+
+def _profile_one(name: str, options: dict, key, repeats: int, train_meshes: int, queue) -> None:
     try:
-        sample = profile_mesh(subdivisions)
+        sample = profile_input(key)
         params = EvalParams()
-        row = {"method": name, "faces": sample.mesh.n_faces, "vertices": sample.mesh.n_vertices}
+        row = {"method": name, "mesh": sample.mesh_id, "faces": sample.mesh.n_faces,
+               "vertices": sample.mesh.n_vertices}
 
         def geometry():
             from geometry.affinity import knn_gaussian_affinity
@@ -76,9 +101,10 @@ def _profile_one(name: str, options: dict, subdivisions: int, repeats: int, trai
             return evaluator
 
         row["geometry_s"], evaluator = timed(geometry, repeats)
+        row["geodesic"] = evaluator.geodesic_backend
         method = create_method(name, **options)
         if method.needs_training:
-            train = [profile_mesh(subdivisions, seed=1 + i) for i in range(train_meshes)]
+            train = _training_inputs(key, train_meshes)
             epochs = {"epochs": 1, "max_steps": None, "eval_every": None}  # one epoch, whatever the budget
             row["train_epoch_s"], _ = timed(lambda: create_method(name, **{**options, **epochs}).fit(
                 train, seed=0), max(1, repeats // 2))
@@ -97,37 +123,82 @@ def _profile_one(name: str, options: dict, subdivisions: int, repeats: int, trai
         row["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         queue.put(row)
     except Exception as exc:  # reported in the table, not a crash of the whole profile
-        queue.put({"method": name, "faces": 20 * 4 ** subdivisions, "error": f"{type(exc).__name__}: {exc}"})
+        queue.put({"method": name, "mesh": str(key), "faces": None, "error": f"{type(exc).__name__}: {exc}"})
 
 
-def run_profile(methods: list[str], *, out: Path, subdivisions=DEFAULT_SUBDIVISIONS, repeats: int = 3,
-                train_meshes: int = 2, profile: str = "tiny", device: str = "cpu", log=print) -> Path:
-    """Profile every method at every size; writes profile.csv, profile.md, profile.json and profile.png."""
+def _profile_evaluation(key, repeats: int, queue) -> None:
+    try:
+        sample = profile_input(key)
+        params = EvalParams()
+        mesh = sample.mesh
+        smooth = np.sin(3.0 * mesh.vertices[:, 0] / mesh.bbox_diagonal) + np.cos(2.0 * mesh.vertices[:, 1] / mesh.bbox_diagonal)
+        noise = np.random.default_rng(0).random(mesh.n_vertices)
+        row = {"mesh": sample.mesh_id, "faces": mesh.n_faces, "vertices": mesh.n_vertices}
+
+        def build():
+            return MeshEvaluator(Sample(sample.mesh_id, sample.category, Mesh(mesh.vertices, mesh.faces, name=mesh.name),
+                                        sample.gt_points), params)
+
+        row["build_s"], evaluator = timed(build, repeats)
+        row["geodesic"] = evaluator.geodesic_backend
+        for label, saliency in (("smooth", smooth), ("noise", noise)):
+            def grid(saliency=saliency):
+                fresh = build()  # a fresh field cache: the grid's own solves are timed
+                start = time.perf_counter()
+                fresh.grid_f1(saliency)
+                return time.perf_counter() - start
+            row[f"grid_{label}_s"] = statistics.median(grid() for _ in range(max(1, repeats)))
+        row["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        queue.put(row)
+    except Exception as exc:  # reported in the table
+        queue.put({"mesh": str(key), "error": f"{type(exc).__name__}: {exc}"})
+
+
+def _in_child(target, *args) -> dict:
+    context = mp.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=target, args=(*args, queue))
+    child.start()
+    row = queue.get()
+    child.join()
+    return row
+
+
+def run_profile(methods: list[str], *, out: Path, subdivisions=DEFAULT_SUBDIVISIONS,
+                poor_meshes=DEFAULT_POOR_MESHES, repeats: int = 3, train_meshes: int = 2, profile: str = "tiny",
+                device: str = "cpu", log=print) -> Path:
+    """Profile every method on every mesh, and the evaluation per mesh; writes profile.csv,
+    profile_evaluation.csv, profile.md, profile.json and profile.png."""
     import pandas as pd
 
     out.mkdir(parents=True, exist_ok=True)
-    context = mp.get_context("fork")
+    inputs = [*subdivisions, *poor_meshes]
+    evaluation = []
+    for key in inputs:
+        row = _in_child(_profile_evaluation, key, repeats)
+        evaluation.append(row)
+        log(f"evaluation {row['mesh']:<22}: " + (row.get("error") or
+            f"{row['geodesic']}, build {row['build_s']:.2f} s, grid {row['grid_smooth_s']:.2f} s (smooth map) / "
+            f"{row['grid_noise_s']:.2f} s (noise), peak {row['peak_rss_mib']:.0f} MiB"))
     rows = []
     for name in methods:
         options = {"seed": 0}
         if get_spec(name).learned:
             options.update(profile=profile, device=device)
-        for s in subdivisions:
-            queue = context.Queue()
-            child = context.Process(target=_profile_one, args=(name, options, s, repeats, train_meshes, queue))
-            child.start()
-            row = queue.get()
-            child.join()
+        for key in inputs:
+            row = _in_child(_profile_one, name, options, key, repeats, train_meshes)
             rows.append(row)
-            log(f"{name:<18} {row['faces']:>7} faces: " + (row.get("error") or
-                f"geometry {row['geometry_s']:.3f} s, inference {row['inference_s']:.3f} s, "
+            log(f"{name:<18} {row['mesh']:<22}: " + (row.get("error") or
+                f"geometry {row['geometry_s']:.3f} s ({row['geodesic']}), inference {row['inference_s']:.3f} s, "
                 f"extract+metrics {row['extract_metrics_s']:.3f} s, peak {row['peak_rss_mib']:.0f} MiB"))
     table = pd.DataFrame(rows)
     table.to_csv(out / "profile.csv", index=False)
-    atomic_write_text(out / "profile.md", profile_markdown(table))
-    atomic_write_json(out / "profile.json", {"rows": rows, "machine": machine_info(), "provenance": provenance(),
-                                             "repeats": repeats, "learned_profile": profile,
-                                             "train_meshes": train_meshes})
+    evaluation_table = pd.DataFrame(evaluation)
+    evaluation_table.to_csv(out / "profile_evaluation.csv", index=False)
+    atomic_write_text(out / "profile.md", profile_markdown(table) + "\n" + evaluation_markdown(evaluation_table))
+    atomic_write_json(out / "profile.json", {"rows": rows, "evaluation": evaluation, "machine": machine_info(),
+                                             "provenance": provenance(), "repeats": repeats,
+                                             "learned_profile": profile, "train_meshes": train_meshes})
     plot_profile(table, out / "profile.png")
     return out / "profile.md"
 
@@ -144,20 +215,46 @@ def machine_info() -> dict:
     return info
 
 
+def _cells(row, cols) -> list[str]:
+    out = []
+    for c, _ in cols:
+        value = row.get(c)
+        if value is None or (isinstance(value, float) and np.isnan(value)):
+            out.append("–")
+        else:
+            out.append(f"{value:.0f}" if c == "peak_rss_mib" else f"{value:.4f}")
+    return out
+
+
 def profile_markdown(table) -> str:
     cols = [("geometry_s", "geometry s"), ("train_epoch_s", "train epoch s"), ("inference_s", "inference s"),
             ("extract_metrics_s", "extract+metrics s"), ("peak_rss_mib", "peak MiB")]
-    lines = ["| method | faces | " + " | ".join(label for _, label in cols) + " |",
-             "|---|---:|" + "---:|" * len(cols)]
+    lines = ["| method | mesh | faces | geodesic | " + " | ".join(label for _, label in cols) + " |",
+             "|---|---|---:|---|" + "---:|" * len(cols)]
     for _, row in table.iterrows():
         if isinstance(row.get("error"), str):
-            lines.append(f"| {row['method']} | {row['faces']} | error: {row['error']} |" + " |" * (len(cols) - 1))
+            lines.append(f"| {row['method']} | {row['mesh']} | – | – | error: {row['error']} |" + " |" * (len(cols) - 1))
             continue
-        cells = ["–" if row.get(c) is None or (isinstance(row.get(c), float) and np.isnan(row.get(c)))
-                 else (f"{row[c]:.0f}" if c == "peak_rss_mib" else f"{row[c]:.4f}") for c, _ in cols]
-        lines.append(f"| {row['method']} | {row['faces']} | " + " | ".join(cells) + " |")
+        lines.append(f"| {row['method']} | {row['mesh']} | {row['faces']} | {row['geodesic']} | "
+                     + " | ".join(_cells(row, cols)) + " |")
     info = machine_info()
     lines += ["", f"Median of repeated runs after a warm-up; machine: {info}."]
+    return "\n".join(lines) + "\n"
+
+
+def evaluation_markdown(table) -> str:
+    """The per-mesh evaluation table: backend, construction, whole grid, memory."""
+    cols = [("build_s", "evaluator build s"), ("grid_smooth_s", "grid s (smooth map)"),
+            ("grid_noise_s", "grid s (noise)"), ("peak_rss_mib", "peak MiB")]
+    lines = ["Evaluation per mesh: the (t, d) grid is every cell of the tuning grid at once (one greedy pass "
+             "per d), on a fresh field cache.", "",
+             "| mesh | faces | geodesic | " + " | ".join(label for _, label in cols) + " |",
+             "|---|---:|---|" + "---:|" * len(cols)]
+    for _, row in table.iterrows():
+        if isinstance(row.get("error"), str):
+            lines.append(f"| {row['mesh']} | – | – | error: {row['error']} |" + " |" * (len(cols) - 1))
+            continue
+        lines.append(f"| {row['mesh']} | {row['faces']} | {row['geodesic']} | " + " | ".join(_cells(row, cols)) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -6,8 +6,10 @@ the heat method fails its lower-bound guard (`geometry.geodesic`). Each builder 
 deterministic and returns a `Sample` with a few GT points, so `bench profile`, the
 benchmarks and the tests run on the same inputs:
 
-- `uv_capsule`: trimesh's UV capsule: long thin cylinder triangles and two pole fans of
-  high-valence vertices (the guard's classic failure);
+- `uv_capsule`: trimesh's UV capsule: a band of long thin cylinder triangles (20:1 at 32
+  segments, 100:1 at 167) and two pole fans of high-valence vertices, as CAD exports
+  triangulate cylinders (the heat guard's classic failure); `capsule-56k` is the same at
+  167 x 167 segments (55,778 faces), the size target's worst case;
 - `anisotropic_cad`: a rounded box stretched 6:1, decimated with fast-simplification's sliver
   edges kept, then un-stretched: long thin triangles along the stretch axis, like a CAD
   export after anisotropic decimation;
@@ -25,7 +27,7 @@ from geometry.io import clean_arrays
 from geometry.mesh import Mesh
 from shapes.sample import Sample
 
-POOR_MESHES = ("uv-capsule", "anisotropic-cad", "needle-scan", "real-size")
+POOR_MESHES = ("uv-capsule", "capsule-56k", "anisotropic-cad", "needle-scan", "real-size")
 
 
 def _sample(name: str, vertices: np.ndarray, faces: np.ndarray, n_gt: int = 6, seed: int = 0) -> Sample:
@@ -102,8 +104,8 @@ def real_size(target_faces: int = 56_000, stretch: float = 8.0, seed: int = 0) -
 
 def poor_mesh(name: str) -> Sample:
     """One of POOR_MESHES by name, at its default size."""
-    builders = {"uv-capsule": uv_capsule, "anisotropic-cad": anisotropic_cad, "needle-scan": needle_scan,
-                "real-size": real_size}
+    builders = {"uv-capsule": uv_capsule, "capsule-56k": lambda: uv_capsule(167), "anisotropic-cad": anisotropic_cad,
+                "needle-scan": needle_scan, "real-size": real_size}
     if name not in builders:
         raise ValueError(f"unknown poor mesh {name!r}; choose from {POOR_MESHES}")
     return builders[name]()

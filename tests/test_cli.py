@@ -388,3 +388,17 @@ def test_kill_during_learned_training_resumes_to_the_same_table(tmp_path):
     assert last.exists() and not (out / "units" / "pointnet2__seed0.json").exists(), "kill missed the training"
     subprocess.run(cmd, cwd=REPO, env=env, check=True, capture_output=True)
     assert (out / "results.csv").read_text() == (reference / "results.csv").read_text()
+
+
+def test_profile_reports_the_geodesic_backend_per_mesh(tmp_path, capsys):
+    out = tmp_path / "profile"
+    assert main(["profile", "--methods", "random", "--sizes", "2", "--meshes", "uv-capsule", "--repeats", "1",
+                 "--out", str(out)]) == 0
+    table = (out / "profile.md").read_text()
+    rows = {line.split("|")[1].strip(): line for line in table.splitlines() if line.startswith("| ")}
+    assert "| heat |" in rows["bumpy-sphere-320"] and "| steiner |" in rows["uv-capsule-32"]
+    evaluation = json.loads((out / "profile.json").read_text())["evaluation"]
+    assert {r["mesh"]: r["geodesic"] for r in evaluation} == {"bumpy-sphere-320": "heat", "uv-capsule-32": "steiner"}
+    assert all(r["grid_noise_s"] > 0 and r["peak_rss_mib"] > 0 for r in evaluation)
+    with pytest.raises(SystemExit):
+        main(["profile", "--meshes", "teapot", "--out", str(out)])
