@@ -190,7 +190,7 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument("--jobs", type=V.nonnegative_int, default=0, help="worker processes for per-mesh work (0: one per core)")
     run.add_argument("--tolerance", type=V.positive, default=0.05, help="matching tolerance r (normalised)")
     run.add_argument("--normalize", default="sqrt_area", choices=("sqrt_area", "diameter"))
-    run.add_argument("--geodesic", default="heat", choices=("heat", "exact"))
+    run.add_argument("--geodesic", default="heat", choices=("heat", "steiner", "exact"))
     run.add_argument("--t-grid", type=V.percent_list, default=None, help="candidate percentages, comma-separated")
     run.add_argument("--d-grid", type=V.positive_list, default=None, help="separations (normalised), comma-separated")
     run.add_argument("--option", action="append", help="METHOD.KEY=VALUE method option (repeatable)")

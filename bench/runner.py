@@ -24,7 +24,7 @@ from bench.mesh_major import UnitRef, evaluator_for, grids_per_unit, scores_per_
 from bench.progress import progress
 from bench.provenance import provenance
 from bench.store import RunStore, atomic_write_json, read_json
-from bench.workers import parallel_imap
+from bench.workers import parallel_imap, parallel_map
 from methods.registry import create_method, get_spec
 from metrics.tuning import choose_extraction
 from shapes.catalog import load_samples
@@ -101,9 +101,12 @@ class PreparedData:
     split_record: dict
 
 
-def prepare_data(config: RunConfig, cache: GeometryCache | None = None) -> PreparedData:
+def prepare_data(config: RunConfig, cache: GeometryCache | None = None, jobs: int = 1) -> PreparedData:
+    def generate(fn, items):
+        return parallel_map(fn, items, jobs=jobs, desc=f"{config.dataset} shapes")
+
     samples = load_samples(config.dataset, data_root=config.data_root, n_shapes=config.n_shapes,
-                           seed=config.data_seed, cache=cache, progress=progress)
+                           seed=config.data_seed, cache=cache, progress=progress, map_fn=generate)
     labelled = [s for s in samples if len(s.gt_points)]
     if not labelled:
         raise ValueError(f"dataset {config.dataset!r}: no mesh has ground-truth points")
@@ -312,7 +315,7 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
         meta["provenance"]["resumed_from"] = previous.get("provenance", {}).get("started_utc")
         old_order = previous.get("unit_order", [])
         unit_order = old_order + [u for u in unit_order if u not in old_order]
-    data = prepare_data(config, cache=cache)
+    data = prepare_data(config, cache=cache, jobs=jobs)
     write_run_json(store, config, data, meta, unit_order, "running")
     log(f"{config.dataset}: {len(data.fit)} train + {len(data.tune)} tuning / {len(data.test)} test meshes "
         f"-> {store.root}")
@@ -323,17 +326,22 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
                 log(f"{store.unit_name(name, seed)}: already finished, kept")
             else:
                 pending.append((name, seed))
-    works, failures = produce_all_maps(config, data, store, pending, jobs=jobs, cache=cache, log=log)
-    if works:
-        start = time.perf_counter()
-        records = evaluate_units(config, data, store, works, jobs)
-        store.rebuild_results(unit_order)
-        write_run_json(store, config, data, meta, unit_order, "running")
-        log(f"evaluated {len(records)} unit(s) mesh by mesh in {time.perf_counter() - start:.1f} s")
-        for record in records:
-            ext = record["extraction"]
-            log(f"{record['unit']}: t={ext['top_percent']:g}%, d={ext['min_separation']:g}, "
-                f"tuning F1 {ext['tune_f1']:.3f}")
+    # classical units first, evaluated and finished before any training starts, so that a
+    # long training never holds back (or risks) their results; then the learned ones
+    failures = []
+    for group in ([p for p in pending if not get_spec(p[0]).learned], [p for p in pending if get_spec(p[0]).learned]):
+        works, failed = produce_all_maps(config, data, store, group, jobs=jobs, cache=cache, log=log)
+        failures += failed
+        if works:
+            start = time.perf_counter()
+            records = evaluate_units(config, data, store, works, jobs)
+            store.rebuild_results(unit_order)
+            write_run_json(store, config, data, meta, unit_order, "running")
+            log(f"evaluated {len(records)} unit(s) mesh by mesh in {time.perf_counter() - start:.1f} s")
+            for record in records:
+                ext = record["extraction"]
+                log(f"{record['unit']}: t={ext['top_percent']:g}%, d={ext['min_separation']:g}, "
+                    f"tuning F1 {ext['tune_f1']:.3f}")
     if failures:
         for failure in failures:
             if failure["traceback"]:

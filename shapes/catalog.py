@@ -81,7 +81,7 @@ def recorded_dataset(ref: str) -> str:
 
 
 def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: int = 400, seed: int = 0,
-                 cache=None, progress: Callable | None = None) -> list[Sample]:
+                 cache=None, progress: Callable | None = None, map_fn: Callable | None = None) -> list[Sample]:
     """All samples of a dataset.
 
     Args:
@@ -91,6 +91,7 @@ def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: in
         n_shapes, seed: synthetic dataset size and generator seed.
         cache: optional object with `get_or_compute(key: dict, compute)` (see bench.cache).
         progress: optional tqdm-like wrapper for long loops.
+        map_fn: optional `map_fn(fn, items) -> list` for generated datasets (worker processes).
     """
     name, options = parse_dataset_ref(name)
     if DATASETS[name].needs_root and data_root is None:
@@ -99,7 +100,7 @@ def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: in
         from shapes.synthetic_dataset import load_synthetic
 
         return load_synthetic(n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
-                              version=int(name[-1]), options=options)
+                              version=int(name[-1]), options=options, map_fn=map_fn)
     if name == "schelling2012":
         from shapes.chen2012 import load_chen2012
 
