@@ -257,23 +257,6 @@ def test_dgcnn_feature_knn_is_within_each_mesh():
     assert int(idx[:30].max()) < 30 and int(idx[30:].min()) >= 30
 
 
-def test_dgcnn_feature_knn_is_the_exact_knn_of_the_features():
-    from methods.learning.dgcnn import dynamic_knn
-
-    rng = np.random.default_rng(0)
-    # 64-channel features of a 2-manifold-like set: a smooth map of 3-D points, like EdgeConv's
-    xyz = rng.normal(size=(700, 3))
-    x = torch.from_numpy(np.tanh(xyz @ rng.normal(size=(3, 64)) + 0.1 * rng.normal(size=(700, 64)))).float()
-    idx = dynamic_knn(x, 12, [300, 700]).numpy()
-    feats = x.double().numpy()
-    for start, end in ((0, 300), (300, 700)):
-        block = feats[start:end]
-        dist = np.sqrt(((block[:, None, :] - block[None, :, :]) ** 2).sum(-1))
-        exact = np.sort(dist, axis=1)[:, :12]
-        got = np.take_along_axis(dist, idx[start:end] - start, axis=1)
-        np.testing.assert_allclose(got, exact, rtol=0, atol=1e-12)  # the same distances, in order
-
-
 # ----------------------------------------------------------------------------- trainer and methods
 
 

@@ -4,12 +4,7 @@ Three EdgeConv layers on cat(x_j - x_i, x_i) with k = 20 (widths [64,64], [64,64
 the reference semseg), an embedding Linear(192, emb) + per-mesh global max, and a head
 512-256-Dropout-1 on cat(global, local). The first kNN is on xyz (from the precomputed plan,
 as the reference's dim9 path does); the later ones are dynamic, in feature space, computed per
-mesh outside autograd: on CPU with a KD-tree on the float64 features (`ops.knn`: exact, and
-near-linear because the features of a surface have a low intrinsic dimension; at 16,384
-points and 64 channels 0.25 s against 3.2 s for blocked distances + topk, which also picked
-a different neighbour set in 7 of 16,384 rows where float32 rounding swapped the 20th and
-21st neighbours), on an accelerator with `ops.knn_chunked` (blocks of queries, never an
-N x N matrix).
+mesh by `ops.knn_chunked` (blocks of queries, never an N x N matrix) and outside autograd.
 Activations LeakyReLU(0.2). Channel widths times a `width` multiplier, except the embedding,
 whose width `emb` is taken as given.
 """
@@ -19,7 +14,7 @@ import torch
 from torch import nn
 
 from methods.learning.layers import mlp
-from methods.learning.ops import gather, knn, knn_chunked, segment_expand, segment_max
+from methods.learning.ops import gather, knn_chunked, segment_expand, segment_max
 
 
 class EdgeConv(nn.Module):
@@ -35,10 +30,7 @@ class EdgeConv(nn.Module):
 def dynamic_knn(x: torch.Tensor, k: int, offsets, chunk: int = 1024) -> torch.Tensor:
     """kNN in feature space within each mesh of the batch; global row indices."""
     starts = [0, *offsets[:-1]]
-    if x.device.type == "cpu":
-        parts = [knn(x[s:e].detach(), k) + s for s, e in zip(starts, offsets)]
-    else:
-        parts = [knn_chunked(x[s:e].detach(), k, chunk=chunk) + s for s, e in zip(starts, offsets)]
+    parts = [knn_chunked(x[s:e].detach(), k, chunk=chunk) + s for s, e in zip(starts, offsets)]
     return torch.cat(parts, 0)
 
 
