@@ -315,7 +315,9 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
         meta["provenance"]["resumed_from"] = previous.get("provenance", {}).get("started_utc")
         old_order = previous.get("unit_order", [])
         unit_order = old_order + [u for u in unit_order if u not in old_order]
+    start = time.perf_counter()
     data = prepare_data(config, cache=cache, jobs=jobs)
+    meta["stage_seconds"] = {"prepare_data": time.perf_counter() - start}
     write_run_json(store, config, data, meta, unit_order, "running")
     log(f"{config.dataset}: {len(data.fit)} train + {len(data.tune)} tuning / {len(data.test)} test meshes "
         f"-> {store.root}")
@@ -329,12 +331,17 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
     # classical units first, evaluated and finished before any training starts, so that a
     # long training never holds back (or risks) their results; then the learned ones
     failures = []
-    for group in ([p for p in pending if not get_spec(p[0]).learned], [p for p in pending if get_spec(p[0]).learned]):
+    groups = {"classical": [p for p in pending if not get_spec(p[0]).learned],
+              "learned": [p for p in pending if get_spec(p[0]).learned]}
+    for label, group in groups.items():
+        start = time.perf_counter()
         works, failed = produce_all_maps(config, data, store, group, jobs=jobs, cache=cache, log=log)
+        meta["stage_seconds"][f"{label}_maps"] = time.perf_counter() - start
         failures += failed
         if works:
             start = time.perf_counter()
             records = evaluate_units(config, data, store, works, jobs)
+            meta["stage_seconds"][f"{label}_evaluation"] = time.perf_counter() - start
             store.rebuild_results(unit_order)
             write_run_json(store, config, data, meta, unit_order, "running")
             log(f"evaluated {len(records)} unit(s) mesh by mesh in {time.perf_counter() - start:.1f} s")

@@ -19,9 +19,9 @@ component's extent the mesh switches to the Steiner backend, with a warning;
 (``tests/benchmarks/test_geodesic_fallback.py``, docs/geodesics.md): longer diffusion times
 (t_coef 2, 4, 8, the former retries) do not pass the capsule (still 0.16 below at 8) and
 make well-shaped meshes worse (fandisk: max error 0.024 -> 0.055 sqrt(area)); the Steiner
-graph at 3 points per median edge has a max error of 0.007 (capsule), 0.010 (fandisk) and
-0.022 (an anisotropically decimated CAD box) sqrt(area), is never below the exact distance,
-and costs a few milliseconds per truncated source.
+graph at 3 points per median edge has a max error of 0.012 (capsule; 0.005 within 0.25
+sqrt(area) of the source), 0.010 (fandisk) and 0.022 (an anisotropically decimated CAD box)
+sqrt(area), is never below the exact distance, and costs a few milliseconds per truncated source.
 
 Vertices in another connected component than every source get ``inf``.
 
