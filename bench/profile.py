@@ -43,17 +43,12 @@ DEFAULT_POOR_MESHES = ("real-size", "needle-scan", "capsule-56k")
 
 def profile_mesh(subdivisions: int, seed: int = 0) -> Sample:
     """A bumpy icosphere with 6 GT points at its largest bumps; (20 * 4**s) faces."""
-    import trimesh
+    from shapes.poor_meshes import bumpy_sphere
 
-    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
-    rng = np.random.default_rng(seed)
-    axes = rng.normal(size=(6, 3))
-    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-    unit = sphere.vertices / np.linalg.norm(sphere.vertices, axis=1, keepdims=True)
-    bumps = 0.4 * np.exp(-np.square(np.arccos(np.clip(unit @ axes.T, -1, 1)) / 0.3)).sum(axis=1)
-    vertices = unit * (1.0 + bumps)[:, None]
+    vertices, faces, axes = bumpy_sphere(subdivisions, n_bumps=6, height=0.4, width=0.3, seed=seed)
+    unit = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
     gt = np.unique(np.argmax(unit @ axes.T, axis=0))
-    mesh = Mesh(vertices, sphere.faces, name=f"bumpy-sphere-{len(sphere.faces)}")
+    mesh = Mesh(vertices, faces, name=f"bumpy-sphere-{len(faces)}")
     return Sample(mesh_id=mesh.name, category="profile", mesh=mesh, gt_points=gt)
 
 

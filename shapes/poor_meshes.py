@@ -38,16 +38,22 @@ def _sample(name: str, vertices: np.ndarray, faces: np.ndarray, n_gt: int = 6, s
     return Sample(mesh_id=name, category="poor-triangles", mesh=mesh, gt_points=gt)
 
 
-def _bumpy_sphere(subdivisions: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def bumpy_sphere(subdivisions: int, *, n_bumps: int = 12, height: float = 0.25, width: float = 0.25,
+                 seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An icosphere (20 * 4**s faces) pushed out by Gaussian bumps around random directions.
+
+    Returns:
+        vertices (V, 3), faces (F, 3), and the (n_bumps, 3) unit bump directions.
+    """
     import trimesh
 
     sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
     rng = np.random.default_rng(seed)
-    axes = rng.normal(size=(12, 3))
+    axes = rng.normal(size=(n_bumps, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     unit = sphere.vertices / np.linalg.norm(sphere.vertices, axis=1, keepdims=True)
-    bumps = 0.25 * np.exp(-np.square(np.arccos(np.clip(unit @ axes.T, -1, 1)) / 0.25)).sum(axis=1)
-    return unit * (1.0 + bumps)[:, None], np.asarray(sphere.faces)
+    bumps = height * np.exp(-np.square(np.arccos(np.clip(unit @ axes.T, -1, 1)) / width)).sum(axis=1)
+    return unit * (1.0 + bumps)[:, None], np.asarray(sphere.faces), axes
 
 
 def uv_capsule(count: int = 32) -> Sample:
@@ -76,7 +82,7 @@ def anisotropic_cad(stretch: float = 20.0, target_vertices: int = 3000) -> Sampl
 
 def needle_scan(subdivisions: int = 5, fraction: float = 1 / 3, seed: int = 0) -> Sample:
     """A bumpy icosphere (20 * 4**s faces) with `fraction` of its faces split into needles."""
-    vertices, faces = _bumpy_sphere(subdivisions, seed)
+    vertices, faces, _ = bumpy_sphere(subdivisions, seed=seed)
     rng = np.random.default_rng(seed + 1)
     chosen = rng.random(len(faces)) < fraction
     a, b, c = (faces[chosen, i] for i in range(3))
@@ -93,7 +99,7 @@ def real_size(target_faces: int = 56_000, stretch: float = 8.0, seed: int = 0) -
     """A bumpy sphere, 3:1 long, of about `target_faces` faces, decimated in a frame squeezed
     `stretch`:1 along its long axis (so its triangles are long and thin), with the slivers
     of fast-simplification kept."""
-    vertices, faces = _bumpy_sphere(7, seed)  # 327,680 faces
+    vertices, faces, _ = bumpy_sphere(7, seed=seed)  # 327,680 faces
     scale = np.array([3.0 / stretch, 1.0, 1.0])
     squeezed = Mesh(vertices * scale, faces, name="dense")
     decimated = simplify(squeezed, int(round(target_faces / 2)) + 2, backend="fast_simplification",
