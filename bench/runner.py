@@ -5,6 +5,11 @@ train once per run -> method.fit(train minus tuning) -> method.predict(mesh) -> 
 saliency of the tuning and test meshes -> (t, d) tuned on the tuning split by grid search
 -> extraction and metrics on test -> long results table + run.json.
 
+Order of work: the classical units' maps, then their mesh-major evaluation (`bench.mesh_major`:
+each mesh's solver built once for all of them) and their records; then the learned units,
+trained `jobs` at a time in worker processes, and their mesh-major evaluation. Stage wall
+times go to run.json's `stage_seconds`.
+
 The tuning split is the same for every method and seed, and no learned method is fitted on
 it: it selects the checkpoint of learned methods (their validation F1 is the tuned F1 of the
 (t, d) grid on it) and then the (t, d) of every method. [suite choice, `RunConfig.tuning_fraction`]
