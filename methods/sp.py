@@ -62,12 +62,12 @@ undecimated, near-uniform mesh SP finds little.
 
 Cost: one dense symmetric eigen-decomposition of n x n per map, 80% of SP's time at n = 3,000
 (profiled on a 15k-vertex synthetic fish: eigh 2.9 s of 3.5 s, edge entries 0.35 s, QSlim
-0.27 s). The solver is LAPACK's MRRR (`eigen_driver="evr"`, syevr) [suite choice]: at
-n = 3,001 it takes 4.2 s against divide and conquer's (syevd, scipy's default) 6.1 s on one
-BLAS thread, 2.8 s against 3.7 s on two, and the saliency differs by at most 2.4e-13 of its
-maximum (`tests/test_sp.py` holds it to 1e-9). Ruled out by measurement: the banded solver
-after a reverse Cuthill-McKee ordering (bandwidth 105: 8.5 s, eigenvectors still cost n^3)
-and single precision (1.5 s on two threads, but the saliency moves by 8e-5 of its maximum).
+0.27 s); about 4.4 s per map on one BLAS thread. Divide and conquer (LAPACK syevd,
+`eigen_driver="evd"`) stays the solver: measured on 8 synthetic v2 meshes on one thread,
+MRRR (syevr, `eigen_driver="evr"`) took 29.0 s against 27.1 s (and 3.5 s against 2.5 s on a
+decimated icosphere on two threads), with maps equal to 3e-12 of their maximum; a banded
+solver after a reverse Cuthill-McKee ordering took 8.5 s (bandwidth 105: the eigenvectors
+still cost n^3), and single precision 2.5x less but moves the map by 8e-5 of its maximum.
 The multi-scale variant needs 2 decompositions per scale.
 """
 from __future__ import annotations
@@ -83,7 +83,7 @@ from methods.base import ClassicalMethod
 from methods.msg import DIAGONALS, mesh_diagonal
 
 TRANSFERS = ("barycentric", "nearest")
-EIGEN_DRIVERS = ("evr", "evd")
+EIGEN_DRIVERS = ("evd", "evr")
 
 
 def unique_edges(faces: np.ndarray) -> np.ndarray:
@@ -169,7 +169,7 @@ def degenerate_group_mean(values: np.ndarray, eigenvalues: np.ndarray, tolerance
 def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
                       zero_tolerance: float = 1e-9, average_degenerate: bool = True,
                       degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
-                      diagonal: str = "principal", chunk_edges: int = 1024, eigen_driver: str = "evr") -> np.ndarray:
+                      diagonal: str = "principal", chunk_edges: int = 1024, eigen_driver: str = "evd") -> np.ndarray:
     """Single-scale spectral saliency s (module docstring) of the mesh as given (no decimation).
 
     Args:
@@ -181,7 +181,7 @@ def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
         normalise_scale: divide positions by the bounding-box diagonal first.
         diagonal: which box, see `scale_normalised`.
         chunk_edges: edges per block when reading the edge entries of B diag(exp R) B^T.
-        eigen_driver: scipy.linalg.eigh driver, "evr" (MRRR) or "evd" (divide and conquer).
+        eigen_driver: scipy.linalg.eigh driver, "evd" (divide and conquer) or "evr" (MRRR).
     Returns:
         (n,) float64, >= 0.
     """
@@ -287,7 +287,7 @@ class SpectralSaliency(ClassicalMethod):
                  eps_fraction: float = 0.002, filter_cutoff: float = 2.5, transfer: str = "barycentric",
                  zero_tolerance: float = 1e-9, average_degenerate: bool = True,
                  degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
-                 diagonal: str = "principal", simplifier: str = "qslim", eigen_driver: str = "evr") -> None:
+                 diagonal: str = "principal", simplifier: str = "qslim", eigen_driver: str = "evd") -> None:
         if simplifier not in BACKENDS:
             raise ValueError(f"simplifier must be one of {BACKENDS}, got {simplifier!r}")
         if diagonal not in DIAGONALS:

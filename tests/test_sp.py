@@ -93,8 +93,8 @@ def test_spectral_saliency_matches_dense_reference(two_components):
 
 
 def test_eigen_drivers_give_the_same_saliency():
-    """MRRR (the default, faster) against divide and conquer on a 3k-vertex mesh; documented
-    tolerance 1e-9 of the maximum (measured 2.4e-13 at n = 3,001)."""
+    """Divide and conquer (the default) against MRRR on a 2.6k-vertex mesh; documented
+    tolerance 1e-9 of the maximum (measured at most 3e-12 at n = 3,001)."""
     mesh = noisy_ellipsoid(4)
     coarse = SpectralSaliency().coarse_mesh(mesh)
     evr = spectral_saliency(coarse.vertices, coarse.faces, eigen_driver="evr")

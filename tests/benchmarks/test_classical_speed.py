@@ -81,8 +81,8 @@ def test_sp_decimation_10k_to_3k(benchmark, mesh10k):
 @pytest.mark.benchmark
 @pytest.mark.parametrize("driver", ["evr", "evd"])
 def test_sp_spectrum_3k(benchmark, coarse3k, driver):
-    """SP's single-scale map at 3k vertices with MRRR (the default) and with divide and
-    conquer (the earlier solver): read the ratio from one run; the maps agree to 1e-9."""
+    """SP's single-scale map at 3k vertices with divide and conquer (the default) and with
+    MRRR: read the ratio from one run; the maps agree to 1e-9."""
     benchmark.group = "sp-spectrum-3k"
     out = benchmark.pedantic(spectral_saliency, args=(coarse3k.vertices, coarse3k.faces),
                              kwargs={"eigen_driver": driver}, rounds=2)
