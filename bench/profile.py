@@ -138,9 +138,9 @@ def _profile_evaluation(key, repeats: int, queue) -> None:
         row["geodesic"] = evaluator.geodesic_backend
         for label, saliency in (("smooth", smooth), ("noise", noise)):
             def grid(saliency=saliency):
-                fresh = build()  # a fresh field cache: the grid's own solves are timed
+                evaluator.solver.clear_cache()  # time the grid's own solves, not the cache
                 start = time.perf_counter()
-                fresh.grid_f1(saliency)
+                evaluator.grid_f1(saliency)
                 return time.perf_counter() - start
             row[f"grid_{label}_s"] = statistics.median(grid() for _ in range(max(1, repeats)))
         row["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

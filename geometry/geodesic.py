@@ -132,7 +132,7 @@ class GeodesicSolver:
             members = np.nonzero((self._components == label) & on_faces)[0]
             probe = int(members[np.argmin(vertices[members, 0])])
             for _ in range(GUARD_PROBES):
-                dist = self._compute(probe)[members]
+                dist = self._compute_many([probe], np.inf)[0][members]
                 euclid = np.linalg.norm(vertices[members] - vertices[probe], axis=1)
                 scale = float(euclid.max()) or 1.0
                 if float(np.max(euclid - dist)) > GUARD_TOLERANCE * scale:
@@ -153,9 +153,6 @@ class GeodesicSolver:
         inside potpourri3d, is not counted)."""
         fields = sum(f.nbytes for f, _ in self._cache.values())
         return fields + (self._steiner.nbytes if self._steiner is not None else 0)
-
-    def _compute(self, source: int) -> np.ndarray:
-        return self._compute_many([source], self._radius(None))[0]
 
     def _compute_many(self, sources: list[int], radius: float) -> np.ndarray:
         """(S, V) fresh fields (not cached) truncated at `radius`, clamped at 0, inf outside
@@ -266,13 +263,7 @@ class GeodesicSolver:
         (untruncated, whatever `exact_radius` is)."""
         labels, counts = np.unique(self._components, return_counts=True)
         start = int(np.nonzero(self._components == labels[np.argmax(counts)])[0][0])
-        if self._heat is not None:
-            full = self.from_source
-        elif self._steiner is not None:
-            full = lambda v: self._steiner.distances(np.array([v]))[0]  # noqa: E731
-        else:
-            full = lambda v: self._exact(v, None)  # noqa: E731
-        far = full(start)
+        far = self.from_source(start, np.inf)
         a = int(np.argmax(np.where(np.isfinite(far), far, -1.0)))
-        dist_a = full(a)
+        dist_a = self.from_source(a, np.inf)
         return float(np.max(dist_a[np.isfinite(dist_a)]))

@@ -8,7 +8,8 @@ path on the surface, so the distances are upper bounds of the exact geodesic dis
 (never below them, and so never below the Euclidean distance), and they converge to them as
 the points get denser. Unlike the heat method, the error does not depend on the shape of the
 triangles, only on the spacing of the points along the edges: a long edge simply gets more
-points. [suite choice: `points_per_median_edge`, measured in `geometry.geodesic`]
+points. [suite choice: `geometry.geodesic.STEINER_POINTS_PER_MEDIAN_EDGE` and
+`MAX_POINTS_PER_EDGE`, measured in docs/geodesics.md]
 
 Dijkstra is scipy's (`scipy.sparse.csgraph.dijkstra`, C), batched over sources and stopped at
 a distance `limit` when the caller needs distances only up to a radius.
