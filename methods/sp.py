@@ -74,6 +74,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
 from scipy.spatial import cKDTree
 
 from geometry.decimation import (BACKENDS, barycentric_transfer, nearest_vertex_map, principal_box_diagonal,
@@ -84,6 +85,7 @@ from methods.msg import DIAGONALS, mesh_diagonal
 
 TRANSFERS = ("barycentric", "nearest")
 EIGEN_DRIVERS = ("evd", "evr")
+EIGEN_PRECISIONS = ("double", "single")
 
 
 def unique_edges(faces: np.ndarray) -> np.ndarray:
@@ -117,6 +119,14 @@ def edge_weights(vertices: np.ndarray, edges: np.ndarray, *, floor: float = 1e-1
     return 1.0 / np.maximum(d2, floor)
 
 
+def laplacian_coo(n: int, edges: np.ndarray, weights: np.ndarray) -> scipy.sparse.coo_matrix:
+    """(n, n) sparse L = D - W from (E, 2) edges and their (E,) weights."""
+    rows = np.concatenate([edges[:, 0], edges[:, 1], np.arange(n)])
+    cols = np.concatenate([edges[:, 1], edges[:, 0], np.arange(n)])
+    degree = np.bincount(edges[:, 0], weights, minlength=n) + np.bincount(edges[:, 1], weights, minlength=n)
+    return scipy.sparse.coo_matrix((np.concatenate([-weights, -weights, degree]), (rows, cols)), shape=(n, n))
+
+
 def dense_laplacian(n: int, edges: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """(n, n) L = D - W from (E, 2) edges and their (E,) weights."""
     laplacian = np.zeros((n, n), dtype=np.float64)
@@ -124,6 +134,34 @@ def dense_laplacian(n: int, edges: np.ndarray, weights: np.ndarray) -> np.ndarra
     laplacian[edges[:, 1], edges[:, 0]] = -weights
     laplacian[np.arange(n), np.arange(n)] = -laplacian.sum(axis=1)
     return laplacian
+
+
+def laplacian_eigenpairs(n: int, edges: np.ndarray, weights: np.ndarray, *, driver: str = "evd",
+                         precision: str = "double") -> tuple[np.ndarray, np.ndarray]:
+    """Ascending eigenvalues (n,) and orthonormal eigenvectors (n, n) of L = D - W, float64.
+
+    precision="double": LAPACK's float64 solver. precision="single": the float32 solver for the
+    eigenvectors (2.5x less time at n = 3,000), each eigenvalue then recomputed in float64 as
+    the Rayleigh quotient of its vector, lambda_f = b_f^T L b_f / |b_f|^2, whose error is
+    quadratic in the vector's (float32's own eigenvalues are only accurate to about
+    1e-7 max|lambda|, coarser than `degenerate_tolerance`, and the low ones enter log|lambda|).
+    """
+    if driver not in EIGEN_DRIVERS:
+        raise ValueError(f"eigen_driver must be one of {EIGEN_DRIVERS}, got {driver!r}")
+    if precision not in EIGEN_PRECISIONS:
+        raise ValueError(f"eigen_precision must be one of {EIGEN_PRECISIONS}, got {precision!r}")
+    if precision == "double":
+        return scipy.linalg.eigh(dense_laplacian(n, edges, weights), check_finite=False, driver=driver)
+    sparse = scipy.sparse.csr_matrix(laplacian_coo(n, edges, weights))
+    _, basis32 = scipy.linalg.eigh(sparse.astype(np.float32).toarray(), check_finite=False, driver=driver,
+                                   overwrite_a=True)
+    basis = basis32.astype(np.float64)
+    del basis32
+    quotients = np.einsum("if,if->f", basis, sparse @ basis) / np.einsum("if,if->f", basis, basis)
+    if np.all(np.diff(quotients) >= 0):
+        return quotients, basis
+    order = np.argsort(quotients, kind="stable")
+    return quotients[order], basis[:, order]
 
 
 def log_spectrum(eigenvalues: np.ndarray, *, zero_tolerance: float = 1e-9) -> np.ndarray:
@@ -169,7 +207,8 @@ def degenerate_group_mean(values: np.ndarray, eigenvalues: np.ndarray, tolerance
 def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
                       zero_tolerance: float = 1e-9, average_degenerate: bool = True,
                       degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
-                      diagonal: str = "principal", chunk_edges: int = 1024, eigen_driver: str = "evd") -> np.ndarray:
+                      diagonal: str = "principal", chunk_edges: int = 1024, eigen_driver: str = "evd",
+                      eigen_precision: str = "double") -> np.ndarray:
     """Single-scale spectral saliency s (module docstring) of the mesh as given (no decimation).
 
     Args:
@@ -182,6 +221,7 @@ def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
         diagonal: which box, see `scale_normalised`.
         chunk_edges: edges per block when reading the edge entries of B diag(exp R) B^T.
         eigen_driver: scipy.linalg.eigh driver, "evd" (divide and conquer) or "evr" (MRRR).
+        eigen_precision: "double" or "single", see `laplacian_eigenpairs`.
     Returns:
         (n,) float64, >= 0.
     """
@@ -191,10 +231,7 @@ def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
     n = len(vertices)
     edges = unique_edges(np.asarray(faces, dtype=np.int64))
     weights = edge_weights(vertices, edges)
-    if eigen_driver not in EIGEN_DRIVERS:
-        raise ValueError(f"eigen_driver must be one of {EIGEN_DRIVERS}, got {eigen_driver!r}")
-    eigenvalues, basis = scipy.linalg.eigh(dense_laplacian(n, edges, weights), check_finite=False,
-                                           driver=eigen_driver)
+    eigenvalues, basis = laplacian_eigenpairs(n, edges, weights, driver=eigen_driver, precision=eigen_precision)
     gain = spectral_gain(eigenvalues, taps=taps, zero_tolerance=zero_tolerance,
                          degenerate_tolerance=degenerate_tolerance if average_degenerate else None)
     contribution = np.abs(edge_entries(basis, gain, edges, chunk_edges=chunk_edges) * weights)
@@ -278,7 +315,7 @@ class SpectralSaliency(ClassicalMethod):
         transfer: "barycentric" or "nearest", how values reach the full mesh.
         simplifier: `geometry.decimation.simplify` backend, "qslim" or "fast_simplification".
         zero_tolerance, average_degenerate, degenerate_tolerance, normalise_scale, diagonal,
-            eigen_driver: see `spectral_saliency` (`diagonal` also sizes eps).
+            eigen_driver, eigen_precision: see `spectral_saliency` (`diagonal` also sizes eps).
     """
 
     name = "sp"
@@ -287,7 +324,8 @@ class SpectralSaliency(ClassicalMethod):
                  eps_fraction: float = 0.002, filter_cutoff: float = 2.5, transfer: str = "barycentric",
                  zero_tolerance: float = 1e-9, average_degenerate: bool = True,
                  degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
-                 diagonal: str = "principal", simplifier: str = "qslim", eigen_driver: str = "evd") -> None:
+                 diagonal: str = "principal", simplifier: str = "qslim", eigen_driver: str = "evd",
+                 eigen_precision: str = "double") -> None:
         if simplifier not in BACKENDS:
             raise ValueError(f"simplifier must be one of {BACKENDS}, got {simplifier!r}")
         if diagonal not in DIAGONALS:
@@ -309,6 +347,9 @@ class SpectralSaliency(ClassicalMethod):
         if eigen_driver not in EIGEN_DRIVERS:
             raise ValueError(f"eigen_driver must be one of {EIGEN_DRIVERS}, got {eigen_driver!r}")
         self.eigen_driver = eigen_driver
+        if eigen_precision not in EIGEN_PRECISIONS:
+            raise ValueError(f"eigen_precision must be one of {EIGEN_PRECISIONS}, got {eigen_precision!r}")
+        self.eigen_precision = eigen_precision
 
     def config(self) -> dict:
         return {"target_vertices": self.target_vertices, "taps": self.taps,
@@ -318,14 +359,15 @@ class SpectralSaliency(ClassicalMethod):
                 "average_degenerate": self.average_degenerate,
                 "degenerate_tolerance": self.degenerate_tolerance,
                 "normalise_scale": self.normalise_scale, "diagonal": self.diagonal,
-                "simplifier": self.simplifier, "eigen_driver": self.eigen_driver}
+                "simplifier": self.simplifier, "eigen_driver": self.eigen_driver,
+                "eigen_precision": self.eigen_precision}
 
     def _saliency(self, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
         return spectral_saliency(vertices, faces, taps=self.taps, zero_tolerance=self.zero_tolerance,
                                  average_degenerate=self.average_degenerate,
                                  degenerate_tolerance=self.degenerate_tolerance,
                                  normalise_scale=self.normalise_scale, diagonal=self.diagonal,
-                                 eigen_driver=self.eigen_driver)
+                                 eigen_driver=self.eigen_driver, eigen_precision=self.eigen_precision)
 
     def coarse_mesh(self, mesh: Mesh) -> Mesh:
         """The mesh the spectrum is taken on (simplified, or `mesh` itself)."""

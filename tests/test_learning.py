@@ -84,6 +84,19 @@ def test_knn_matches_brute_force():
     assert torch.equal(ops.knn_chunked(feat, 4, chunk=25), dense)
 
 
+def test_exhaustive_knn_matches_the_blocked_one():
+    rng = np.random.default_rng(2)
+    feat = torch.from_numpy(np.maximum(rng.normal(size=(700, 64)), 0).astype(np.float32))
+    fast, blocked = ops.knn_exhaustive(feat, 20), ops.knn_chunked(feat, 20, chunk=128)
+    assert fast.dtype == torch.int64 and fast.shape == (700, 20)
+    assert torch.equal(fast.sort(1).values, blocked.sort(1).values)
+    assert torch.equal(fast[:, 0], torch.arange(700))
+    small = ops.knn_exhaustive(feat[:3], 5)  # fewer points than k: padded like knn_numpy
+    assert small.shape == (3, 5) and bool((small[:, 3:] == small[:, 2:3]).all()) and int(small.max()) < 3
+    as_double = feat.double()
+    assert torch.equal(ops.knn_exhaustive(as_double, 6), ops.knn_chunked(as_double, 6))
+
+
 def test_fps_matches_brute_force():
     rng = np.random.default_rng(1)
     pts = rng.random((200, 3))
@@ -255,6 +268,33 @@ def test_dgcnn_feature_knn_is_within_each_mesh():
     x = torch.cat([torch.zeros(30, 4), torch.zeros(20, 4)])  # identical features across meshes
     idx = dynamic_knn(x, 5, [30, 50], chunk=7)
     assert int(idx[:30].max()) < 30 and int(idx[30:].min()) >= 30
+
+
+def test_dgcnn_per_point_products_equal_the_per_edge_definition():
+    """EdgeConv's first Linear per point and the head's global part per mesh are rewrites of
+    MLP(cat(x_j - x_i, x_i)) and Linear(cat(g, local)): same numbers up to float rounding."""
+    from methods.learning.dgcnn import DGCNNNet, dynamic_knn
+    from methods.learning.ops import gather, segment_expand, segment_max
+
+    torch.manual_seed(0)
+    net = DGCNNNet(5, k=6, emb=32, width=0.25).eval()
+    x = torch.randn(90, 5)
+    offsets = [40, 90]
+    nbr = torch.cat([ops.knn_chunked(x[:40, :3], 6), ops.knn_chunked(x[40:, :3], 6) + 40])
+
+    def edge_conv(layer, feat, idx):
+        centre = feat.unsqueeze(1).expand(-1, idx.shape[1], -1)
+        return layer.mlp(torch.cat([gather(feat, idx) - centre, centre], -1)).max(1).values
+
+    with torch.no_grad():
+        x1 = edge_conv(net.ec1, x, nbr)
+        x2 = edge_conv(net.ec2, x1, dynamic_knn(x1, 6, offsets))
+        x3 = edge_conv(net.ec3, x2, dynamic_knn(x2, 6, offsets))
+        local = torch.cat([x1, x2, x3], -1)
+        g = segment_expand(segment_max(net.emb(local), offsets), offsets)
+        expected = net.head(torch.cat([g, local], -1)).squeeze(-1)
+        got = net({"x": x, "levels": [{"nbr": nbr}], "offsets": [offsets]})
+    assert torch.allclose(got, expected, rtol=1e-5, atol=1e-5)
 
 
 # ----------------------------------------------------------------------------- trainer and methods

@@ -16,8 +16,9 @@ import trimesh
 
 from geometry.decimation import (barycentric_transfer, decimate, nearest_vertex_map, principal_box_diagonal,
                                  simplify)
-from methods.sp import (SpectralSaliency, adaptive_factor, degenerate_group_mean, gaussian_filter_positions,
-                        log_spectrum, moving_average, spectral_saliency, unique_edges)
+from methods.sp import (SpectralSaliency, adaptive_factor, degenerate_group_mean, edge_weights,
+                        gaussian_filter_positions, laplacian_eigenpairs, log_spectrum, moving_average,
+                        scale_normalised, spectral_saliency, unique_edges)
 from tests.test_msg import noisy_ellipsoid, rigidly_moved, spiky_sphere
 
 MESH_DIR = Path(__file__).resolve().parents[2] / "shared" / "meshes"
@@ -102,6 +103,31 @@ def test_eigen_drivers_give_the_same_saliency():
     np.testing.assert_allclose(evr, evd, rtol=0, atol=1e-9 * evd.max())
     with pytest.raises(ValueError, match="eigen_driver"):
         SpectralSaliency(eigen_driver="qr")
+
+
+def test_single_precision_eigenvectors_with_rayleigh_quotients():
+    """eigen_precision="single": float32 eigenvectors, float64 Rayleigh-quotient eigenvalues.
+    The eigenvalues agree with float64's to 3e-8 of the largest and the 50 lowest to 1e-4 of
+    lambda_1 (measured 9.5e-9 and 1.2e-5; float32's own eigenvalues: 7.5e-6 and 3.4e-3);
+    the map agrees to the documented 1e-3 of its maximum (measured at most 3.2e-4 on 8
+    synthetic v2 meshes at n = 3,000)."""
+    mesh = noisy_ellipsoid(4)
+    coarse = SpectralSaliency().coarse_mesh(mesh)
+    vertices = scale_normalised(coarse.vertices)
+    edges = unique_edges(coarse.faces)
+    weights = edge_weights(vertices, edges)
+    n = len(vertices)
+    exact_values, _ = laplacian_eigenpairs(n, edges, weights)
+    values, basis = laplacian_eigenpairs(n, edges, weights, precision="single")
+    assert basis.dtype == np.float64 and np.all(np.diff(values) >= 0)
+    np.testing.assert_allclose(values, exact_values, rtol=0, atol=3e-8 * exact_values.max())
+    np.testing.assert_allclose(values[1:50], exact_values[1:50], rtol=0, atol=1e-4 * exact_values[1])
+    double = spectral_saliency(coarse.vertices, coarse.faces)
+    single = spectral_saliency(coarse.vertices, coarse.faces, eigen_precision="single")
+    assert not np.array_equal(single, double)
+    np.testing.assert_allclose(single, double, rtol=0, atol=1e-3 * double.max())
+    with pytest.raises(ValueError, match="eigen_precision"):
+        SpectralSaliency(eigen_precision="half")
 
 
 def test_adaptive_factor_matches_loop():

@@ -4,7 +4,7 @@ Three EdgeConv layers on cat(x_j - x_i, x_i) with k = 20 (widths [64,64], [64,64
 the reference semseg), an embedding Linear(192, emb) + per-mesh global max, and a head
 512-256-Dropout-1 on cat(global, local). The first kNN is on xyz (from the precomputed plan,
 as the reference's dim9 path does); the later ones are dynamic, in feature space, computed per
-mesh by `ops.knn_chunked` (blocks of queries, never an N x N matrix) and outside autograd.
+mesh by `ops.knn_exhaustive` (exact, faiss on CPU) and outside autograd.
 Activations LeakyReLU(0.2). Channel widths times a `width` multiplier, except the embedding,
 whose width `emb` is taken as given.
 """
@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import torch
 from torch import nn
+from torch.nn import functional
 
 from methods.learning.layers import mlp
-from methods.learning.ops import gather, knn_chunked, segment_expand, segment_max
+from methods.learning.ops import gather, knn_chunked, knn_exhaustive, segment_expand, segment_max
 
 
 class EdgeConv(nn.Module):
@@ -23,14 +24,26 @@ class EdgeConv(nn.Module):
         self.mlp = mlp([2 * c_in, *channels], act="leaky")
 
     def forward(self, x: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:
-        xi = x.unsqueeze(1).expand(-1, nbr.shape[1], -1)
-        return self.mlp(torch.cat([gather(x, nbr) - xi, xi], -1)).max(1).values
+        """x (N, C), nbr (N, k) -> (N, channels[-1]): max over j of MLP(cat(x_j - x_i, x_i)).
+
+        The first Linear is applied per point, not per edge: W cat(x_j - x_i, x_i) =
+        W_d x_j + (W_c - W_d) x_i, so only its (N, C_out) products are gathered.
+        """
+        weight = self.mlp[0].weight
+        c = x.shape[1]
+        w_diff, w_centre = weight[:, :c], weight[:, c:]
+        edges = gather(functional.linear(x, w_diff), nbr) + functional.linear(x, w_centre - w_diff).unsqueeze(1)
+        return self.mlp[1:](edges).max(1).values
 
 
-def dynamic_knn(x: torch.Tensor, k: int, offsets, chunk: int = 1024) -> torch.Tensor:
-    """kNN in feature space within each mesh of the batch; global row indices."""
+def dynamic_knn(x: torch.Tensor, k: int, offsets, chunk: int | None = None) -> torch.Tensor:
+    """kNN in feature space within each mesh of the batch; global row indices.
+
+    `chunk` forces the blocked torch kNN with that block size (tests compare the two).
+    """
     starts = [0, *offsets[:-1]]
-    parts = [knn_chunked(x[s:e].detach(), k, chunk=chunk) + s for s, e in zip(starts, offsets)]
+    one = knn_exhaustive if chunk is None else (lambda f, kk: knn_chunked(f, kk, chunk=chunk))
+    parts = [one(x[s:e].detach(), k) + s for s, e in zip(starts, offsets)]
     return torch.cat(parts, 0)
 
 
@@ -55,5 +68,17 @@ class DGCNNNet(nn.Module):
         x2 = self.ec2(x1, dynamic_knn(x1, self.k, offsets))
         x3 = self.ec3(x2, dynamic_knn(x2, self.k, offsets))
         local = torch.cat([x1, x2, x3], -1)
-        g = segment_expand(segment_max(self.emb(local), offsets), offsets)
-        return self.head(torch.cat([g, local], -1)).squeeze(-1)
+        g = segment_max(self.emb(local), offsets)
+        return self.head[1:](self._head_input(g, local, offsets)).squeeze(-1)
+
+    def _head_input(self, g: torch.Tensor, local: torch.Tensor, offsets) -> torch.Tensor:
+        """The head's first Linear on cat(global, local) without repeating the global rows.
+
+        W cat(g, l) = W_g g + W_l l: the (B, emb) global part is multiplied once per mesh and
+        then expanded, instead of once per point ((N, emb + local) x 512 was half the step).
+        g (B, emb), local (N, local) -> (N, head width).
+        """
+        weight = self.head[0].weight
+        emb = g.shape[1]
+        return (functional.linear(local, weight[:, emb:])
+                + segment_expand(functional.linear(g, weight[:, :emb]), offsets))
