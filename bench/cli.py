@@ -3,6 +3,7 @@
     bench ls
     bench run --methods random,curvature --dataset synthetic --out runs/demo --seed 0
     bench predict MESH_FILE --method curvature [--json]
+    bench robustness RUN_DIR [--perturb noise,decimate@0.5,...]
 """
 from __future__ import annotations
 
@@ -69,22 +70,48 @@ def build_config(args):
                      method_options=options, eval=eval_params)
 
 
-def cmd_run(args) -> int:
+def _cache_and_jobs(args):
+    import os
+
     from bench.cache import GeometryCache
+
+    cache = GeometryCache(args.cache_dir, enabled=not args.no_cache) if args.cache_dir else GeometryCache(
+        enabled=not args.no_cache)
+    return cache, (args.jobs if args.jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
+
+
+def cmd_run(args) -> int:
     from bench.runner import run
     from bench.summary import load_results, markdown_summary, summarise
 
     config = build_config(args)
-    cache = GeometryCache(args.cache_dir, enabled=not args.no_cache) if args.cache_dir else GeometryCache(
-        enabled=not args.no_cache)
-    import os
-
-    jobs = args.jobs if args.jobs > 0 else max(1, min(4, os.cpu_count() or 1))
+    perturbations = getattr(args, "perturb", None)
+    cache, jobs = _cache_and_jobs(args)
     results = run(config, args.out, jobs=jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
+    if perturbations:
+        from bench.robustness import run_robustness
+
+        results = run_robustness(args.out, perturbations, seed=args.perturb_seed, jobs=jobs, cache=cache,
+                                 log=lambda m: print(m, file=sys.stderr))
     table = load_results(results)
     print(f"\n## {config.dataset} test split: {Path(args.out)}\n")
     print(markdown_summary(summarise(table, methods_order=list(config.methods))))
     print(f"\nper-mesh rows: {results}\nrun record: {Path(args.out) / 'run.json'}")
+    return 0
+
+
+def cmd_robustness(args) -> int:
+    from bench.robustness import run_robustness
+    from bench.summary import load_results
+    from reports.robustness import summary_table
+
+    perturbations = args.perturb
+    cache, jobs = _cache_and_jobs(args)
+    results = run_robustness(args.run_dir, perturbations, seed=args.perturb_seed, jobs=jobs, cache=cache,
+                             log=lambda m: print(m, file=sys.stderr))
+    print(f"\n## robustness: {Path(args.run_dir)}\n")
+    print(summary_table(load_results(results)).to_markdown())
+    print(f"\nper-mesh rows: {results}\nfigures and tables: bench report {args.run_dir}")
     return 0
 
 
@@ -198,6 +225,16 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument("--no-cache", action="store_true")
 
 
+def add_perturb_options(parser: argparse.ArgumentParser, *, default: str | None) -> None:
+    from shapes.perturb import DEFAULT_KINDS, KINDS
+
+    kinds = "; ".join(f"{k} {'/'.join(f'{v:g}' for v in levels)} ({what})" for k, (levels, what) in KINDS.items())
+    parser.add_argument("--perturb", default=default, type=V.perturbation_list,
+                        help=f"perturbations, comma-separated: a kind (all its levels) or kind@level "
+                             f"(default for bench robustness: {','.join(DEFAULT_KINDS)}). Kinds and levels: {kinds}")
+    parser.add_argument("--perturb-seed", type=V.nonnegative_int, default=0, help="seed of the random perturbations")
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = V.OneLineParser(prog="bench", description="Schelling point detection benchmark suite")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -208,7 +245,17 @@ def make_parser() -> argparse.ArgumentParser:
     run.add_argument("--methods", default="all", help="'all' or a comma-separated list (see bench ls); "
                      "variants as name[key=value,...]")
     add_run_options(run)
+    add_perturb_options(run, default=None)
     run.set_defaults(func=cmd_run)
+
+    robust = sub.add_parser("robustness", help="score a finished run's units on perturbed copies of its test "
+                                               "meshes (no refitting, no retuning; resumable)")
+    robust.add_argument("run_dir", help="folder of a finished bench run")
+    add_perturb_options(robust, default="all")
+    robust.add_argument("--jobs", type=V.nonnegative_int, default=0, help="worker processes (0: one per core)")
+    robust.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
+    robust.add_argument("--no-cache", action="store_true")
+    robust.set_defaults(func=cmd_robustness)
 
     ablation = sub.add_parser("ablation", help="run the SchellingFormer ablation grid (paper Table 2) into one folder")
     add_run_options(ablation)

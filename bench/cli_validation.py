@@ -65,6 +65,16 @@ def poor_mesh_list(text: str) -> tuple[str, ...]:
     return names
 
 
+def perturbation_list(text: str):
+    """An argparse type: `shapes.perturb.parse_perturbations` ('all', kinds, kind@level)."""
+    from shapes.perturb import PerturbationError, parse_perturbations
+
+    try:
+        return parse_perturbations(text)
+    except PerturbationError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 positive = number_in(0.0)
 positive_int = number_in(0, kind=int)
 nonnegative_int = number_in(0, kind=int, low_open=False)

@@ -16,6 +16,7 @@ Layout of RUN_DIR:
 from __future__ import annotations
 
 import csv
+import glob
 import io
 import json
 import os
@@ -149,10 +150,16 @@ class RunStore:
                 out[path.stem] = json.loads(path.read_text())
         return out
 
+    def perturbed_units(self, unit: str) -> list[str]:
+        """Names of the finished robustness units of a unit ("<unit>~<kind>@<level>"), sorted."""
+        return sorted(p.stem for p in (self.root / "units").glob(f"{glob.escape(unit)}~*.json") if self.is_done(p.stem))
+
     def rebuild_results(self, unit_order: list[str]) -> Path:
-        """Concatenate finished units' rows into results.csv, in the run's unit order."""
+        """Concatenate finished units' rows into results.csv, in the run's unit order, each
+        clean unit followed by its robustness units."""
         parts = []
-        for i, unit in enumerate(u for u in unit_order if self.is_done(u)):
+        clean = [u for u in unit_order if "~" not in u and self.is_done(u)]
+        for i, unit in enumerate(name for u in clean for name in [u, *self.perturbed_units(u)]):
             lines = self.unit_csv(unit).read_text().splitlines(keepends=True)
             parts.extend(lines if i == 0 else lines[1:])
         target = self.root / "results.csv"

@@ -78,10 +78,53 @@ def _provenance_section(data) -> list[str]:
     return lines
 
 
-def _table_section(title: str, table: Table, folder: Path, intro: list[str] | None = None) -> list[str]:
+def _table_section(title: str, table: Table, folder: Path, intro: list[str] | None = None, *,
+                   level: int = 2) -> list[str]:
     paths = table.write(folder)
     links = " · ".join(f"[{ext}]({p.name})" for ext, p in paths.items())
-    return [f"## {title}", "", *(intro or []), table.to_markdown(), f"Files: {links}", ""]
+    return [f"{'#' * level} {title}", "", *(intro or []), table.to_markdown(), f"Files: {links}", ""]
+
+
+def _robustness_section(data, out: Path, cache_dir, log) -> list[str]:
+    """Summary and per-level tables, GT transfer, F1-vs-strength figure and the perturbation
+    grid; nothing when the run holds no perturbed rows (`bench robustness`)."""
+    from bench.summary import load_results
+    from reports import robustness as rb
+    from reports.robustness_figures import f1_vs_strength, perturbation_grid
+
+    results = load_results(data.root / "results.csv")
+    if not rb.has_perturbations(results):
+        return []
+    lines = ["## Robustness", "",
+             "Every unit as trained and tuned on clean data (no refitting, no retuning), scored on perturbed "
+             "copies of the test meshes (`bench robustness`); the metric runs on each perturbed mesh with its "
+             "own geodesics and area.", ""]
+    for title, table in (("Retained F1 per method", rb.summary_table(results, **data.bootstrap)),
+                         ("F1 per perturbation level", rb.robustness_table(results, **data.bootstrap))):
+        lines += _table_section(title, table, out, level=3)
+    transfer = data.info.get("robustness", {}).get("perturbations", {})
+    if transfer:
+        lines += ["### Ground truth carried across", "",
+                  "| perturbation | mean faces | GT moved, max (×√area) | GT moved, mean | GT points kept | dropped |",
+                  "|:---|---:|---:|---:|---:|---:|"]
+        for label in rb.perturbation_order(transfer):
+            t = transfer[label]
+            lines.append(f"| {label} | {t['faces_mean']:.0f} | {t['transfer_max']:.4f} | {t['transfer_mean']:.4f} | "
+                         f"{t['gt_kept']} | {t['gt_dropped']} |")
+        lines += ["", "Vertex-keeping perturbations (noise, refine, rotate, holes) keep GT indices (moved 0); "
+                  "decimate and remesh move each GT point to the nearest corner of the closest face of the new "
+                  "surface. Dropped: inside a hole, or merged onto one vertex.", ""]
+    for name, draw in (("f1_vs_strength.png", lambda p: f1_vs_strength(results, p, methods=data.methods,
+                                                                         **data.bootstrap)),
+                       ("perturbation_grid.png", lambda p: perturbation_grid(data, results, p, cache_dir=cache_dir))):
+        try:
+            path = draw(out / name)
+        except Exception as exc:  # a figure must not stop the report
+            path = None
+            log(f"report: {name} skipped ({type(exc).__name__}: {exc})")
+        if path:
+            lines += [f"![{name[:-4].replace('_', ' ')}]({path.name})", ""]
+    return lines
 
 
 def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_meshes: int = 3,
@@ -125,6 +168,7 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
                   + ": the table shows the paper's numbers only."]
     lines += _table_section("Table 3: CNN vs Transformer backbone", table3(data), out, intro3 + [""])
     lines += _table_section("Per-category F1", per_category(data), out)
+    lines += _robustness_section(data, out, cache_dir, log)
 
     lines += ["## Figures", ""]
     try:

@@ -1,0 +1,155 @@
+"""`bench robustness`: every finished unit of a run scored on perturbed copies of its test split.
+
+Nothing is refitted or retuned: a classical unit is rebuilt from its recorded options, a
+learned one is loaded from its selected checkpoint (`models/<method>/seed<s>/best.pt`), and
+both keep the (t, d) tuned on the clean tuning split. Only the perturbed test meshes are new
+work (`shapes.perturb`, cached like other geometry):
+
+1. perturbed copies of the test meshes, over `jobs` workers;
+2. each unit's saliency of each perturbed mesh, stored as made under
+   ``saliency/<method>/seed<s>/<mesh id>~<kind>@<level>.npy`` (a killed run keeps them);
+3. mesh-major scoring (`bench.mesh_major`): each perturbed mesh's solver and GT fields built
+   once for every unit;
+4. one finished unit per (unit, perturbation), ``units/<unit>~<kind>@<level>.{csv,json}``,
+   whose rows carry the clean mesh id and ``perturbation = kind@level``; results.csv is
+   rebuilt with them, and run.json gains a ``robustness`` section (perturbations, seed, GT
+   transfer distances and dropped points per perturbation).
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from bench.cache import GeometryCache
+from bench.config import RunConfig
+from bench.mesh_major import UnitRef, scores_per_unit
+from bench.runner import PreparedData, predict_all, prepare_data
+from bench.store import RunStore, atomic_write_json, read_json
+from bench.workers import parallel_map
+from methods.registry import create_method, get_spec, method_class
+from shapes.perturb import SEPARATOR, Perturbation, PerturbedSample, perturb_sample
+
+
+class RobustnessError(ValueError):
+    """The run folder cannot be scored under perturbation (no finished run, no checkpoint)."""
+
+
+def robust_unit_name(unit: str, perturbation: Perturbation) -> str:
+    return f"{unit}{SEPARATOR}{perturbation.label}"
+
+
+def _perturb_task(args) -> PerturbedSample:
+    sample, perturbation, seed, cache = args
+    return perturb_sample(sample, perturbation, seed, cache)
+
+
+def perturbed_test_sets(data: PreparedData, perturbations: list[Perturbation], seed: int, *, jobs: int,
+                        cache: GeometryCache | None) -> dict[Perturbation, list[PerturbedSample]]:
+    """Perturbed copies of every test mesh, per perturbation (order of the test split)."""
+    tasks = [(s, p, seed, cache) for p in perturbations for s in data.test]
+    made = parallel_map(_perturb_task, tasks, jobs=jobs, desc=f"perturb {len(data.test)} test meshes "
+                                                              f"x {len(perturbations)}")
+    n = len(data.test)
+    return {p: made[i * n:(i + 1) * n] for i, p in enumerate(perturbations)}
+
+
+def _predictor(store: RunStore, record: dict, device: str):
+    name, seed = record["method"], record["seed"]
+    if not get_spec(name).learned:
+        return create_method(name, **record["options"])
+    checkpoint = store.model_dir(name, seed) / "best.pt"
+    if not checkpoint.exists():
+        raise RobustnessError(f"{checkpoint}: missing; the unit {record['unit']} cannot be scored without its "
+                              f"trained model (rerun bench run to retrain it)")
+    return method_class(name).load(checkpoint, device=device)
+
+
+def clean_units(store: RunStore, info: dict) -> list[dict]:
+    records = store.unit_records()
+    order = [u for u in info.get("unit_order", []) if SEPARATOR not in u and u in records]
+    if not order:
+        raise RobustnessError(f"{store.root}: no finished unit to score; run bench run first")
+    return [records[u] for u in order]
+
+
+def run_robustness(run_dir: str | Path, perturbations: list[Perturbation], *, seed: int = 0, jobs: int = 1,
+                   cache: GeometryCache | None = None, log=print) -> Path:
+    """Score every finished unit of `run_dir` under each perturbation (resumable); returns results.csv."""
+    store = RunStore(run_dir)
+    record_path = store.root / "run.json"
+    if not record_path.exists():
+        raise RobustnessError(f"{record_path}: missing; run bench run --out {store.root} first")
+    info = read_json(record_path, fix="rerun the bench run command that made this folder")
+    config = RunConfig.from_dict(info["config"])
+    previous_seed = info.get("robustness", {}).get("seed")
+    if previous_seed is not None and previous_seed != seed:
+        raise RobustnessError(f"{store.root} holds robustness results for --perturb-seed {previous_seed}, not {seed}; "
+                              f"choose another --out or delete its '~' units")
+    units = clean_units(store, info)
+    stage = {}
+    start = time.perf_counter()
+    data = prepare_data(config, cache=cache, jobs=jobs)
+    sets = perturbed_test_sets(data, perturbations, seed, jobs=jobs, cache=cache)
+    stage["perturb"] = time.perf_counter() - start
+    log(f"robustness: {len(units)} unit(s) x {len(perturbations)} perturbation(s) x {len(data.test)} test meshes")
+    todo = [(record, p) for record in units for p in perturbations
+            if not store.is_done(robust_unit_name(record["unit"], p))]
+    start = time.perf_counter()
+    for record in sorted({id(r): r for r, _ in todo}.values(), key=lambda r: get_spec(r["method"]).learned):
+        method = _predictor(store, record, config.device)
+        for p in [p for r, p in todo if r is record]:
+            samples = [ps.sample for ps in sets[p]]
+            predict_all(method, record["method"], record["options"], samples, store, record["seed"], jobs=jobs,
+                        cache=cache, desc=f"{record['method']} predict {p.label}")
+    stage["predict"] = time.perf_counter() - start
+    start = time.perf_counter()
+    for p in perturbations:
+        pending = [r for r, q in todo if q == p]
+        if not pending:
+            continue
+        frozen = [UnitRef(r["method"], r["seed"], r["extraction"]["top_percent"], r["extraction"]["min_separation"])
+                  for r in pending]
+        results = scores_per_unit([ps.sample for ps in sets[p]], frozen, config.eval, store.root, jobs=jobs)
+        for record, unit_results in zip(pending, results):
+            _finish(store, config, record, p, sets[p], unit_results)
+        log(f"{p.label}: scored {len(pending)} unit(s)")
+    stage["score"] = time.perf_counter() - start
+    path = store.rebuild_results(info.get("unit_order", []))
+    _write_section(store, perturbations, seed, sets, stage)
+    return path
+
+
+def _finish(store: RunStore, config: RunConfig, record: dict, p: Perturbation, perturbed: list[PerturbedSample],
+            unit_results) -> None:
+    name, seed, ext = record["method"], record["seed"], record["extraction"]
+    rows = [{"method": name, "dataset": config.dataset, "split": "test", "mesh_id": ps.clean_id,
+             "category": ps.sample.category, "seed": seed, "perturbation": p.label,
+             "top_percent": ext["top_percent"], "min_separation": ext["min_separation"],
+             "metric": metric, "value": float(value)}
+            for ps, result in zip(perturbed, unit_results) for metric, value in result.metric_rows()]
+    robust = {"unit": robust_unit_name(record["unit"], p), "clean_unit": record["unit"], "method": name,
+              "seed": seed, "perturbation": p.label, "options": record["options"], "extraction": ext,
+              "geodesic_backends_used": sorted({r.geodesic_backend for r in unit_results}),
+              "predicted_points": {ps.clean_id: r.points.tolist() for ps, r in zip(perturbed, unit_results)}}
+    store.finish_unit(robust["unit"], rows, robust)
+
+
+def transfer_summary(perturbed: list[PerturbedSample]) -> dict:
+    """How far the GT moved (normalised by sqrt(area)) and how much of it was lost, over a test set."""
+    return {"transfer_max": max((ps.transfer_max for ps in perturbed), default=0.0),
+            "transfer_mean": (sum(ps.transfer_mean for ps in perturbed) / len(perturbed)) if perturbed else 0.0,
+            "gt_dropped": sum(ps.gt_dropped for ps in perturbed),
+            "gt_kept": sum(len(ps.sample.gt_points) for ps in perturbed),
+            "faces_mean": (sum(ps.sample.mesh.n_faces for ps in perturbed) / len(perturbed)) if perturbed else 0.0}
+
+
+def _write_section(store: RunStore, perturbations, seed: int, sets, stage: dict) -> None:
+    fresh = read_json(store.root / "run.json")
+    section = fresh.get("robustness", {})
+    section["seed"] = seed
+    section.setdefault("perturbations", {})
+    for p in perturbations:
+        section["perturbations"][p.label] = transfer_summary(sets[p])
+    section["stage_seconds"] = stage
+    fresh["robustness"] = section
+    atomic_write_json(store.root / "run.json", fresh)

@@ -1,0 +1,215 @@
+"""Perturbations of a mesh for the robustness axis: pure functions, seeded by their caller.
+
+Each takes a `Mesh` (and a numpy Generator where it is random) and returns a `Perturbed`:
+the new mesh and, where the perturbation keeps vertices, the map from old vertex ids to new
+ones. `shapes.perturb` applies them to Samples and carries the ground truth across.
+
+- `normal_noise`: every vertex moved along its (area-weighted) normal by N(0, sigma^2),
+  sigma = `level` x the mean edge length; `isotropic_noise`: the same sigma, in 3D.
+- `refine`: conforming edge bisection, longest edges first, until the mesh has `factor`
+  times its faces: resolution up, the surface exactly where it was (every new vertex is an
+  edge midpoint of a flat triangle pair).
+- `decimate`: the suite's quadric simplifier (`geometry.decimation.simplify`, QSlim) to
+  `fraction` of the vertices: resolution down.
+- `anisotropic_remesh`: the same simplifier to half the vertices, run in a frame squeezed
+  `stretch`:1 along a random axis and mapped back: long thin triangles and uneven vertex
+  density on (nearly) the same surface, at the face budget of `decimate(0.5)`, so that the
+  two differ only in the shape of the triangles.
+- `rotate`: a rotation by `degrees` about a random axis through the area centroid.
+- `cut_holes`: `count` geodesic discs of radius `radius` x sqrt(area) around random
+  vertices removed (faces whose three corners lie inside), unreferenced vertices dropped.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from geometry.decimation import simplify
+from geometry.mesh import Mesh
+
+
+@dataclass(frozen=True, eq=False)
+class Perturbed:
+    """A perturbed mesh.
+
+    Attributes:
+        mesh: the new mesh.
+        vertex_map: (V_old,) int64 new index of every old vertex (-1: removed), or None when
+            the perturbation does not keep vertices (the caller then transfers by position).
+    """
+
+    mesh: Mesh
+    vertex_map: np.ndarray | None
+
+
+def unique_edges_with_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(E, 2) undirected edges (sorted pairs) and (E, 2) the faces on each side (-1: none).
+
+    Edges with more than two faces (non-manifold) report their first two.
+    """
+    half = np.stack([faces, np.roll(faces, -1, axis=1)], axis=-1).reshape(-1, 2)
+    face_of_half = np.repeat(np.arange(len(faces)), 3)
+    edges, inverse = np.unique(np.sort(half, axis=1), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    order = np.argsort(inverse, kind="stable")
+    sorted_edge = inverse[order]
+    first = np.searchsorted(sorted_edge, np.arange(len(edges)))
+    count = np.bincount(inverse, minlength=len(edges))
+    sides = np.full((len(edges), 2), -1, dtype=np.int64)
+    sides[:, 0] = face_of_half[order[first]]
+    two = count >= 2
+    sides[two, 1] = face_of_half[order[first[two] + 1]]
+    return edges, sides
+
+
+def mean_edge_length(mesh: Mesh) -> float:
+    edges, _ = unique_edges_with_faces(mesh.faces)
+    return float(np.linalg.norm(mesh.vertices[edges[:, 0]] - mesh.vertices[edges[:, 1]], axis=1).mean())
+
+
+def vertex_normals(mesh: Mesh) -> np.ndarray:
+    """(V, 3) unit area-weighted vertex normals (zero where undefined)."""
+    v, f = mesh.vertices, mesh.faces
+    face_normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 x area
+    normals = np.zeros_like(v)
+    for corner in range(3):
+        np.add.at(normals, f[:, corner], face_normals)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+
+
+def _identity(mesh: Mesh) -> np.ndarray:
+    return np.arange(mesh.n_vertices, dtype=np.int64)
+
+
+def normal_noise(mesh: Mesh, level: float, rng: np.random.Generator) -> Perturbed:
+    """Displacement along vertex normals, sigma = level x mean edge length; level 0: the mesh itself."""
+    if level == 0:
+        return Perturbed(mesh, _identity(mesh))
+    sigma = level * mean_edge_length(mesh)
+    offsets = rng.normal(0.0, sigma, size=mesh.n_vertices)[:, None] * vertex_normals(mesh)
+    return Perturbed(Mesh(mesh.vertices + offsets, mesh.faces, name=mesh.name), _identity(mesh))
+
+
+def isotropic_noise(mesh: Mesh, level: float, rng: np.random.Generator) -> Perturbed:
+    """3D Gaussian displacement, sigma = level x mean edge length per axis; level 0: the mesh itself."""
+    if level == 0:
+        return Perturbed(mesh, _identity(mesh))
+    sigma = level * mean_edge_length(mesh)
+    offsets = rng.normal(0.0, sigma, size=mesh.vertices.shape)
+    return Perturbed(Mesh(mesh.vertices + offsets, mesh.faces, name=mesh.name), _identity(mesh))
+
+
+def _split_edges(vertices: np.ndarray, faces: np.ndarray, limit: int) -> tuple[np.ndarray, np.ndarray]:
+    """One pass of conforming bisection: up to `limit` edges, longest first, no two sharing a face."""
+    edges, sides = unique_edges_with_faces(faces)
+    lengths = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+    used = np.zeros(len(faces), dtype=bool)
+    chosen = []
+    for e in np.argsort(-lengths, kind="stable"):
+        a, b = sides[e]
+        if used[a] or (b >= 0 and used[b]):
+            continue
+        used[a] = True
+        if b >= 0:
+            used[b] = True
+        chosen.append(e)
+        if len(chosen) >= limit:
+            break
+    chosen = np.asarray(chosen, dtype=np.int64)
+    midpoints = 0.5 * (vertices[edges[chosen, 0]] + vertices[edges[chosen, 1]])
+    new_ids = len(vertices) + np.arange(len(chosen))
+    owners = np.concatenate([sides[chosen, 0], sides[chosen, 1]])
+    edge_of_owner = np.concatenate([chosen, chosen])
+    vertex_of_owner = np.concatenate([new_ids, new_ids])
+    real = owners >= 0
+    owners, edge_of_owner, vertex_of_owner = owners[real], edge_of_owner[real], vertex_of_owner[real]
+    corners = faces[owners]  # (K, 3)
+    low, high = edges[edge_of_owner, 0], edges[edge_of_owner, 1]
+    matches = np.stack([(np.minimum(corners[:, i], corners[:, (i + 1) % 3]) == low)
+                        & (np.maximum(corners[:, i], corners[:, (i + 1) % 3]) == high) for i in range(3)], 1)
+    split_at = matches.argmax(axis=1)
+    # each split face as (x, y, z) with edge x-y split at m -> (x, m, z) and (m, y, z): orientation kept
+    rolled = corners[np.arange(len(owners))[:, None], (split_at[:, None] + np.arange(3)) % 3]
+    m = vertex_of_owner
+    halves = np.concatenate([np.stack([rolled[:, 0], m, rolled[:, 2]], 1), np.stack([m, rolled[:, 1], rolled[:, 2]], 1)])
+    keep = np.ones(len(faces), dtype=bool)
+    keep[owners] = False
+    return np.concatenate([vertices, midpoints]), np.concatenate([faces[keep], halves])
+
+
+def refine(mesh: Mesh, factor: float) -> Perturbed:
+    """Conforming longest-edge bisection to about `factor` times the faces (old vertices keep their ids)."""
+    if factor < 1:
+        raise ValueError(f"refine factor must be at least 1, got {factor}")
+    vertices, faces = mesh.vertices.copy(), mesh.faces.copy()
+    target = int(round(factor * mesh.n_faces))
+    while len(faces) < target:
+        before = len(faces)
+        vertices, faces = _split_edges(vertices, faces, limit=max(1, (target - len(faces) + 1) // 2))
+        if len(faces) == before:
+            break
+    return Perturbed(Mesh(vertices, faces, name=mesh.name), _identity(mesh))
+
+
+def decimate(mesh: Mesh, fraction: float) -> Perturbed:
+    """QSlim (the suite's simplifier) to `fraction` of the vertices."""
+    if not 0 < fraction <= 1:
+        raise ValueError(f"decimate fraction must be in (0, 1], got {fraction}")
+    simplified = simplify(mesh, max(4, int(round(fraction * mesh.n_vertices))))
+    return Perturbed(Mesh(simplified.vertices, simplified.faces, name=mesh.name), None)
+
+
+def random_axis(rng: np.random.Generator) -> np.ndarray:
+    axis = rng.normal(size=3)
+    return axis / np.linalg.norm(axis)
+
+
+def anisotropic_remesh(mesh: Mesh, stretch: float, rng: np.random.Generator, *, fraction: float = 0.5) -> Perturbed:
+    """Simplify to `fraction` of the vertices in a frame squeezed `stretch`:1 along a random axis."""
+    if stretch < 1:
+        raise ValueError(f"remesh stretch must be at least 1, got {stretch}")
+    axis = random_axis(rng)
+    along = mesh.vertices @ axis
+    squeezed = mesh.vertices - (1.0 - 1.0 / stretch) * along[:, None] * axis
+    simplified = simplify(Mesh(squeezed, mesh.faces, name=mesh.name), max(4, int(round(fraction * mesh.n_vertices))))
+    back = simplified.vertices + (stretch - 1.0) * (simplified.vertices @ axis)[:, None] * axis
+    return Perturbed(Mesh(back, simplified.faces, name=mesh.name), None)
+
+
+def area_centroid(mesh: Mesh) -> np.ndarray:
+    areas = mesh.face_areas
+    return (mesh.face_centroids * areas[:, None]).sum(0) / max(areas.sum(), 1e-300)
+
+
+def rotate(mesh: Mesh, degrees: float, rng: np.random.Generator) -> Perturbed:
+    """Rotation by `degrees` about a random axis through the area centroid."""
+    from scipy.spatial.transform import Rotation
+
+    matrix = Rotation.from_rotvec(np.deg2rad(degrees) * random_axis(rng)).as_matrix()
+    centre = area_centroid(mesh)
+    return Perturbed(Mesh((mesh.vertices - centre) @ matrix.T + centre, mesh.faces, name=mesh.name), _identity(mesh))
+
+
+def cut_holes(mesh: Mesh, count: int, rng: np.random.Generator, *, radius: float = 0.1,
+              centres: np.ndarray | None = None) -> Perturbed:
+    """Remove `count` geodesic discs of radius `radius` x sqrt(area) (faces with all corners inside).
+
+    Args:
+        centres: the disc centres (vertex ids); default: `count` random distinct vertices.
+    """
+    from geometry.geodesic import GeodesicSolver
+
+    if centres is None:
+        centres = rng.choice(mesh.n_vertices, size=min(int(count), mesh.n_vertices), replace=False)
+    r = radius * np.sqrt(mesh.area)
+    fields = GeodesicSolver(mesh).from_sources([int(c) for c in centres], radius=r)
+    inside = (fields < r).any(axis=0)
+    keep_faces = ~inside[mesh.faces].all(axis=1)
+    faces = mesh.faces[keep_faces]
+    used = np.zeros(mesh.n_vertices, dtype=bool)
+    used[faces.reshape(-1)] = True
+    vertex_map = np.full(mesh.n_vertices, -1, dtype=np.int64)
+    vertex_map[used] = np.arange(int(used.sum()))
+    return Perturbed(Mesh(mesh.vertices[used], vertex_map[faces], name=mesh.name), vertex_map)
