@@ -11,10 +11,9 @@ ones. `shapes.perturb` applies them to Samples and carries the ground truth acro
   edge midpoint of a flat triangle pair).
 - `decimate`: the suite's quadric simplifier (`geometry.decimation.simplify`, QSlim) to
   `fraction` of the vertices: resolution down.
-- `anisotropic_remesh`: the same simplifier to half the vertices, run in a frame squeezed
-  `stretch`:1 along a random axis and mapped back: long thin triangles and uneven vertex
-  density on (nearly) the same surface, at the face budget of `decimate(0.5)`, so that the
-  two differ only in the shape of the triangles.
+- `random_flips`: `fraction` x (edge count) random anti-Delaunay edge flips (only where the
+  surface bends little): the same vertices, an irregular triangulation of nearly the same surface, with
+  long thin triangles and uneven valence (the paper's "irregular topology").
 - `rotate`: a rotation by `degrees` about a random axis through the area centroid.
 - `cut_holes`: `count` geodesic discs of radius `radius` x sqrt(area) around random
   vertices removed (faces whose three corners lie inside), unreferenced vertices dropped.
@@ -166,16 +165,76 @@ def random_axis(rng: np.random.Generator) -> np.ndarray:
     return axis / np.linalg.norm(axis)
 
 
-def anisotropic_remesh(mesh: Mesh, stretch: float, rng: np.random.Generator, *, fraction: float = 0.5) -> Perturbed:
-    """Simplify to `fraction` of the vertices in a frame squeezed `stretch`:1 along a random axis."""
-    if stretch < 1:
-        raise ValueError(f"remesh stretch must be at least 1, got {stretch}")
-    axis = random_axis(rng)
-    along = mesh.vertices @ axis
-    squeezed = mesh.vertices - (1.0 - 1.0 / stretch) * along[:, None] * axis
-    simplified = simplify(Mesh(squeezed, mesh.faces, name=mesh.name), max(4, int(round(fraction * mesh.n_vertices))))
-    back = simplified.vertices + (stretch - 1.0) * (simplified.vertices @ axis)[:, None] * axis
-    return Perturbed(Mesh(back, simplified.faces, name=mesh.name), None)
+def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def _flip_pass(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator, limit: int,
+               min_cos: float) -> tuple[np.ndarray, int]:
+    """Flip up to `limit` random interior edges, no two sharing a face; returns (faces, flips)."""
+    edges, sides = unique_edges_with_faces(faces)
+    candidates = np.nonzero(sides[:, 1] >= 0)[0]
+    candidates = candidates[rng.permutation(len(candidates))]
+    f1, f2 = faces[sides[candidates, 0]], faces[sides[candidates, 1]]
+    a, b = edges[candidates, 0], edges[candidates, 1]
+    c = np.where((f1 != a[:, None]) & (f1 != b[:, None]), f1, -1).max(1)  # the corner of f1 off the edge
+    d = np.where((f2 != a[:, None]) & (f2 != b[:, None]), f2, -1).max(1)
+    # orient: f1 holds the directed edge (x, y); the flipped faces are (c, x, d) and (d, y, c)
+    pos = np.argmax(f1 == a[:, None], axis=1)
+    x_first = f1[np.arange(len(f1)), (pos + 1) % 3] == b
+    x, y = np.where(x_first, a, b), np.where(x_first, b, a)
+    new1, new2 = np.stack([c, x, d], 1), np.stack([d, y, c], 1)
+    n_old = _face_normals(vertices, f1) + _face_normals(vertices, f2)
+    n1, n2 = _face_normals(vertices, new1), _face_normals(vertices, new2)
+    existing = set((edges[:, 0] * len(vertices) + edges[:, 1]).tolist())
+    new_key = np.minimum(c, d) * len(vertices) + np.maximum(c, d)
+    ok = ((c != d) & (np.einsum("ij,ij->i", n1, n2) >= min_cos)
+          & (np.einsum("ij,ij->i", n1, n_old) > 0) & (np.einsum("ij,ij->i", n2, n_old) > 0)
+          & ~np.isin(new_key, list(existing))
+          # only flips that lengthen the diagonal: each one makes the triangulation less Delaunay
+          & (np.linalg.norm(vertices[c] - vertices[d], axis=1) > np.linalg.norm(vertices[a] - vertices[b], axis=1)))
+    used = np.zeros(len(faces), dtype=bool)
+    taken_keys: set[int] = set()
+    out = faces.copy()
+    flips = 0
+    for i in np.nonzero(ok)[0]:
+        s1, s2 = sides[candidates[i]]
+        if used[s1] or used[s2] or int(new_key[i]) in taken_keys:
+            continue
+        used[s1] = used[s2] = True
+        taken_keys.add(int(new_key[i]))
+        out[s1], out[s2] = new1[i], new2[i]
+        flips += 1
+        if flips >= limit:
+            break
+    return out, flips
+
+
+def random_flips(mesh: Mesh, fraction: float, rng: np.random.Generator, *, max_bend_degrees: float = 30.0) -> Perturbed:
+    """Irregular re-triangulation of the same vertices: random edge flips, `fraction` x (edge count) in all.
+
+    A flip replaces the diagonal (a, b) of two triangles (a, b, c), (b, a, d) by (c, d). It is
+    done only where (c, d) is longer than (a, b) (an anti-Delaunay flip: each one makes thinner
+    triangles), the two new triangles bend by at most `max_bend_degrees` against each other,
+    neither folds over the old pair, and (c, d) is not an edge already (the mesh stays a
+    simplicial 2-manifold, its orientation kept). Fewer flips are done when no edge qualifies.
+    On a 2.9k-face synthetic mesh, triangles with a smallest angle under 10 degrees go from 7%
+    to 14%, 33% and 37% at fractions 0.1, 0.3, 0.6, valence from 4-8 to 3-16, and the surface
+    moves by at most 0.14 mean edge lengths. Vertices never move: the GT keeps its indices.
+    """
+    if fraction < 0:
+        raise ValueError(f"flip fraction must be non-negative, got {fraction}")
+    edges, _ = unique_edges_with_faces(mesh.faces)
+    target = int(round(fraction * len(edges)))
+    faces, done = mesh.faces.copy(), 0
+    min_cos = float(np.cos(np.deg2rad(max_bend_degrees)))
+    while done < target:
+        faces, flips = _flip_pass(mesh.vertices, faces, rng, target - done, min_cos)
+        if flips == 0:
+            break
+        done += flips
+    return Perturbed(Mesh(mesh.vertices, faces, name=mesh.name), _identity(mesh))
 
 
 def area_centroid(mesh: Mesh) -> np.ndarray:

@@ -62,12 +62,21 @@ undecimated, near-uniform mesh SP finds little.
 
 Cost: one dense symmetric eigen-decomposition of n x n per map, 80% of SP's time at n = 3,000
 (profiled on a 15k-vertex synthetic fish: eigh 2.9 s of 3.5 s, edge entries 0.35 s, QSlim
-0.27 s); about 4.4 s per map on one BLAS thread. Divide and conquer (LAPACK syevd,
-`eigen_driver="evd"`) stays the solver: measured on 8 synthetic v2 meshes on one thread,
-MRRR (syevr, `eigen_driver="evr"`) took 29.0 s against 27.1 s (and 3.5 s against 2.5 s on a
-decimated icosphere on two threads), with maps equal to 3e-12 of their maximum; a banded
-solver after a reverse Cuthill-McKee ordering took 8.5 s (bandwidth 105: the eigenvectors
-still cost n^3), and single precision 2.5x less but moves the map by 8e-5 of its maximum.
+0.27 s); about 4.3 s per map on one BLAS thread in float64. Divide and conquer (LAPACK
+syevd, `eigen_driver="evd"`) stays the solver: MRRR (syevr, `eigen_driver="evr"`) took 29.0 s
+against 27.1 s on 8 synthetic v2 meshes on one thread, with maps equal to 3e-12 of their
+maximum; a banded solver after a reverse Cuthill-McKee ordering took 8.5 s (bandwidth 105: the
+eigenvectors still cost n^3).
+
+[suite choice] `eigen_precision="single"` is the method's default: float32 eigenvectors
+(ssyevd, about 2x faster than dsyevd at n = 3,000) with float64 Rayleigh-quotient
+eigenvalues (`laplacian_eigenpairs`). Stated tolerance: the map within 1e-3 of its maximum
+of the float64 one (measured at most 3.2e-4 on 8 synthetic v2 meshes; 1.1e-3 and 1.3e-3 on an
+icosphere and a UV capsule, whose near-degenerate spectra make SP itself that sensitive: a
+1e-9 jitter of the vertices moves the float64 map by 4.6e-4 and 9.4e-2 of its maximum). On the
+synthetic v2 test split (64 meshes) both precisions choose the same (t, d) and the paired F1
+difference is -0.00005 [-0.0007, +0.0007] (5 meshes differ); the 112 maps of a run took 174 s
+against 231 s over two workers. `eigen_precision="double"` reproduces the float64 maps.
 The multi-scale variant needs 2 decompositions per scale.
 """
 from __future__ import annotations
@@ -325,7 +334,7 @@ class SpectralSaliency(ClassicalMethod):
                  zero_tolerance: float = 1e-9, average_degenerate: bool = True,
                  degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
                  diagonal: str = "principal", simplifier: str = "qslim", eigen_driver: str = "evd",
-                 eigen_precision: str = "double") -> None:
+                 eigen_precision: str = "single") -> None:
         if simplifier not in BACKENDS:
             raise ValueError(f"simplifier must be one of {BACKENDS}, got {simplifier!r}")
         if diagonal not in DIAGONALS:

@@ -4,9 +4,9 @@ A `Perturbation` is a kind and a strength level, written `kind@level` (the `pert
 column of results.csv; clean rows are `none`). `perturb_sample` is deterministic in
 (mesh, kind, level, seed) and carries the ground truth across:
 
-- perturbations that keep vertices (noise, refine, rotate, holes) keep the GT indices
+- perturbations that keep vertices (noise, refine, remesh, rotate, holes) keep the GT indices
   (through the vertex map; a GT point whose vertex a hole removed is dropped and counted);
-- the others (decimate, remesh) move each GT point to the closest point of the new surface,
+- decimate moves each GT point to the closest point of the new surface,
   then to the nearest corner of the face it lies on; points that land on the same vertex are
   merged and counted. The distance moved (normalised by sqrt(area) of the clean mesh) is
   recorded per sample, so the report can state it.
@@ -33,7 +33,7 @@ KINDS: dict[str, tuple[tuple[float, ...], str]] = {
     "noise3d": ((0.1, 0.3, 0.5), "isotropic sigma / mean edge length"),
     "decimate": ((0.5, 0.25, 0.1), "fraction of the vertices kept (QSlim)"),
     "refine": ((2.0, 4.0, 8.0), "face-count factor (conforming edge bisection)"),
-    "remesh": ((2.0, 4.0, 8.0), "anisotropy of a half-size QSlim remesh"),
+    "remesh": ((0.1, 0.3, 0.6), "anti-Delaunay edge flips / edge count"),
     "rotate": ((30.0, 90.0, 180.0), "degrees about a random axis"),
     "holes": ((1.0, 2.0, 4.0), "geodesic discs of radius 0.1 sqrt(area) removed"),
 }
@@ -56,7 +56,7 @@ class Perturbation:
             hint = f" (did you mean {near[0]!r}?)" if near else ""
             raise PerturbationError(f"unknown perturbation {self.kind!r}{hint}; choose from {', '.join(KINDS)}")
         level = float(self.level)
-        valid = {"decimate": 0 < level <= 1, "refine": level >= 1, "remesh": level >= 1,
+        valid = {"decimate": 0 < level <= 1, "refine": level >= 1,
                  "holes": level >= 0 and level == int(level)}.get(self.kind, level >= 0)
         if not (np.isfinite(level) and valid):
             raise PerturbationError(f"perturbation {self.kind}@{self.level:g}: level out of range "
@@ -113,7 +113,7 @@ def perturb_mesh(mesh: Mesh, perturbation: Perturbation, seed: int = 0) -> ops.P
     if kind == "refine":
         return ops.refine(mesh, level)
     if kind == "remesh":
-        return ops.anisotropic_remesh(mesh, level, rng)
+        return ops.random_flips(mesh, level, rng)
     if kind == "rotate":
         return ops.rotate(mesh, level, rng)
     return ops.cut_holes(mesh, int(level), rng)

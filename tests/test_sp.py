@@ -232,7 +232,10 @@ def test_small_mesh_is_not_decimated():
     mesh = noisy_ellipsoid(2)  # fewer vertices than the 3,000 target: the full mesh is used as it is
     assert mesh.n_vertices < 3000
     expected = reference_spectral_saliency(mesh.vertices, mesh.faces)  # the dense reference, not the wrapper's core
-    np.testing.assert_allclose(SpectralSaliency().predict(mesh), expected, rtol=0, atol=1e-8 * expected.max())
+    exact = SpectralSaliency(eigen_precision="double").predict(mesh)
+    np.testing.assert_allclose(exact, expected, rtol=0, atol=1e-8 * expected.max())
+    # the default, single-precision eigenvectors: within the documented 1e-3 of the maximum
+    np.testing.assert_allclose(SpectralSaliency().predict(mesh), expected, rtol=0, atol=1e-3 * expected.max())
 
 
 def test_top_saliency_at_protrusions():
