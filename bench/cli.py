@@ -82,7 +82,7 @@ def _cache_and_jobs(args):
 
 def cmd_run(args) -> int:
     from bench.runner import run
-    from bench.summary import load_results, markdown_summary, summarise
+    from bench.summary import clean_rows, load_results, markdown_summary, summarise
 
     config = build_config(args)
     perturbations = getattr(args, "perturb", None)
@@ -93,7 +93,7 @@ def cmd_run(args) -> int:
 
         results = run_robustness(args.out, perturbations, seed=args.perturb_seed, jobs=jobs, cache=cache,
                                  log=lambda m: print(m, file=sys.stderr))
-    table = load_results(results)
+    table = clean_rows(load_results(results))
     print(f"\n## {config.dataset} test split: {Path(args.out)}\n")
     print(markdown_summary(summarise(table, methods_order=list(config.methods))))
     print(f"\nper-mesh rows: {results}\nrun record: {Path(args.out) / 'run.json'}")

@@ -28,9 +28,17 @@ def load_results(path: str | Path) -> pd.DataFrame:
     return table
 
 
+def clean_rows(results: pd.DataFrame) -> pd.DataFrame:
+    """The unperturbed rows (``perturbation == "none"``; all rows of a table without the column)."""
+    return results[results["perturbation"] == "none"] if "perturbation" in results else results
+
+
 def summarise(results: pd.DataFrame, *, metrics=HEADLINE, n_resamples: int = 2000, seed: int = 0,
               methods_order: list[str] | None = None) -> pd.DataFrame:
     """One row per method: for each metric mean, CI low and high, n (meshes).
+
+    `results` must hold one condition (clean rows, or the rows of one perturbation): rows are
+    averaged per mesh id.
 
     Per-mesh values are first averaged over seeds, then the macro mean over meshes is
     bootstrapped over meshes. MDE is averaged over meshes where it is defined (at least one

@@ -8,7 +8,9 @@ tolerance policy used to make it. Entries:
   over seeds first, as in `bench.summary.summarise`; MDE over meshes with a match);
 - ``<method>/n_meshes`` and ``<method>/n_mde``: how many test meshes (with a match);
 - ``<method>/seed<k>/top_percent`` and ``.../min_separation``: the chosen t and d per unit;
-- ``split/n_train``, ``split/n_test``: split sizes.
+- ``split/n_train``, ``split/n_test``: split sizes;
+- ``<method>/<kind>@<level>/<metric>`` and ``.../n_meshes``: the same means on the rows of
+  each perturbation the run holds (`bench robustness`), with the same tolerance classes.
 
 Tolerances (absolute) and how they are chosen, `DEFAULT_TOLERANCES`:
 - ``deterministic`` = 1e-9 for the metrics of deterministic (classical, seeded) methods.
@@ -132,10 +134,32 @@ def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str]
         for key in ("top_percent", "min_separation"):
             if key in ex:
                 out[f"{method}/seed{seed}/{key}"] = (float(ex[key]), "extraction")
+    out.update(_perturbed_entries(run_dir, data.methods))
     split = data.info.get("split", {})
     for key in ("n_train", "n_test"):
         if key in split:
             out[f"split/{key}"] = (int(split[key]), "counts")
+    return out
+
+
+def _perturbed_entries(run_dir: Path, methods: list[str]) -> dict:
+    from bench.summary import load_results
+
+    results = load_results(run_dir / "results.csv")
+    if "perturbation" not in results:
+        return {}
+    part = results[(results["split"] == "test") & (results["perturbation"] != "none")]
+    out: dict = {}
+    for label, rows in part.groupby("perturbation", sort=True):
+        for _, row in summarise(rows, methods_order=methods, n_resamples=10).iterrows():
+            method = row["method"]
+            cls = "learned" if _is_learned(method, run_dir) else "deterministic"
+            for metric in HEADLINE:
+                v = row[metric]
+                metric_cls = "learned_distance" if (cls == "learned" and metric == "mde") else cls
+                out[f"{method}/{label}/{metric}"] = (None if v is None or (isinstance(v, float) and math.isnan(v))
+                                                     else float(v), metric_cls)
+            out[f"{method}/{label}/n_meshes"] = (int(row["n_f1"]), "counts")
     return out
 
 

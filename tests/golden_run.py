@@ -14,9 +14,10 @@ from bench.cli import main
 GOLDEN_FILE = Path(__file__).resolve().parent / "golden" / "tiny_synthetic.json"
 # synthetic v1 (its numbers predate v2 and stay comparable), 60 shapes (10 per category: 41 fitted + 7 tuning /
 # 12 test), the tiny learned profile, SP on 1,000
-# simplified vertices instead of the paper's 3,000: it checks the pipeline, not paper settings.
+# simplified vertices instead of the paper's 3,000, and one robustness level (normal noise at
+# 0.3 mean edge lengths): it checks the pipeline, not paper settings.
 RUN_ARGS = ["--methods", "all", "--dataset", "synthetic-v1", "--n-shapes", "60", "--profile", "tiny",
-            "--device", "cpu", "--seed", "0", "--option", "sp.target_vertices=1000"]
+            "--device", "cpu", "--seed", "0", "--option", "sp.target_vertices=1000", "--perturb", "noise@0.3"]
 
 
 def run_tiny(out: Path, cache_dir: Path | None = None) -> int:

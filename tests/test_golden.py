@@ -35,3 +35,4 @@ def test_golden_covers_every_method_of_the_run(tiny_run):
     for method in method_names():
         for metric in ("f1", "tpr", "fdr", "n_meshes"):
             assert f"{method}/{metric}" in entries, f"{method}/{metric}"
+            assert f"{method}/noise@0.3/{metric}" in entries, f"{method}/noise@0.3/{metric}"
