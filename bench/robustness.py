@@ -25,7 +25,7 @@ from bench.config import RunConfig
 from bench.mesh_major import UnitRef, scores_per_unit
 from bench.runner import PreparedData, predict_all, prepare_data
 from bench.store import RunStore, atomic_write_json, read_json
-from bench.workers import parallel_map
+from bench.workers import parallel_imap, parallel_map
 from methods.registry import create_method, get_spec, method_class
 from shapes.perturb import SEPARATOR, Perturbation, PerturbedSample, perturb_sample
 
@@ -64,6 +64,17 @@ def _predictor(store: RunStore, record: dict, device: str):
     return method_class(name).load(checkpoint, device=device)
 
 
+def _learned_predict_task(args) -> str:
+    """Every map of one learned unit under one perturbation, in a worker process (one torch
+    thread, as in training); returns the unit's robustness name."""
+    root, record, device, samples, label = args
+    store = RunStore(root)
+    method = _predictor(store, record, device)
+    predict_all(method, record["method"], record["options"], samples, store, record["seed"], jobs=1,
+                desc=f"{record['method']} predict {label}")
+    return f"{record['unit']}{SEPARATOR}{label}"
+
+
 def clean_units(store: RunStore, info: dict) -> list[dict]:
     records = store.unit_records()
     order = [u for u in info.get("unit_order", []) if SEPARATOR not in u and u in records]
@@ -95,12 +106,18 @@ def run_robustness(run_dir: str | Path, perturbations: list[Perturbation], *, se
     todo = [(record, p) for record in units for p in perturbations
             if not store.is_done(robust_unit_name(record["unit"], p))]
     start = time.perf_counter()
-    for record in sorted({id(r): r for r, _ in todo}.values(), key=lambda r: get_spec(r["method"]).learned):
+    for record in [r for r in units if not get_spec(r["method"]).learned]:
         method = _predictor(store, record, config.device)
         for p in [p for r, p in todo if r is record]:
-            samples = [ps.sample for ps in sets[p]]
-            predict_all(method, record["method"], record["options"], samples, store, record["seed"], jobs=jobs,
-                        cache=cache, desc=f"{record['method']} predict {p.label}")
+            predict_all(method, record["method"], record["options"], [ps.sample for ps in sets[p]], store,
+                        record["seed"], jobs=jobs, cache=cache, desc=f"{record['method']} predict {p.label}")
+    learned = [(store.root, record, config.device, [ps.sample for ps in sets[p]], p.label)
+               for record, p in todo if get_spec(record["method"]).learned]
+    for record in {r["unit"]: r for r, p in todo if get_spec(r["method"]).learned}.values():
+        _predictor(store, record, config.device)  # a missing checkpoint fails before any work starts
+    for done in parallel_imap(_learned_predict_task, learned, jobs=min(jobs, max(1, len(learned))), chunksize=1,
+                              desc=f"learned predictions, {len(learned)} (unit, perturbation) pairs"):
+        log(f"{done}: predicted")
     stage["predict"] = time.perf_counter() - start
     start = time.perf_counter()
     for p in perturbations:
