@@ -9,7 +9,7 @@ tolerance policy used to make it. Entries:
 - ``<method>/n_meshes`` and ``<method>/n_mde``: how many test meshes (with a match);
 - ``<method>/seed<k>/top_percent`` and ``.../min_separation``: the chosen t and d per unit;
 - ``split/n_train``, ``split/n_test``: split sizes;
-- ``<method>/<kind>@<level>/<metric>`` and ``.../n_meshes``: the same means on the rows of
+- ``<method>/<kind>@<level>/<metric>``, ``.../n_meshes`` and ``.../n_mde``: the same means on the rows of
   each perturbation the run holds (`bench robustness`), with the same tolerance classes.
 
 Tolerances (absolute) and how they are chosen, `DEFAULT_TOLERANCES`:
@@ -115,17 +115,7 @@ def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str]
     data = load_run(run_dir)
     # means only: the CI is not part of the golden check, so a tiny bootstrap is enough
     summary = summarise(data.results, methods_order=data.methods, n_resamples=10)
-    out: dict = {}
-    for _, row in summary.iterrows():
-        method = row["method"]
-        cls = "learned" if _is_learned(method, run_dir) else "deterministic"
-        for metric in HEADLINE:
-            v = row[metric]
-            metric_cls = "learned_distance" if (cls == "learned" and metric == "mde") else cls
-            out[f"{method}/{metric}"] = (None if v is None or (isinstance(v, float) and math.isnan(v))
-                                         else float(v), metric_cls)
-        out[f"{method}/n_meshes"] = (int(row["n_f1"]), "counts")
-        out[f"{method}/n_mde"] = (int(row["n_mde"]), "counts")
+    out: dict = _summary_entries(summary, run_dir, "")
     for unit, rec in data.info.get("units", {}).items():
         method, seed = rec.get("method"), rec.get("seed")
         if method not in data.methods:
@@ -142,24 +132,32 @@ def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str]
     return out
 
 
+def _summary_entries(summary, run_dir: Path, condition: str) -> dict:
+    """Entries of one `summarise` table: ``<method>/[<condition>/]<metric>`` and the counts."""
+    out: dict = {}
+    for _, row in summary.iterrows():
+        method = row["method"]
+        prefix = f"{method}/{condition}/" if condition else f"{method}/"
+        cls = "learned" if _is_learned(method, run_dir) else "deterministic"
+        for metric in HEADLINE:
+            v = row[metric]
+            metric_cls = "learned_distance" if (cls == "learned" and metric == "mde") else cls
+            out[prefix + metric] = (None if v is None or (isinstance(v, float) and math.isnan(v)) else float(v),
+                                    metric_cls)
+        out[prefix + "n_meshes"] = (int(row["n_f1"]), "counts")
+        out[prefix + "n_mde"] = (int(row["n_mde"]), "counts")
+    return out
+
+
 def _perturbed_entries(run_dir: Path, methods: list[str]) -> dict:
+    """The entries of every perturbation the run holds (`bench robustness` rows)."""
     from bench.summary import load_results
 
     results = load_results(run_dir / "results.csv")
-    if "perturbation" not in results:
-        return {}
     part = results[(results["split"] == "test") & (results["perturbation"] != "none")]
     out: dict = {}
     for label, rows in part.groupby("perturbation", sort=True):
-        for _, row in summarise(rows, methods_order=methods, n_resamples=10).iterrows():
-            method = row["method"]
-            cls = "learned" if _is_learned(method, run_dir) else "deterministic"
-            for metric in HEADLINE:
-                v = row[metric]
-                metric_cls = "learned_distance" if (cls == "learned" and metric == "mde") else cls
-                out[f"{method}/{label}/{metric}"] = (None if v is None or (isinstance(v, float) and math.isnan(v))
-                                                     else float(v), metric_cls)
-            out[f"{method}/{label}/n_meshes"] = (int(row["n_f1"]), "counts")
+        out.update(_summary_entries(summarise(rows, methods_order=methods, n_resamples=10), run_dir, label))
     return out
 
 

@@ -88,3 +88,18 @@ def test_sp_spectrum_3k(benchmark, coarse3k, driver):
                              kwargs={"eigen_driver": driver}, rounds=2)
     other = spectral_saliency(coarse3k.vertices, coarse3k.faces, eigen_driver="evd" if driver == "evr" else "evr")
     np.testing.assert_allclose(out, other, rtol=0, atol=1e-9 * other.max())
+
+
+@pytest.mark.benchmark
+@pytest.mark.parametrize("precision", ["double", "single"])
+def test_sp_precision_3k(benchmark, coarse3k, precision):
+    """SP's single-scale map at 3k vertices with float64 eigenvectors (the former default) and
+    float32 ones with float64 Rayleigh quotients (the default): read the ratio from one run;
+    the maps agree within the documented 1e-3 of the maximum."""
+    benchmark.group = "sp-precision-3k"
+    spectral_saliency(coarse3k.vertices, coarse3k.faces, eigen_precision=precision)  # warm-up: the first call is cold
+    out = benchmark.pedantic(spectral_saliency, args=(coarse3k.vertices, coarse3k.faces),
+                             kwargs={"eigen_precision": precision}, rounds=2)
+    other = spectral_saliency(coarse3k.vertices, coarse3k.faces,
+                              eigen_precision="double" if precision == "single" else "single")
+    np.testing.assert_allclose(out, other, rtol=0, atol=1e-3 * other.max())
