@@ -80,6 +80,14 @@ def _cache_and_jobs(args):
     return cache, (args.jobs if args.jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
 
 
+def _executor(args, jobs: int):
+    """The executor every parallel map of the command goes through (`bench.executors`)."""
+    from bench.executors import make_executor, using
+
+    return using(make_executor(args.executor, address=args.ray_address, jobs=jobs,
+                               gpus_per_unit=args.gpus_per_unit))
+
+
 def cmd_run(args) -> int:
     from bench.runner import run
     from bench.summary import clean_rows, load_results, markdown_summary, summarise
@@ -87,12 +95,13 @@ def cmd_run(args) -> int:
     config = build_config(args)
     perturbations = getattr(args, "perturb", None)
     cache, jobs = _cache_and_jobs(args)
-    results = run(config, args.out, jobs=jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
-    if perturbations:
-        from bench.robustness import run_robustness
+    with _executor(args, jobs):
+        results = run(config, args.out, jobs=jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
+        if perturbations:
+            from bench.robustness import run_robustness
 
-        results = run_robustness(args.out, perturbations, seed=args.perturb_seed, jobs=jobs, cache=cache,
-                                 log=lambda m: print(m, file=sys.stderr))
+            results = run_robustness(args.out, perturbations, seed=args.perturb_seed, jobs=jobs, cache=cache,
+                                     log=lambda m: print(m, file=sys.stderr))
     table = clean_rows(load_results(results))
     print(f"\n## {config.dataset} test split: {Path(args.out)}\n")
     print(markdown_summary(summarise(table, methods_order=list(config.methods))))
@@ -107,8 +116,9 @@ def cmd_robustness(args) -> int:
 
     perturbations = args.perturb
     cache, jobs = _cache_and_jobs(args)
-    results = run_robustness(args.run_dir, perturbations, seed=args.perturb_seed, jobs=jobs, cache=cache,
-                             log=lambda m: print(m, file=sys.stderr))
+    with _executor(args, jobs):
+        results = run_robustness(args.run_dir, perturbations, seed=args.perturb_seed, jobs=jobs, cache=cache,
+                                 log=lambda m: print(m, file=sys.stderr))
     print(f"\n## robustness: {Path(args.run_dir)}\n")
     print(summary_table(load_results(results)).to_markdown())
     print(f"\nper-mesh rows: {results}\nfigures and tables: bench report {args.run_dir}")
@@ -223,6 +233,17 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument("--option", action="append", help="METHOD.KEY=VALUE method option (repeatable)")
     run.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
     run.add_argument("--no-cache", action="store_true")
+    add_executor_options(run)
+
+
+def add_executor_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--executor", default="local", choices=("local", "ray"),
+                        help="where the work runs: local processes, or Ray tasks (pip install '.[distributed]')")
+    parser.add_argument("--ray-address", default=None,
+                        help="with --executor ray: a cluster to join ('auto', 'ray://host:10001'); default: "
+                             "start a local Ray instance with --jobs CPUs")
+    parser.add_argument("--gpus-per-unit", type=V.positive, default=1.0,
+                        help="with --executor ray and --device cuda: GPUs each learned unit asks for")
 
 
 def add_perturb_options(parser: argparse.ArgumentParser, *, default: str | None) -> None:
@@ -255,6 +276,7 @@ def make_parser() -> argparse.ArgumentParser:
     robust.add_argument("--jobs", type=V.nonnegative_int, default=0, help="worker processes (0: one per core)")
     robust.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
     robust.add_argument("--no-cache", action="store_true")
+    add_executor_options(robust)
     robust.set_defaults(func=cmd_robustness)
 
     ablation = sub.add_parser("ablation", help="run the SchellingFormer ablation grid (paper Table 2) into one folder")
@@ -296,6 +318,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from bench.executors import ExecutorError
     from bench.runner import UnitFailed
     from geometry.io import MeshLoadError
     from methods.registry import UnknownMethodError
@@ -304,7 +327,7 @@ def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (MeshLoadError, DatasetError, UnknownMethodError, ValueError) as exc:
+    except (MeshLoadError, DatasetError, UnknownMethodError, ValueError, ExecutorError) as exc:
         print(f"bench: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # a folder that cannot be written, a file that is missing or is a folder

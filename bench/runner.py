@@ -270,7 +270,8 @@ def produce_all_maps(config: RunConfig, data: PreparedData, store: RunStore, pen
     learned = [(name, seed) for name, seed in pending if get_spec(name).learned]
     tasks = [(config, data, store.root, name, seed) for name, seed in learned]
     for work in parallel_imap(_learned_unit_task, tasks, jobs=min(jobs, len(tasks)), chunksize=1,
-                              desc=f"train {len(tasks)} learned unit(s), {min(jobs, len(tasks))} at a time"):
+                              desc=f"train {len(tasks)} learned unit(s), {min(jobs, len(tasks))} at a time",
+                              resources={"gpu": config.device == "cuda"}):
         unit = store.unit_name(work["method"], work["seed"])
         if "error" in work:
             log(f"{unit}: FAILED: {work['error']}")

@@ -1,0 +1,81 @@
+"""The Ray executor on a local instance: the same results as the local executor, and a killed
+Ray worker process is retried to the same results. Skipped when Ray is not installed."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from bench.cli import main  # noqa: E402
+from tests.conftest import REPO  # noqa: E402
+from tests.test_cli import TINY  # noqa: E402
+
+GRID = ["--methods", "random,curvature,pointnet2", *TINY, "--profile", "tiny", "--option", "pointnet2.epochs=2",
+        "--jobs", "2"]
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("local")
+    assert main(["run", *GRID, "--out", str(tmp / "run"), "--cache-dir", str(tmp / "cache")]) == 0
+    return tmp / "run"
+
+
+def _ray_run(out, cache) -> list[str]:
+    return [sys.executable, "-m", "bench", "run", *GRID, "--executor", "ray", "--out", str(out),
+            "--cache-dir", str(cache)]
+
+
+def test_ray_run_equals_the_local_run(local_run, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    done = subprocess.run(_ray_run(tmp_path / "run", tmp_path / "cache"), cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (tmp_path / "run" / "results.csv").read_text() == (local_run / "results.csv").read_text()
+
+
+def _ray_task_workers() -> list[int]:
+    listed = subprocess.run(["pgrep", "-f", "ray::_run_chunk"], capture_output=True, text=True)
+    return [int(p) for p in listed.stdout.split()]
+
+
+def test_a_killed_ray_worker_is_retried_to_the_same_results(local_run, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen(_ray_run(tmp_path / "run", tmp_path / "cache"), cwd=REPO, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    killed: list[int] = []
+
+    def kill_one() -> None:
+        deadline = time.time() + 300
+        while time.time() < deadline and proc.poll() is None and not killed:
+            for pid in _ray_task_workers():
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
+                    break
+                except ProcessLookupError:
+                    continue
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_one)
+    killer.start()
+    _, err = proc.communicate(timeout=600)
+    killer.join()
+    assert killed, "no Ray task worker was seen running"
+    assert proc.returncode == 0, err[-2000:]
+    assert (tmp_path / "run" / "results.csv").read_text() == (local_run / "results.csv").read_text()
+
+
+def test_a_missing_cluster_is_one_line(tmp_path, capsys):
+    code = main(["run", "--methods", "random", *TINY, "--executor", "ray", "--ray-address", "127.0.0.1:1",
+                 "--out", str(tmp_path / "run"), "--cache-dir", str(tmp_path / "cache")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "--ray-address 127.0.0.1:1: cannot join the Ray cluster" in err
+    assert len(err.splitlines()) == 1
