@@ -1,6 +1,6 @@
 # Two entry points for a fresh clone:  `make bench`  and  `make test`.
 # Both create .venv, install torch 2.13.0 (CPU build) first when no torch is there, then the
-# project with its extras, pinned by constraints.txt.
+# project with its extras (learned, dev, distributed), pinned by constraints.txt.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -c constraints.txt -e ".[learned,dev]"
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[learned,dev,distributed]"
 	touch $(STAMP)
 
 setup: $(STAMP)
