@@ -2,9 +2,7 @@
 
 - `f1_vs_strength`: mean test F1 against perturbation strength, one panel per kind, one line
   per method (`figures.method_colours`), the clean F1 drawn at the kind's identity level
-  (noise, rotate, holes: 0; decimate, refine: 1). `remesh` has no identity level (stretch 1
-  is an isotropic half-size remesh): its panel draws `decimate@0.5`, the same face budget
-  with well-shaped triangles, at stretch 1 when the run has it.
+  (noise, remesh, rotate, holes: 0; decimate, refine: 1).
 - `perturbation_grid`: one test mesh (the first of `figures.choose_meshes`) under the
   strongest level of each kind: rows methods, columns clean + kinds; stored saliency,
   GT (transferred) and predicted points. The perturbed meshes are rebuilt with
@@ -22,8 +20,8 @@ from reports.figures import _draw_mesh, _pca_frame, _save, choose_meshes, load_m
 from reports.robustness import CLEAN, level_stats, perturbation_order
 from shapes.perturb import KINDS, SEPARATOR, Perturbation
 
-IDENTITY_LEVEL = {"noise": 0.0, "noise3d": 0.0, "decimate": 1.0, "refine": 1.0, "rotate": 0.0, "holes": 0.0}
-REMESH_REFERENCE = "decimate@0.5"
+IDENTITY_LEVEL = {"noise": 0.0, "noise3d": 0.0, "decimate": 1.0, "refine": 1.0, "remesh": 0.0, "rotate": 0.0,
+                  "holes": 0.0}
 
 
 def f1_vs_strength(results: pd.DataFrame, out_path: str | Path, *, methods: list[str] | None = None,
@@ -47,14 +45,8 @@ def f1_vs_strength(results: pd.DataFrame, out_path: str | Path, *, methods: list
             y = [s.f1 for s in mine]
             low = [s.f1_low for s in mine]
             high = [s.f1_high for s in mine]
-            if kind in IDENTITY_LEVEL:
-                x, y = [IDENTITY_LEVEL[kind], *x], [mine[0].clean_f1, *y]
-                low, high = [mine[0].clean_f1, *low], [mine[0].clean_f1, *high]
-            else:
-                ref = [s for s in stats if s.method == method and s.perturbation == REMESH_REFERENCE]
-                if ref:
-                    x, y = [1.0, *x], [ref[0].f1, *y]
-                    low, high = [ref[0].f1_low, *low], [ref[0].f1_high, *high]
+            x, y = [IDENTITY_LEVEL[kind], *x], [mine[0].clean_f1, *y]
+            low, high = [mine[0].clean_f1, *low], [mine[0].clean_f1, *high]
             order_x = np.argsort(x)
             x, y = np.asarray(x)[order_x], np.asarray(y)[order_x]
             low, high = np.asarray(low)[order_x], np.asarray(high)[order_x]
