@@ -40,6 +40,8 @@ class LevelStats:
     f1_low: float
     f1_high: float
     clean_f1: float
+    clean_low: float
+    clean_high: float
     delta: float
     delta_low: float
     delta_high: float
@@ -103,10 +105,11 @@ def level_stats(results: pd.DataFrame, *, n_resamples: int = 2000, seed: int = 0
                 continue
             p, c = pert.loc[common].to_numpy(float), clean.loc[common].to_numpy(float)
             f1_ci = bootstrap_mean_ci(values=p, n_resamples=n_resamples, seed=seed)
+            c_ci = bootstrap_mean_ci(values=c, n_resamples=n_resamples, seed=seed)
             d_ci = bootstrap_mean_ci(values=p - c, n_resamples=n_resamples, seed=seed)
             parsed = Perturbation.from_label(label)
             out.append(LevelStats(method, label, parsed.kind, parsed.level, len(common), f1_ci.mean, f1_ci.low,
-                                  f1_ci.high, float(c.mean()), d_ci.mean, d_ci.low, d_ci.high,
+                                  f1_ci.high, c_ci.mean, c_ci.low, c_ci.high, d_ci.mean, d_ci.low, d_ci.high,
                                   float(p.mean() / c.mean()) if c.mean() > 0 else None))
     return out
 

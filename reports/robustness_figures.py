@@ -46,7 +46,7 @@ def f1_vs_strength(results: pd.DataFrame, out_path: str | Path, *, methods: list
             low = [s.f1_low for s in mine]
             high = [s.f1_high for s in mine]
             x, y = [IDENTITY_LEVEL[kind], *x], [mine[0].clean_f1, *y]
-            low, high = [mine[0].clean_f1, *low], [mine[0].clean_f1, *high]
+            low, high = [mine[0].clean_low, *low], [mine[0].clean_high, *high]
             order_x = np.argsort(x)
             x, y = np.asarray(x)[order_x], np.asarray(y)[order_x]
             low, high = np.asarray(low)[order_x], np.asarray(high)[order_x]
