@@ -59,7 +59,7 @@ def build_config(args):
     eval_params = EvalParams(tolerance=args.tolerance, normalize=args.normalize, geodesic=args.geodesic,
                              **({"top_percents": args.t_grid} if args.t_grid else {}),
                              **({"separations": args.d_grid} if args.d_grid else {}))
-    methods = tuple(resolve_method_list(args.methods))
+    methods = tuple(resolve_method_list(args.methods)) if getattr(args, "methods", None) else ()
     options = _parse_options(args.option)
     for ref, method_opts in options.items():
         check_method_options(ref, method_opts)
@@ -122,6 +122,38 @@ def cmd_robustness(args) -> int:
     print(f"\n## robustness: {Path(args.run_dir)}\n")
     print(summary_table(load_results(results)).to_markdown())
     print(f"\nper-mesh rows: {results}\nfigures and tables: bench report {args.run_dir}")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from bench.external import PredictionError, evaluate_predictions
+    from bench.summary import clean_rows, load_results, markdown_summary, summarise
+
+    record = Path(args.out) / "run.json"
+    config = None
+    if record.exists():
+        existing = json.loads(record.read_text()).get("config", {}).get("dataset")
+        if args.dataset is not None and build_config(args).dataset != existing:
+            raise PredictionError(f"{args.out} holds a run on {existing}, not {args.dataset}: drop --dataset or "
+                                  f"choose another --out")
+        print(f"{args.out}: adding {args.name} with that run's dataset, split and metric settings", file=sys.stderr)
+    else:
+        args.dataset = args.dataset or "synthetic"
+        config = build_config(args)
+    cache, jobs = _cache_and_jobs(args)
+    with _executor(args, jobs):
+        results = evaluate_predictions(args.predictions, name=args.name, kind=args.kind, out=args.out,
+                                       config=config, jobs=jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
+    table = clean_rows(load_results(results))
+    print(markdown_summary(summarise(table, methods_order=list(dict.fromkeys(table["method"])))))
+    return 0
+
+
+def cmd_export(args) -> int:
+    from bench.external import export_unit
+
+    count = export_unit(args.run_dir, method=args.method, seed=args.seed, to=args.to, kind=args.kind)
+    print(f"{count} files written to {args.to}")
     return 0
 
 
@@ -302,6 +334,24 @@ def make_parser() -> argparse.ArgumentParser:
 
     add_report_parsers(sub)
     add_dataset_parsers(sub)
+
+    evaluate = sub.add_parser("evaluate", help="score predictions made elsewhere (one file per mesh id) as a "
+                                               "method of a run folder")
+    evaluate.add_argument("--predictions", required=True, help="folder of <mesh id>.npy / .txt files")
+    evaluate.add_argument("--name", required=True, help="the method label in results and reports")
+    evaluate.add_argument("--kind", default="saliency", choices=("saliency", "points"),
+                          help="saliency: one value per vertex (tuning and test meshes, (t, d) tuned like a "
+                               "built-in method); points: vertex ids or x y z positions (test meshes, scored as given)")
+    add_run_options(evaluate)
+    evaluate.set_defaults(func=cmd_evaluate, dataset=None)
+
+    export = sub.add_parser("export", help="write a unit's stored saliency (or points) as a predictions folder")
+    export.add_argument("run_dir")
+    export.add_argument("--method", required=True)
+    export.add_argument("--seed", type=V.nonnegative_int, default=0)
+    export.add_argument("--to", required=True, help="folder to write <mesh id>.npy (or .txt points) into")
+    export.add_argument("--kind", default="saliency", choices=("saliency", "points"))
+    export.set_defaults(func=cmd_export)
 
     pred = sub.add_parser("predict", help="predict Schelling points on one mesh file")
     pred.add_argument("mesh", help="OBJ/OFF/PLY/STL file")

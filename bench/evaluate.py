@@ -87,6 +87,11 @@ class MeshEvaluator:
         """Extract with frozen (t, d) and score at the tolerance and along the tolerance curve."""
         points = extract_points(saliency=saliency, distance_from=self.distance_from, top_percent=top_percent,
                                 min_separation=min_separation)
+        return self.score_points(points)
+
+    def score_points(self, points: np.ndarray) -> "MeshResult":
+        """Score (P,) predicted vertex ids as given (no extraction)."""
+        points = np.asarray(points, dtype=np.int64)
         distances = self.pred_gt_distances(points)
         return MeshResult(points=points,
                           scores=detection_scores(distances=distances, tolerance=self.params.tolerance),
