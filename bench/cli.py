@@ -70,14 +70,17 @@ def build_config(args):
                      method_options=options, eval=eval_params)
 
 
+def _cache(args):
+    from bench.cache import GeometryCache
+
+    return GeometryCache(args.cache_dir, enabled=not args.no_cache) if args.cache_dir else GeometryCache(
+        enabled=not args.no_cache)
+
+
 def _cache_and_jobs(args):
     import os
 
-    from bench.cache import GeometryCache
-
-    cache = GeometryCache(args.cache_dir, enabled=not args.no_cache) if args.cache_dir else GeometryCache(
-        enabled=not args.no_cache)
-    return cache, (args.jobs if args.jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
+    return _cache(args), (args.jobs if args.jobs > 0 else max(1, min(4, os.cpu_count() or 1)))
 
 
 def _executor(args, jobs: int):
@@ -150,9 +153,14 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from bench.external import export_unit
+    from bench.external import PredictionError, export_meshes, export_unit
 
-    count = export_unit(args.run_dir, method=args.method, seed=args.seed, to=args.to, kind=args.kind)
+    if args.kind == "meshes":
+        count = export_meshes(args.run_dir, to=args.to, cache=_cache(args))
+    elif args.method is None:
+        raise PredictionError("bench export: --method is needed for --kind saliency or points")
+    else:
+        count = export_unit(args.run_dir, method=args.method, seed=args.seed, to=args.to, kind=args.kind)
     print(f"{count} files written to {args.to}")
     return 0
 
@@ -345,12 +353,16 @@ def make_parser() -> argparse.ArgumentParser:
     add_run_options(evaluate)
     evaluate.set_defaults(func=cmd_evaluate, dataset=None)
 
-    export = sub.add_parser("export", help="write a unit's stored saliency (or points) as a predictions folder")
+    export = sub.add_parser("export", help="write a unit's stored saliency (or points) as a predictions folder, "
+                                           "or the run's tuning and test meshes as OBJ")
     export.add_argument("run_dir")
-    export.add_argument("--method", required=True)
+    export.add_argument("--method", default=None)
     export.add_argument("--seed", type=V.nonnegative_int, default=0)
-    export.add_argument("--to", required=True, help="folder to write <mesh id>.npy (or .txt points) into")
-    export.add_argument("--kind", default="saliency", choices=("saliency", "points"))
+    export.add_argument("--to", required=True, help="folder to write <mesh id>.npy / .txt / .obj into")
+    export.add_argument("--kind", default="saliency", choices=("saliency", "points", "meshes"),
+                        help="meshes: the tuning and test meshes, vertex order kept (what predictions index)")
+    export.add_argument("--cache-dir", default=None)
+    export.add_argument("--no-cache", action="store_true")
     export.set_defaults(func=cmd_export)
 
     pred = sub.add_parser("predict", help="predict Schelling points on one mesh file")

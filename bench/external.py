@@ -228,6 +228,22 @@ def _finish_points(config: RunConfig, data: PreparedData, store: RunStore, name:
     store.finish_unit(record["unit"], rows, record)
 
 
+def export_meshes(run_dir: str | Path, *, to: str | Path, cache=None) -> int:
+    """Write the run's tuning and test meshes as ``<mesh id>.obj`` (vertex order kept: the ids
+    a predictions folder refers to); returns the number of files."""
+    import trimesh
+
+    store = RunStore(run_dir)
+    info = read_json(store.root / "run.json", fix="rerun the bench run command that made this folder")
+    data = prepare_data(RunConfig.from_dict(info["config"]), cache=cache)
+    target = Path(to)
+    target.mkdir(parents=True, exist_ok=True)
+    for sample in data.tune + data.test:
+        mesh = trimesh.Trimesh(sample.mesh.vertices, sample.mesh.faces, process=False)
+        (target / f"{sample.mesh_id}.obj").write_text(trimesh.exchange.obj.export_obj(mesh, digits=17))
+    return len(data.tune) + len(data.test)
+
+
 def export_unit(run_dir: str | Path, *, method: str, seed: int = 0, to: str | Path, kind: str = "saliency") -> int:
     """Write a unit's stored saliency of the tuning and test meshes (or its test points) as a
     predictions folder; returns the number of files."""

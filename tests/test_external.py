@@ -144,3 +144,20 @@ def test_a_name_of_a_built_in_method_or_a_changed_folder_is_refused(tiny, tmp_pa
     assert main(["evaluate", "--predictions", str(changed), "--name", "mine", "--out", str(run),
                  "--cache-dir", cache]) == 2
     assert "already holds mine from other files" in capsys.readouterr().err
+
+
+def test_exported_meshes_keep_the_vertex_order(tiny, tmp_path):
+    import trimesh
+
+    from bench.cache import GeometryCache
+    from shapes.catalog import load_samples
+
+    out, cache, saliency, _ = tiny
+    assert main(["export", str(out), "--kind", "meshes", "--to", str(tmp_path / "meshes"), "--cache-dir", cache]) == 0
+    samples = {s.mesh_id: s for s in load_samples("synthetic-v1", n_shapes=12, cache=GeometryCache(cache))}
+    files = sorted((tmp_path / "meshes").glob("*.obj"))
+    assert {f.stem for f in files} == {f.stem for f in saliency.iterdir()}
+    for path in files:
+        mesh = trimesh.load(path, process=False)
+        np.testing.assert_array_equal(mesh.faces, samples[path.stem].mesh.faces)
+        np.testing.assert_allclose(mesh.vertices, samples[path.stem].mesh.vertices, rtol=0, atol=1e-15)
