@@ -380,6 +380,8 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from concurrent.futures.process import BrokenProcessPool
+
     from bench.executors import ExecutorError
     from bench.runner import UnitFailed
     from geometry.io import MeshLoadError
@@ -401,6 +403,11 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except UnitFailed as exc:  # a unit raised: the others are finished and kept
         print(f"bench: error: {exc}", file=sys.stderr)
+        return 1
+    except BrokenProcessPool:  # a worker killed from outside, most often by the kernel's out-of-memory killer
+        print("bench: error: a worker process died (killed, or out of memory: see dmesg); finished units and "
+              "stored maps are kept: rerun the same command to resume (with fewer --jobs if memory ran out)",
+              file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("bench: interrupted; finished units are kept: rerun the same command to resume", file=sys.stderr)

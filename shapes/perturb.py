@@ -32,7 +32,8 @@ KINDS: dict[str, tuple[tuple[float, ...], str]] = {
     "noise": ((0.1, 0.3, 0.5), "sigma along vertex normals / mean edge length"),
     "noise3d": ((0.1, 0.3, 0.5), "isotropic sigma / mean edge length"),
     "decimate": ((0.5, 0.25, 0.1), "fraction of the vertices kept (QSlim)"),
-    "refine": ((2.0, 4.0, 8.0), "face-count factor (conforming edge bisection)"),
+    # up to 4x: the synthetic meshes (about 10k-20k faces) then span the real collection's 18k-56k
+    "refine": ((2.0, 3.0, 4.0), "face-count factor (conforming edge bisection)"),
     "remesh": ((0.1, 0.3, 0.6), "anti-Delaunay edge flips / edge count"),
     "rotate": ((30.0, 90.0, 180.0), "degrees about a random axis"),
     "holes": ((1.0, 2.0, 4.0), "geodesic discs of radius 0.1 sqrt(area) removed"),

@@ -402,3 +402,17 @@ def test_profile_reports_the_geodesic_backend_per_mesh(tmp_path, capsys):
     assert all(r["grid_noise_s"] > 0 and r["peak_rss_mib"] > 0 for r in evaluation)
     with pytest.raises(SystemExit):
         main(["profile", "--meshes", "teapot", "--out", str(out)])
+
+
+def test_a_worker_killed_by_the_kernel_is_one_line(tmp_path, capsys, monkeypatch):
+    from concurrent.futures.process import BrokenProcessPool
+
+    import bench.runner
+
+    def killed(*args, **kwargs):
+        raise BrokenProcessPool("A process in the process pool was terminated abruptly")
+
+    monkeypatch.setattr(bench.runner, "run", killed)
+    assert run_cli(["--methods", "random", *TINY, "--out", str(tmp_path / "run")], tmp_path) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "a worker process died (killed, or out of memory" in err

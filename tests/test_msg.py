@@ -97,8 +97,14 @@ def test_mean_curvature_of_plane_is_zero():
 
 # -- Gaussian-weighted averages (eq. 1) -----------------------------------------------------
 
-@pytest.mark.parametrize("chunk_pairs", [7, 1 << 20])
-def test_gaussian_averages_match_dense_brute_force(chunk_pairs):
+@pytest.mark.parametrize("chunk_pairs, max_pair_bytes", [(7, 1 << 30), (1 << 20, 1 << 30), (1 << 20, 0)])
+def test_gaussian_averages_match_dense_brute_force(chunk_pairs, max_pair_bytes, monkeypatch):
+    """All pairs at once, in small chunks, and generated block by block (max_pair_bytes = 0,
+    blocks of 37 points: the path big meshes take to bound memory)."""
+    import methods.msg as msg
+
+    monkeypatch.setattr(msg, "MAX_PAIR_BYTES", max_pair_bytes)
+    monkeypatch.setattr(msg, "PAIR_BLOCK_POINTS", 37)
     mesh = noisy_ellipsoid(2)
     values = np.random.default_rng(3).standard_normal(mesh.n_vertices)
     sigmas = [0.05, 0.1, 0.2, 0.1, 0.4]  # a repeat, and radii from a few to all vertices
