@@ -57,6 +57,7 @@ def build_config(args):
     if not 0.0 < args.tuning_fraction < 1.0:
         raise SystemExit(f"bench: --tuning-fraction must be strictly between 0 and 1, got {args.tuning_fraction:g}")
     eval_params = EvalParams(tolerance=args.tolerance, normalize=args.normalize, geodesic=args.geodesic,
+                             extend_grid=not args.no_grid_extension,
                              **({"top_percents": args.t_grid} if args.t_grid else {}),
                              **({"separations": args.d_grid} if args.d_grid else {}))
     methods = tuple(resolve_method_list(args.methods)) if getattr(args, "methods", None) else ()
@@ -270,6 +271,9 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument("--geodesic", default="heat", choices=("heat", "steiner", "exact"))
     run.add_argument("--t-grid", type=V.percent_list, default=None, help="candidate percentages, comma-separated")
     run.add_argument("--d-grid", type=V.positive_list, default=None, help="separations (normalised), comma-separated")
+    run.add_argument("--no-grid-extension", action="store_true",
+                     help="tune on the (t, d) grid as given (default: an axis whose edge is chosen grows outward "
+                          "by x1.5 steps up to t 50%%, d 0.5, and is tuned again)")
     run.add_argument("--option", action="append", help="METHOD.KEY=VALUE method option (repeatable)")
     run.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
     run.add_argument("--no-cache", action="store_true")

@@ -44,6 +44,7 @@ class RunConfig:
         values["dataset"] = recorded_dataset(values.get("dataset", "synthetic"))
         values["seeds"] = tuple(values.get("seeds", (0,)))
         ev = dict(values.get("eval", {}))
+        ev.setdefault("extend_grid", False)  # folders written before the grid-edge rule tuned on the grid as given
         for key in ("top_percents", "separations", "curve_tolerances"):
             if key in ev:
                 ev[key] = tuple(ev[key])

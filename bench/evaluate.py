@@ -30,6 +30,7 @@ class EvalParams:
     curve_tolerances: tuple = tuple(round(0.01 * i, 2) for i in range(1, 11))
     bootstrap_resamples: int = 2000
     bootstrap_seed: int = 0
+    extend_grid: bool = True  # the grid-edge rule of metrics.tuning (False: the grid as given)
 
     def largest_threshold(self) -> float:
         """The largest normalised distance any comparison of the protocol needs exactly."""
@@ -76,10 +77,11 @@ class MeshEvaluator:
         """(P, G) normalised distances between predicted and GT points."""
         return self._gt_fields[:, np.asarray(points, dtype=np.int64)].T
 
-    def grid_f1(self, saliency: np.ndarray) -> dict[tuple[float, float], float]:
-        """{(t, d): F1} over the extraction grid at the run's tolerance."""
+    def grid_f1(self, saliency: np.ndarray, *, top_percents=None, separations=None) -> dict[tuple[float, float], float]:
+        """{(t, d): F1} over the extraction grid (the run's, or the given axes) at the run's tolerance."""
         grid = extract_for_grid(saliency=saliency, distance_from=self.distance_from,
-                                top_percents=self.params.top_percents, min_separations=self.params.separations)
+                                top_percents=self.params.top_percents if top_percents is None else top_percents,
+                                min_separations=self.params.separations if separations is None else separations)
         return {cell: detection_scores(distances=self.pred_gt_distances(points), tolerance=self.params.tolerance).f1
                 for cell, points in grid.items()}
 

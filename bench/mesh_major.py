@@ -60,6 +60,8 @@ class UnitRef:
     seed: int
     top_percent: float | None = None
     min_separation: float | None = None
+    top_percents: tuple | None = None  # the unit's own grid axes when tuning (None: the run's)
+    separations: tuple | None = None
 
 
 def _load_map(store: RunStore, unit: UnitRef, sample: Sample):
@@ -73,7 +75,8 @@ def _load_map(store: RunStore, unit: UnitRef, sample: Sample):
 def _grid_task(args) -> list[dict]:
     sample, params, root, units = args
     store, evaluator = RunStore(root), MeshEvaluator(sample, params)
-    return [evaluator.grid_f1(_load_map(store, u, sample)) for u in units]
+    return [evaluator.grid_f1(_load_map(store, u, sample), top_percents=u.top_percents, separations=u.separations)
+            for u in units]
 
 
 def _score_task(args) -> list[MeshResult]:

@@ -31,7 +31,7 @@ from bench.provenance import provenance
 from bench.store import RunStore, atomic_write_json, read_json
 from bench.workers import parallel_imap, parallel_map
 from methods.registry import create_method, get_spec
-from metrics.tuning import choose_extraction
+from metrics.tuning import MAX_EXTENSIONS, choose_extraction, extended_axes, on_hard_bound
 from shapes.catalog import load_samples
 from shapes.sample import Sample
 from shapes.splits import stratified_split, tuning_split
@@ -219,21 +219,40 @@ def _learned_unit_task(args) -> dict:
                 "traceback": None if explained else traceback.format_exc()}
 
 
+def tune_units(samples: list[Sample], units: list[UnitRef], params: EvalParams, root: Path, jobs: int):
+    """(t, d) of every unit on the tuning split, mesh by mesh, with the grid-edge rule
+    (`metrics.tuning.extended_axes`) when `params.extend_grid`: units whose choice lies on an
+    open edge are tuned again on their grown grid until it is interior or on a hard bound.
+    Returns (choices, final (t axis, d axis) per unit, extensions per unit)."""
+    grids = grids_per_unit(samples, units, params, root, jobs=jobs)
+    tuned = [choose_extraction(f1_per_mesh=g) for g in grids]
+    axes = [(tuple(params.top_percents), tuple(params.separations))] * len(units)
+    extensions = [0] * len(units)
+    for _ in range(MAX_EXTENSIONS if params.extend_grid else 0):
+        grow = [(i, extended_axes(*axes[i], tuned[i])) for i in range(len(units))]
+        grow = [(i, grown) for i, grown in grow if grown is not None]
+        if not grow:
+            break
+        refs = [UnitRef(units[i].method, units[i].seed, top_percents=t, separations=d) for i, (t, d) in grow]
+        for (i, grown), grid in zip(grow, grids_per_unit(samples, refs, params, root, jobs=jobs)):
+            axes[i], tuned[i], extensions[i] = grown, choose_extraction(f1_per_mesh=grid), extensions[i] + 1
+    return tuned, axes, extensions
+
+
 def evaluate_units(config: RunConfig, data: PreparedData, store: RunStore, works: list[dict], jobs: int) -> list[dict]:
     """Tune (t, d) of every unit on the tuning split and score the test split, mesh by mesh
     (`bench.mesh_major`), then finish each unit (rows + record); returns the records."""
     params = config.eval
     units = [UnitRef(w["method"], w["seed"]) for w in works]
     start = time.perf_counter()
-    grids = grids_per_unit(data.tune, units, params, store.root, jobs=jobs)
-    tuned = [choose_extraction(f1_per_mesh=g) for g in grids]
+    tuned, axes, extensions = tune_units(data.tune, units, params, store.root, jobs)
     tune_s = time.perf_counter() - start
     start = time.perf_counter()
     frozen = [UnitRef(u.method, u.seed, t.top_percent, t.min_separation) for u, t in zip(units, tuned)]
     results = scores_per_unit(data.test, frozen, params, store.root, jobs=jobs)
     score_s = time.perf_counter() - start
     records = []
-    for work, choice, unit_results in zip(works, tuned, results):
+    for work, choice, axis, grown, unit_results in zip(works, tuned, axes, extensions, results):
         name, seed = work["method"], work["seed"]
         rows = [{"method": name, "dataset": config.dataset, "split": "test", "mesh_id": sample.mesh_id,
                  "category": sample.category, "seed": seed, "perturbation": "none",
@@ -246,7 +265,9 @@ def evaluate_units(config: RunConfig, data: PreparedData, store: RunStore, works
         record = {"unit": store.unit_name(name, seed), "method": name, "seed": seed, "options": work["options"],
                   "method_config": work["method_config"],
                   "extraction": {"top_percent": choice.top_percent, "min_separation": choice.min_separation,
-                                 "tune_f1": choice.tuned_f1, "grid_f1": choice.grid_f1},
+                                 "tune_f1": choice.tuned_f1, "grid_f1": choice.grid_f1,
+                                 "top_percents": list(axis[0]), "separations": list(axis[1]),
+                                 "grid_extensions": grown, "on_hard_bound": on_hard_bound(choice)},
                   "geodesic_backends_used": sorted({r.geodesic_backend for r in unit_results}), "times": times,
                   "predicted_points": {s.mesh_id: r.points.tolist() for s, r in zip(data.test, unit_results)}}
         if "training" in work:

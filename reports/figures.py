@@ -372,3 +372,54 @@ def learning_curves(run, out_path: str | Path) -> Path | None:
     ax.set_title(title, fontsize=11)
     fig.tight_layout()
     return _save(fig, out_path)
+
+
+# ---------------------------------------------------------------- tuning grids
+
+
+def _parse_cell(key: str) -> tuple[float, float]:
+    t, d = key.split(",")
+    return float(t.removeprefix("t=")), float(d.removeprefix("d="))
+
+
+def tuning_grids(run, out_path: str | Path, *, max_units: int = 15) -> Path | None:
+    """Tuning-split mean F1 over each unit's (t, d) grid (the lowest seed of each method), the
+    chosen cell boxed, hard-bound choices titled; None when no unit recorded its grid."""
+    data = _as_data(run)
+    units = data.info.get("units", {})
+    chosen = []
+    for method in method_display_order(data):
+        mine = sorted((rec for rec in units.values() if rec.get("method") == method and rec.get("extraction", {})
+                       .get("grid_f1")), key=lambda rec: rec.get("seed", 0))
+        if mine:
+            chosen.append(mine[0])
+    chosen = chosen[:max_units]
+    if not chosen:
+        return None
+    cols = min(5, len(chosen))
+    rows = int(np.ceil(len(chosen) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.9 * rows + 0.5), squeeze=False)
+    for ax, rec in zip(axes.flat, chosen):
+        ext = rec["extraction"]
+        cells = {_parse_cell(k): v for k, v in ext["grid_f1"].items()}
+        ts, ds = sorted({t for t, _ in cells}), sorted({d for _, d in cells})
+        grid = np.full((len(ds), len(ts)), np.nan)
+        for (t, d), v in cells.items():
+            grid[ds.index(d), ts.index(t)] = v
+        image = ax.imshow(grid, origin="lower", cmap="magma", aspect="auto")
+        fig.colorbar(image, ax=ax, fraction=0.046, pad=0.03)
+        ax.set_xticks(range(len(ts)), [f"{t:g}" for t in ts], fontsize=6, rotation=90)
+        ax.set_yticks(range(len(ds)), [f"{d:g}" for d in ds], fontsize=6)
+        ct, cd = ts.index(ext["top_percent"]), ds.index(ext["min_separation"])
+        ax.add_patch(plt.Rectangle((ct - 0.5, cd - 0.5), 1, 1, fill=False, edgecolor="cyan", linewidth=2))
+        bound = " (on a hard bound)" if ext.get("on_hard_bound") else ""
+        grown = ext.get("grid_extensions", 0)
+        ax.set_title(f"{rec['method']}: t={ext['top_percent']:g}%, d={ext['min_separation']:g}{bound}\n"
+                     f"tuning F1 {ext['tune_f1']:.3f}, grid grown {grown}x", fontsize=7)
+        ax.set_xlabel("t (%)", fontsize=7)
+        ax.set_ylabel("d (x normaliser)", fontsize=7)
+    for ax in list(axes.flat)[len(chosen):]:
+        ax.set_axis_off()
+    fig.suptitle("Tuning-split mean F1 over each method's (t, d) grid; box: the chosen cell", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    return _save(fig, out_path)

@@ -193,6 +193,15 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
         lines += ["Saliency figure not drawn (no stored saliency, or the meshes could not be rebuilt "
                   "from the dataset).", ""]
     try:
+        path = figures.tuning_grids(data, out / "tuning_grids.png")
+    except Exception as exc:
+        path = None
+        log(f"report: tuning-grid figure failed: {exc}")
+    if path:
+        lines += ["Tuning-split mean F1 over each method's (t, d) grid, the chosen cell boxed. An axis whose edge "
+                  "was chosen grew outward (x1.5 steps, up to t 50%, d 0.5) and was tuned again; titles give how "
+                  "often, and flag a choice left on a hard bound.", "", f"![tuning grids]({path.name})", ""]
+    try:
         path = figures.loss_curves(data, out / "loss_curves.png")
     except Exception as exc:
         path = None

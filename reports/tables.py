@@ -308,7 +308,27 @@ def table1(data: RunData) -> Table:
     table = _metric_block(data, spec, ["method"], [[] for _ in spec], "table1",
                           f"Table 1: detection on {data.dataset} (test split)", notes)
     _mark_paired(data, table)
+    _mark_bounds(data, table)
     return table
+
+
+BOUND_MARK = "‡"
+BOUND_NOTE = (f"{BOUND_MARK} the chosen t or d of a unit lies on the hard bound of its axis (t 0.1% or 50%, "
+              "d 0.01 or 0.5): the grid-edge rule could not move past it (metrics.tuning).")
+
+
+def _mark_bounds(data: RunData, table: Table) -> None:
+    """Append BOUND_MARK to the method cell of rows with a unit whose (t, d) ended on a hard bound."""
+    bounded = {rec.get("method") for rec in data.info.get("units", {}).values()
+               if rec.get("extraction", {}).get("on_hard_bound")}
+    marked = False
+    for row, record in zip(table.rows, table.records):
+        record["extraction_on_hard_bound"] = record.get("method") in bounded
+        if record.get("method") in bounded:
+            row[0].text = f"{row[0].text} {BOUND_MARK}"
+            marked = True
+    if marked:
+        table.notes.append(BOUND_NOTE)
 
 
 def _mark_paired(data: RunData, table: Table) -> None:

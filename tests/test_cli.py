@@ -50,8 +50,9 @@ def test_run_writes_long_results_and_record(demo_run, capsys):
     assert set(record["provenance"]["packages"]) >= {"numpy", "trimesh", "libigl"}
     for unit in ("random__seed0", "curvature__seed0"):
         ext = record["units"][unit]["extraction"]
-        assert ext["top_percent"] in record["config"]["eval"]["top_percents"]
-        assert ext["min_separation"] in record["config"]["eval"]["separations"]
+        assert ext["top_percent"] in ext["top_percents"] and ext["min_separation"] in ext["separations"]
+        assert set(record["config"]["eval"]["top_percents"]) <= set(ext["top_percents"])  # grown, never shrunk
+        assert set(record["config"]["eval"]["separations"]) <= set(ext["separations"])
         times = record["units"][unit]["times"]
         assert 0 < times["predict_s"] < 600 and 0 < times["score_s"] < 600
 

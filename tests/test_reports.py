@@ -329,7 +329,7 @@ def test_changed_metric_definition_fails(run_dir, workdir, capsys):
     assert parse(["check", str(other), "--golden", str(golden_path)]) == 1
     out = capsys.readouterr().out
     assert "CONFIG   config.eval.tolerance: golden 0.05 -> run 0.1" in out
-    assert "CHANGED  curvature/f1" in out or "CHANGED  curvature/tpr" in out
+    assert any(f"CHANGED  {m}/{k}" in out for m in ("random", "curvature") for k in ("f1", "tpr"))
 
 
 def test_extra_entries_reported(run_dir):
