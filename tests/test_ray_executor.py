@@ -69,7 +69,8 @@ def test_a_killed_ray_worker_is_retried_to_the_same_results(local_run, tmp_path)
     _, err = proc.communicate(timeout=600)
     killer.join()
     assert killed, "no Ray task worker was seen running"
-    assert proc.returncode == 0, err[-2000:]
+    said = [line for line in err.splitlines() if line.startswith("bench:") or "Error" in line]
+    assert proc.returncode == 0, "\n".join(said[-10:])
     assert (tmp_path / "run" / "results.csv").read_text() == (local_run / "results.csv").read_text()
 
 
