@@ -141,15 +141,18 @@ class RayExecutor:
         chunks = [[self._store(item) for item in items[i:i + size]] for i in range(0, len(items), size)]
         futures = [self._remote.options(**options).remote(fn, chunk) for chunk in chunks]
         bar = progress(None, total=len(items), desc=f"{desc} [ray]")
+        fetched = 0
         try:
             for future in futures:
                 results = self._ray.get(future)
+                fetched += 1
                 bar.update(len(results))
                 yield from results
         finally:
             bar.close()
-            for future in futures:
-                self._ray.cancel(future)
+            if fetched < len(futures):  # left early (an error, an interrupt): stop what is still queued
+                for future in futures[fetched:]:
+                    self._ray.cancel(future)
 
     def shutdown(self) -> None:
         self._ray.shutdown()
