@@ -100,6 +100,8 @@ def _broken(source, tmp_path, damage):
         (target / first.name).write_text("5\n7\n5\n")
     elif damage == "fraction":
         (target / first.name).write_text("5.5\n")
+    elif damage == "clash":
+        np.savetxt(target / f"{first.stem}.txt", np.load(first))
     return target, first.name
 
 
@@ -112,6 +114,7 @@ def _broken(source, tmp_path, damage):
     ("range", "points", "out of range"),
     ("duplicate", "points", "vertex 5 appears 2 times"),
     ("fraction", "points", "must be integers"),
+    ("clash", "saliency", "holds the same mesh id"),
 ])
 def test_bad_prediction_files_are_one_line_and_write_nothing(tiny, tmp_path, capsys, damage, kind, needle):
     out, cache, saliency, points = tiny
