@@ -85,6 +85,15 @@ def _table_section(title: str, table: Table, folder: Path, intro: list[str] | No
     return [f"{'#' * level} {title}", "", *(intro or []), table.to_markdown(), f"Files: {links}", ""]
 
 
+def _figure(draw, what: str, log):
+    """`draw()` -> the figure's path, or None; a figure that fails is logged and never stops the report."""
+    try:
+        return draw()
+    except Exception as exc:  # a figure must not stop the report
+        log(f"report: {what} skipped ({type(exc).__name__}: {exc})")
+        return None
+
+
 def _robustness_section(data, out: Path, cache_dir, log) -> list[str]:
     """Summary and per-level tables, GT transfer, F1-vs-strength figure and the perturbation
     grid; nothing when the run holds no perturbed rows (`bench robustness`)."""
@@ -117,11 +126,7 @@ def _robustness_section(data, out: Path, cache_dir, log) -> list[str]:
     for name, draw in (("f1_vs_strength.png", lambda p: f1_vs_strength(results, p, methods=data.methods,
                                                                          **data.bootstrap)),
                        ("perturbation_grid.png", lambda p: perturbation_grid(data, results, p, cache_dir=cache_dir))):
-        try:
-            path = draw(out / name)
-        except Exception as exc:  # a figure must not stop the report
-            path = None
-            log(f"report: {name} skipped ({type(exc).__name__}: {exc})")
+        path = _figure(lambda: draw(out / name), name, log)
         if path:
             lines += [f"![{name[:-4].replace('_', ' ')}]({path.name})", ""]
     return lines
@@ -171,18 +176,11 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
     lines += _robustness_section(data, out, cache_dir, log)
 
     lines += ["## Figures", ""]
-    try:
-        path = figures.f1_vs_tolerance(data, out / "f1_vs_tolerance.png")
-    except Exception as exc:  # a figure must not stop the report
-        path = None
-        log(f"report: F1-vs-r figure failed: {exc}")
+    path = _figure(lambda: figures.f1_vs_tolerance(data, out / "f1_vs_tolerance.png"), "F1-vs-r figure", log)
     lines += [f"![F1 against tolerance r]({path.name})" if path else "No f1@r rows in this run: no F1-vs-r figure.",
               ""]
-    try:
-        path = figures.saliency_grid(data, out / "saliency_grid.png", n_meshes=n_meshes, cache_dir=cache_dir)
-    except Exception as exc:
-        path = None
-        log(f"report: saliency figure skipped ({type(exc).__name__}: {exc})")
+    path = _figure(lambda: figures.saliency_grid(data, out / "saliency_grid.png", n_meshes=n_meshes,
+                                                 cache_dir=cache_dir), "saliency figure", log)
     if path:
         chosen = figures.choose_meshes(data, n_meshes)
         lines += [f"Stored saliency (min-max normalised) on test meshes {', '.join(m for m, _ in chosen)} (the "
@@ -192,27 +190,16 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
     else:
         lines += ["Saliency figure not drawn (no stored saliency, or the meshes could not be rebuilt "
                   "from the dataset).", ""]
-    try:
-        path = figures.tuning_grids(data, out / "tuning_grids.png")
-    except Exception as exc:
-        path = None
-        log(f"report: tuning-grid figure failed: {exc}")
+    path = _figure(lambda: figures.tuning_grids(data, out / "tuning_grids.png"), "tuning-grid figure", log)
     if path:
         lines += ["Tuning-split mean F1 over each method's (t, d) grid, the chosen cell boxed. An axis whose edge "
                   "was chosen grew outward (x1.5 steps, up to t 50%, d 0.5) and was tuned again; titles give how "
                   "often, and flag a choice left on a hard bound.", "", f"![tuning grids]({path.name})", ""]
-    try:
-        path = figures.loss_curves(data, out / "loss_curves.png")
-    except Exception as exc:
-        path = None
-        log(f"report: loss-curve figure failed: {exc}")
+    path = _figure(lambda: figures.loss_curves(data, out / "loss_curves.png"), "loss-curve figure", log)
     lines += [f"![training loss curves]({path.name})" if path else
               "No learned method in this run stored a training log: no loss curves.", ""]
-    try:
-        path = figures.learning_curves(data, out / "learning_curves.png")
-    except Exception as exc:
-        path = None
-        log(f"report: learning-curve figure failed: {exc}")
+    path = _figure(lambda: figures.learning_curves(data, out / "learning_curves.png"), "learning-curve figure",
+                   log)
     if path:
         quantity = figures.learning_quantity(figures.training_logs(data.root))
         what = ("Validation F1 (best extraction cell)" if quantity == "val_f1" else

@@ -154,7 +154,8 @@ def robustness_table(results: pd.DataFrame, **kwargs) -> Table:
     columns = ["perturbation", "method", "F1 [95% CI]", "clean F1", "ΔF1 vs clean [95% paired CI]", "retained",
                "meshes"]
     rows, records = [], []
-    for s in sorted(stats, key=lambda s: perturbation_order([x.perturbation for x in stats]).index(s.perturbation)):
+    order = perturbation_order({x.perturbation for x in stats})
+    for s in sorted(stats, key=lambda s: order.index(s.perturbation)):
         drop_significant = s.delta_high < 0
         rows.append([Cell(s.perturbation), Cell(s.method), Cell(_ci(s.f1, s.f1_low, s.f1_high)),
                      Cell(fmt(s.clean_f1, DIGITS)),
