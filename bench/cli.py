@@ -4,6 +4,7 @@
     bench run --methods random,curvature --dataset synthetic --out runs/demo --seed 0
     bench predict MESH_FILE --method curvature [--json]
     bench robustness RUN_DIR [--perturb noise,decimate@0.5,...]
+    torchrun --nproc-per-node N -m bench train --method schellingformer --profile paper --out RUN
 """
 from __future__ import annotations
 
@@ -110,6 +111,15 @@ def cmd_run(args) -> int:
     print(f"\n## {config.dataset} test split: {Path(args.out)}\n")
     print(markdown_summary(summarise(table, methods_order=list(config.methods))))
     print(f"\nper-mesh rows: {results}\nrun record: {Path(args.out) / 'run.json'}")
+    return 0
+
+
+def cmd_train(args) -> int:
+    from bench.train import train_units
+
+    config = build_config(args)
+    cache, jobs = _cache_and_jobs(args)
+    train_units(config, args.out, jobs=jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
     return 0
 
 
@@ -251,7 +261,7 @@ def cmd_profile(args) -> int:
     return 0
 
 
-def add_run_options(run: argparse.ArgumentParser) -> None:
+def add_run_options(run: argparse.ArgumentParser, *, executor: bool = True) -> None:
     run.add_argument("--dataset", default="synthetic",
                      help="dataset name (bench ls); synthetic = synthetic-v2; variants as synthetic[pose=random]")
     run.add_argument("--data-root", default=None, help="folder of the real dataset")
@@ -277,7 +287,8 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument("--option", action="append", help="METHOD.KEY=VALUE method option (repeatable)")
     run.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
     run.add_argument("--no-cache", action="store_true")
-    add_executor_options(run)
+    if executor:
+        add_executor_options(run)
 
 
 def add_executor_options(parser: argparse.ArgumentParser) -> None:
@@ -312,6 +323,12 @@ def make_parser() -> argparse.ArgumentParser:
     add_run_options(run)
     add_perturb_options(run, default=None)
     run.set_defaults(func=cmd_run)
+
+    train = sub.add_parser("train", help="train learned units into a run folder, data-parallel under torchrun "
+                                         "(gloo on CPU, nccl on CUDA); bench run then predicts and evaluates them")
+    train.add_argument("--methods", required=True, help="learned method(s), comma-separated (see bench ls)")
+    add_run_options(train, executor=False)
+    train.set_defaults(func=cmd_train)
 
     robust = sub.add_parser("robustness", help="score a finished run's units on perturbed copies of its test "
                                                "meshes (no refitting, no retuning; resumable)")

@@ -157,22 +157,41 @@ def random_rotation(rng: np.random.Generator, mode: str) -> np.ndarray:
     return q
 
 
+Augmentation = tuple  # (rotation (3, 3), scale, jitter (n, 3) or 0.0) of one mesh
+
+
+def draw_augmentations(cfg: LearnConfig, items: Sequence[dict], rng: np.random.Generator) -> list[Augmentation | None]:
+    """The random rotation, scale and jitter of each item, drawn in item order (None: no
+    augmentation). Drawn for a whole global batch, they give each mesh the same draw whichever
+    rank of a data-parallel world trains on it."""
+    if not cfg.augment:
+        return [None] * len(items)
+    out: list[Augmentation | None] = []
+    for it in items:
+        rot = random_rotation(rng, cfg.aug_rotation)
+        scale = rng.uniform(*cfg.aug_scale)
+        jitter = np.clip(rng.normal(scale=cfg.aug_jitter, size=tuple(it["pos"].shape)), -cfg.aug_jitter_clip,
+                         cfg.aug_jitter_clip) if cfg.aug_jitter > 0 else 0.0
+        out.append((rot, scale, jitter))
+    return out
+
+
 def make_batch(cfg: LearnConfig, items: Sequence[dict], device: torch.device,
-               rng: np.random.Generator | None = None) -> dict:
-    """Collate prepared meshes (numpy items, or `to_device` items); augment coordinates when
-    `rng` is given. Numpy items are augmented in float64 on the host, device items in
-    float32 on their device, with the same random draws."""
+               rng: np.random.Generator | None = None,
+               augmentations: Sequence[Augmentation | None] | None = None) -> dict:
+    """Collate prepared meshes (numpy items, or `to_device` items); augment coordinates with
+    `augmentations` (one per item), or with draws from `rng` when only it is given. Numpy
+    items are augmented in float64 on the host, device items in float32 on their device."""
+    if augmentations is None:
+        augmentations = draw_augmentations(cfg, items, rng) if rng is not None else [None] * len(items)
     levels, offsets = collate_plans([it["plan"] for it in items])
     on_device = torch.is_tensor(items[0]["pos"])
     pos_parts, extra_parts = [], []
-    for it in items:
+    for it, aug in zip(items, augmentations):
         pos, extra = (it["pos"], it["extra"]) if on_device else (it["pos"].astype(np.float64),
                                                                   it["extra"].astype(np.float64))
-        if rng is not None and cfg.augment:
-            rot = random_rotation(rng, cfg.aug_rotation)
-            scale = rng.uniform(*cfg.aug_scale)
-            jitter = np.clip(rng.normal(scale=cfg.aug_jitter, size=tuple(pos.shape)), -cfg.aug_jitter_clip,
-                             cfg.aug_jitter_clip) if cfg.aug_jitter > 0 else 0.0
+        if aug is not None:
+            rot, scale, jitter = aug
             col = it["vector_col"]
             if on_device:
                 rot_t = torch.as_tensor(rot.T, dtype=pos.dtype, device=pos.device)

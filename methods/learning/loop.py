@@ -16,6 +16,9 @@ the next learning rate or the stop (`methods.learning.schedule`).
   drawing its random rotation and scale.
 - After training, the kept weights get "precise BN" statistics (`bn_recalibrate`): one
   forward pass over the unaugmented training meshes replaces the lagging EMA statistics.
+- Data parallel (`methods.learning.distributed`, under torchrun): every rank trains on its
+  share of each global batch; validation meshes are shared out too, rank 0 scores them and
+  alone writes checkpoints and the log; every rank reads them to resume.
 """
 from __future__ import annotations
 
@@ -28,10 +31,11 @@ from typing import Callable, Sequence
 import numpy as np
 import torch
 
+from methods.learning import distributed
 from methods.learning.checkpoints import (append_log, atomic_save, data_digest, incompatible_fields,
                                           truncate_log)
 from methods.learning.config import LearnConfig, pick_device, show_progress, torch_threads
-from methods.learning.data import make_batch, prepare_samples, to_device
+from methods.learning.data import draw_augmentations, make_batch, prepare_samples, to_device
 from methods.learning.network import build_model, compute_loss, predict_prepared
 from methods.learning.schedule import LoopState, Schedule
 
@@ -51,15 +55,24 @@ def split_validation(train: Sequence, seed: int, fraction: float) -> tuple[list,
 
 @torch.no_grad()
 def mean_loss(cfg: LearnConfig, model: torch.nn.Module, items: Sequence[dict], device) -> float:
-    """Mean per-mesh loss over prepared items, in eval mode, unaugmented."""
+    """Mean per-mesh loss over prepared items, in eval mode, unaugmented; under data-parallel
+    training each rank scores its share and the sums are reduced over the ranks."""
     model.eval()
+    mine = _my_share(items)
     total, count = 0.0, 0
-    for start in range(0, len(items), cfg.batch_size):
-        chunk = items[start:start + cfg.batch_size]
+    for start in range(0, len(mine), cfg.batch_size):
+        chunk = mine[start:start + cfg.batch_size]
         batch = make_batch(cfg, chunk, device)
         total += float(compute_loss(cfg, model(batch), batch)) * len(chunk)
         count += len(chunk)
+    total, count = distributed.all_reduce_sum([total, count])
     return total / max(count, 1)
+
+
+def _my_share(items: Sequence) -> list:
+    """This rank's contiguous share of `items` (all of them in a world of one; none when idle)."""
+    share, idle = distributed.shard(items, distributed.current())
+    return [] if idle else share
 
 
 def _read_checkpoint(path: Path, device) -> dict | None:
@@ -85,6 +98,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     from tqdm import tqdm
 
     device = pick_device(cfg.device)
+    world = distributed.current()
     seed = cfg.seed
     if len(validation):
         train_set, val_set = list(train), list(validation)
@@ -95,12 +109,14 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     digest = data_digest(train_set + val_set)
     torch.manual_seed(seed)
     np.random.seed(seed % (2 ** 32))
-    model = build_model(cfg).to(device)
-    optimizer = torch.optim.SGD(model.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+    net = build_model(cfg).to(device)
+    optimizer = torch.optim.SGD(net.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
     state, best_state, finished = LoopState(), None, False
     workdir = Path(workdir) if workdir is not None else None
     if workdir is not None:
-        workdir.mkdir(parents=True, exist_ok=True)
+        if world.is_main:
+            workdir.mkdir(parents=True, exist_ok=True)
+        distributed.barrier()
         last = workdir / "last.pt"
         ck = _read_checkpoint(last, device) if last.exists() else None
         best_ck = None
@@ -108,7 +124,8 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
             best_ck = _read_checkpoint(workdir / "best.pt", device)
             if best_ck is None:  # a damaged best.pt cannot be trusted to hold the best weights
                 ck = None
-        if ck is None:  # start over
+        distributed.barrier()  # every rank has read the checkpoints before rank 0 removes any
+        if ck is None and world.is_main:  # start over
             for stale in ("last.pt", "best.pt", "train_log.csv"):
                 (workdir / stale).unlink(missing_ok=True)
         if ck is not None:
@@ -119,13 +136,14 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
                 raise ValueError(f"{last} was trained on other data; use a fresh workdir")
             if "state" not in ck:
                 raise ValueError(f"{last} is a checkpoint of an older trainer; use a fresh workdir")
-            model.load_state_dict(ck["model"])
+            net.load_state_dict(ck["model"])
             optimizer.load_state_dict(ck["optimizer"])
             state = LoopState(**ck["state"])
             if best_ck is not None:
                 best_state = best_ck["model"]
                 finished = bool(best_ck.get("bn_recalibrated")) or not cfg.bn_recalibrate
-            truncate_log(workdir / "train_log.csv", state.step)
+            if world.is_main:
+                truncate_log(workdir / "train_log.csv", state.step)
     summary = {"resumed_from_step": state.step, "n_train": len(train_set), "n_val": len(val_set)}
     n_batches = (len(train_set) + cfg.batch_size - 1) // cfg.batch_size
     schedule = Schedule.for_config(cfg, n_batches)
@@ -134,17 +152,20 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     if state.step >= schedule.total_steps and state.stop_reason is None:
         state.stop_reason = "budget"  # a resume with a smaller budget
     if state.stop_reason is not None and best_state is not None and finished:
-        model.load_state_dict(best_state)
-        return model, {**summary, **_budget(state, schedule)}
+        net.load_state_dict(best_state)
+        return net, {**summary, **_budget(state, schedule)}
     t0 = time.perf_counter()
     train_items = prepare_samples(cfg, train_set, f"{name} prepare train")
     val_items = prepare_samples(cfg, val_set, f"{name} prepare val")
     if device.type != "cpu":  # plans and tokens live on the accelerator for the whole fit
         train_items = [to_device(it, device) for it in train_items]
     summary["prepare_seconds"] = time.perf_counter() - t0
+    if world.distributed:
+        summary["world_size"] = world.size
+    model = distributed.wrap(net, device)
     selecting_on_f1 = val_score is not None and bool(val_items)
     bar = tqdm(total=schedule.total_steps, initial=state.step, desc=f"{name} train",
-               disable=not show_progress(cfg), leave=False)
+               disable=not show_progress(cfg) or not world.is_main, leave=False)
     while state.stop_reason is None:
         t_round = time.perf_counter()
         end = min(state.step + schedule.eval_every, schedule.total_steps)
@@ -157,18 +178,25 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
             epoch, position = divmod(step, n_batches)
             order = np.random.default_rng([seed, epoch, 2]).permutation(len(train_items))
             chunk = [train_items[i] for i in order[position * cfg.batch_size:(position + 1) * cfg.batch_size]]
-            torch.manual_seed(seed * 1_000_003 + step)
-            batch = make_batch(cfg, chunk, device, np.random.default_rng([seed, step, 1]))
-            loss = compute_loss(cfg, model(batch), batch)
+            augmentations = draw_augmentations(cfg, chunk, np.random.default_rng([seed, step, 1]))
+            mine, idle = distributed.shard(range(len(chunk)), world)
+            torch.manual_seed(seed * 1_000_003 + step + 7_919 * world.rank)
+            with distributed.idle_rank(idle):
+                batch = make_batch(cfg, [chunk[i] for i in mine], device,
+                                   augmentations=[augmentations[i] for i in mine])
+                loss = compute_loss(cfg, model(batch), batch)
+            weight = distributed.loss_weight(len(mine), len(chunk), world, idle)
             optimizer.zero_grad(set_to_none=True)
-            loss.backward()
+            (loss * weight if world.distributed else loss).backward()
             if cfg.grad_clip:
-                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+                torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
             optimizer.step()
-            running += float(loss.detach()) * len(chunk)
-            seen += len(chunk)
+            if not idle:
+                running += float(loss.detach()) * len(mine)
+                seen += len(mine)
             bar.update(1)
-            bar.set_postfix(loss=f"{running / seen:.5f}", lr=f"{lr:g}")
+            bar.set_postfix(loss=f"{running / max(seen, 1):.5f}", lr=f"{lr:g}")
+        running, seen = distributed.all_reduce_sum([running, seen])
         train_loss = running / max(seen, 1)
         if not np.isfinite(train_loss):
             raise FloatingPointError(
@@ -176,33 +204,44 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
                 f"loss_scale {cfg.loss_scale:g}, grad_clip {cfg.grad_clip}); lower the lr or clip the gradient "
                 f"(--option {name}.grad_clip=2)")
         state.step = end
-        val_loss = mean_loss(cfg, model, val_items, device) if val_items else float("nan")
-        val_f1 = float(val_score([predict_prepared(cfg, model, s.mesh, it, device)
-                                  for s, it in zip(val_set, val_items)])) if selecting_on_f1 else float("nan")
+        val_loss = mean_loss(cfg, net, val_items, device) if val_items else float("nan")
+        val_f1 = _validation_f1(cfg, net, val_set, val_items, device, val_score) if selecting_on_f1 else float("nan")
         metric = val_f1 if selecting_on_f1 else -(val_loss if val_items else train_loss)
         if schedule.observe(cfg, state, metric, relative=not selecting_on_f1) or best_state is None:
-            best_state = copy.deepcopy(model.state_dict())
-            if workdir is not None:
+            best_state = copy.deepcopy(net.state_dict())
+            if workdir is not None and world.is_main:
                 atomic_save({"config": cfg.to_dict(), "step": state.step, "model": best_state,
                              "metric": state.best_metric}, workdir / "best.pt")
         row = {"step": state.step, "epoch": state.step / n_batches, "train_loss": train_loss, "val_loss": val_loss,
                "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round}
-        if workdir is not None:
+        if workdir is not None and world.is_main:
             append_log(workdir / "train_log.csv", row)
-            atomic_save({"config": cfg.to_dict(), "model": model.state_dict(), "optimizer": optimizer.state_dict(),
+            atomic_save({"config": cfg.to_dict(), "model": net.state_dict(), "optimizer": optimizer.state_dict(),
                          "state": state.to_dict(), "data": digest}, workdir / "last.pt")
         summary.setdefault("rounds", []).append(row)
     bar.close()
-    model.load_state_dict(best_state)
+    net.load_state_dict(best_state)
     if cfg.bn_recalibrate:
         t_bn = time.perf_counter()
-        recalibrate_batchnorm(cfg, model, train_items, device)
+        recalibrate_batchnorm(cfg, net, train_items, device)
         summary["bn_recalibrate_seconds"] = time.perf_counter() - t_bn
-        if workdir is not None:
-            atomic_save({"config": cfg.to_dict(), "step": state.best_step, "model": model.state_dict(),
+        if workdir is not None and world.is_main:
+            atomic_save({"config": cfg.to_dict(), "step": state.best_step, "model": net.state_dict(),
                          "metric": state.best_metric, "bn_recalibrated": True}, workdir / "best.pt")
+    distributed.barrier()  # best.pt is complete before any rank goes on to use it
     summary.update(_budget(state, schedule))
-    return model, summary
+    return net, summary
+
+
+def _validation_f1(cfg: LearnConfig, net: torch.nn.Module, val_set: Sequence, val_items: Sequence[dict], device,
+                   val_score: ValidationScore) -> float:
+    """`val_score` of the validation maps; under data-parallel training each rank predicts its
+    share, rank 0 scores them all and every rank gets its number."""
+    indices = _my_share(range(len(val_items)))
+    maps = [predict_prepared(cfg, net, val_set[i].mesh, val_items[i], device) for i in indices]
+    everything = distributed.gather_to_main(maps)
+    score = float(val_score(everything)) if everything is not None else None
+    return distributed.broadcast(score)
 
 
 def _budget(state: LoopState, schedule: Schedule) -> dict:
@@ -229,8 +268,11 @@ def recalibrate_batchnorm(cfg: LearnConfig, model: torch.nn.Module, items: Seque
         bn.reset_running_stats()
         bn.momentum = None  # cumulative average
     model.train()
+    world = distributed.current()
     for start in range(0, len(items), cfg.batch_size):
-        model(make_batch(cfg, items[start:start + cfg.batch_size], device))
+        mine, idle = distributed.shard(items[start:start + cfg.batch_size], world)
+        with distributed.idle_rank(idle):  # statistics summed over the ranks: those of the whole batch
+            model(make_batch(cfg, mine, device))
     for bn, momentum in zip(bns, momenta):
         bn.momentum = momentum
     model.eval()
