@@ -12,6 +12,7 @@ import numpy as np
 from geometry.geodesic import GeodesicSolver
 from metrics.detection import DetectionScores, detection_scores, tolerance_curve
 from metrics.extraction import extract_for_grid, extract_points
+from metrics.matching import match_points
 from shapes.sample import Sample
 
 NORMALISERS = ("sqrt_area", "diameter")
@@ -95,10 +96,12 @@ class MeshEvaluator:
         """Score (P,) predicted vertex ids as given (no extraction)."""
         points = np.asarray(points, dtype=np.int64)
         distances = self.pred_gt_distances(points)
+        pred_idx, gt_idx = match_points(distances=distances, tolerance=self.params.tolerance)
         return MeshResult(points=points,
                           scores=detection_scores(distances=distances, tolerance=self.params.tolerance),
                           curve=tolerance_curve(distances=distances, tolerances=self.params.curve_tolerances),
-                          geodesic_backend=self.geodesic_backend)
+                          geodesic_backend=self.geodesic_backend,
+                          matches=tuple(zip(np.asarray(pred_idx).tolist(), np.asarray(gt_idx).tolist())))
 
     @property
     def geodesic_backend(self) -> str:
@@ -109,10 +112,11 @@ class MeshEvaluator:
 
 @dataclass(frozen=True)
 class MeshResult:
-    points: np.ndarray
+    points: np.ndarray  # (P,) predicted vertex ids
     scores: DetectionScores
     curve: list = field(default_factory=list)
     geodesic_backend: str = "heat"
+    matches: tuple = ()  # (index into points, index into the GT) of each matched pair at the tolerance
 
     def metric_rows(self) -> list[tuple[str, float]]:
         """(metric, value) pairs for the long results table; MDE only when defined."""
@@ -123,3 +127,11 @@ class MeshResult:
             rows.append(("mde", s.mde))
         rows += [(f"f1@r={r:.2f}", f1) for r, f1 in self.curve]
         return rows
+
+
+def point_records(mesh_ids, results: list[MeshResult]) -> dict:
+    """The per-mesh points of a unit's record: predicted vertex ids and the matched
+    (predicted index, GT index) pairs, keyed by mesh id (what reports draw)."""
+    mesh_ids = list(mesh_ids)
+    return {"predicted_points": {m: r.points.tolist() for m, r in zip(mesh_ids, results)},
+            "matched_pairs": {m: [list(pair) for pair in r.matches] for m, r in zip(mesh_ids, results)}}

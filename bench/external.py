@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.config import RunConfig
-from bench.evaluate import EvalParams, MeshEvaluator
+from bench.evaluate import EvalParams, MeshEvaluator, point_records
 from bench.runner import PreparedData, evaluate_units, prepare_data, write_run_json
 from bench.store import RunStore, atomic_write_json, read_json
 from bench.workers import parallel_map
@@ -224,7 +224,7 @@ def _finish_points(config: RunConfig, data: PreparedData, store: RunStore, name:
               "method_config": source, "extraction": {"given_points": True},
               "geodesic_backends_used": sorted({r.geodesic_backend for r in results}),
               "times": {"fit_s": 0.0, "predict_s": 0.0},
-              "predicted_points": {s.mesh_id: r.points.tolist() for s, r in zip(data.test, results)}}
+              **point_records((s.mesh_id for s in data.test), results)}
     store.finish_unit(record["unit"], rows, record)
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from bench.cache import GeometryCache
 from bench.config import RunConfig
+from bench.evaluate import point_records
 from bench.mesh_major import UnitRef, scores_per_unit
 from bench.runner import PreparedData, predict_all, prepare_data
 from bench.store import RunStore, atomic_write_json, read_json
@@ -147,7 +148,7 @@ def _finish(store: RunStore, config: RunConfig, record: dict, p: Perturbation, p
     robust = {"unit": robust_unit_name(record["unit"], p), "clean_unit": record["unit"], "method": name,
               "seed": seed, "perturbation": p.label, "options": record["options"], "extraction": ext,
               "geodesic_backends_used": sorted({r.geodesic_backend for r in unit_results}),
-              "predicted_points": {ps.clean_id: r.points.tolist() for ps, r in zip(perturbed, unit_results)}}
+              **point_records((ps.clean_id for ps in perturbed), unit_results)}
     store.finish_unit(robust["unit"], rows, robust)
 
 

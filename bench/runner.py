@@ -24,7 +24,7 @@ import numpy as np
 
 from bench.cache import GeometryCache
 from bench.config import RunConfig, flatten_dict
-from bench.evaluate import EvalParams
+from bench.evaluate import EvalParams, point_records
 from bench.mesh_major import UnitRef, evaluator_for, grids_per_unit, scores_per_unit
 from bench.progress import progress
 from bench.provenance import provenance
@@ -269,7 +269,7 @@ def evaluate_units(config: RunConfig, data: PreparedData, store: RunStore, works
                                  "top_percents": list(axis[0]), "separations": list(axis[1]),
                                  "grid_extensions": grown, "on_hard_bound": on_hard_bound(choice)},
                   "geodesic_backends_used": sorted({r.geodesic_backend for r in unit_results}), "times": times,
-                  "predicted_points": {s.mesh_id: r.points.tolist() for s, r in zip(data.test, unit_results)}}
+                  **point_records((s.mesh_id for s in data.test), unit_results)}
         if "training" in work:
             record["training"] = work["training"]
         store.finish_unit(record["unit"], rows, record)

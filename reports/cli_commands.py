@@ -20,10 +20,22 @@ def _parse_override(text: str) -> tuple[str, float]:
 
 
 def cmd_report(args) -> int:
+    import time
+
     from reports.report import write_report
 
-    path = write_report(args.run_dir, cache_dir=args.cache_dir)
-    print(f"report: {path}")
+    start = time.perf_counter()
+    path = write_report(args.run_dir, cache_dir=args.cache_dir, html=not args.no_html)
+    print(f"report: {path} ({time.perf_counter() - start:.1f} s)")
+    if args.no_html:
+        return 0
+    page = path.parent / "index.html"
+    print(f"page: {page} ({page.stat().st_size / 1e6:.2f} MB, plotly.js beside it)")
+    if args.open:
+        import webbrowser
+
+        if not webbrowser.open(page.resolve().as_uri()):
+            print(f"bench report: no browser found here; open {page} in one", file=sys.stderr)
     return 0
 
 
@@ -72,10 +84,13 @@ def cmd_check(args) -> int:
 
 def add_report_parsers(subparsers) -> None:
     """Add the `report` and `check` subcommands to a `bench` subparsers object."""
-    report = subparsers.add_parser("report", help="write RUN_DIR/report/: tables, figures, report.md")
+    report = subparsers.add_parser("report", help="write RUN_DIR/report/: tables, figures, report.md and the "
+                                                  "browsable index.html")
     report.add_argument("run_dir", metavar="RUN_DIR")
     report.add_argument("--cache-dir", default=None,
-                        help="geometry cache for rebuilding the saliency figure's meshes")
+                        help="geometry cache for rebuilding the meshes of the saliency figure and the mesh browser")
+    report.add_argument("--no-html", action="store_true", help="skip index.html (Markdown, LaTeX, CSV and PNG only)")
+    report.add_argument("--open", action="store_true", help="open index.html in the default browser when there is one")
     report.set_defaults(func=cmd_report)
 
     check = subparsers.add_parser("check", help="compare a run's aggregated numbers with a golden file")

@@ -78,8 +78,24 @@ def _provenance_section(data) -> list[str]:
     return lines
 
 
+class PageParts:
+    """The tables and figures the Markdown report shows, in its order, for the HTML page."""
+
+    def __init__(self) -> None:
+        self.tables: list = []
+        self.figures: list = []
+
+    def figure(self, path, title: str, caption: str = "") -> None:
+        from reports.html_page import PageFigure
+
+        if path:
+            self.figures.append(PageFigure(Path(path).name, title, caption))
+
+
 def _table_section(title: str, table: Table, folder: Path, intro: list[str] | None = None, *,
-                   level: int = 2) -> list[str]:
+                   level: int = 2, parts: PageParts | None = None) -> list[str]:
+    if parts is not None:
+        parts.tables.append((table, intro or []))
     paths = table.write(folder)
     links = " · ".join(f"[{ext}]({p.name})" for ext, p in paths.items())
     return [f"{'#' * level} {title}", "", *(intro or []), table.to_markdown(), f"Files: {links}", ""]
@@ -94,7 +110,7 @@ def _figure(draw, what: str, log):
         return None
 
 
-def _robustness_section(data, out: Path, cache_dir, log) -> list[str]:
+def _robustness_section(data, out: Path, cache_dir, log, parts: PageParts) -> list[str]:
     """Summary and per-level tables, GT transfer, F1-vs-strength figure and the perturbation
     grid; nothing when the run holds no perturbed rows (`bench robustness`)."""
     from bench.summary import load_results
@@ -110,7 +126,7 @@ def _robustness_section(data, out: Path, cache_dir, log) -> list[str]:
              "own geodesics and area.", ""]
     for title, table in (("Retained F1 per method", rb.summary_table(results, **data.bootstrap)),
                          ("F1 per perturbation level", rb.robustness_table(results, **data.bootstrap))):
-        lines += _table_section(title, table, out, level=3)
+        lines += _table_section(title, table, out, level=3, parts=parts)
     transfer = data.info.get("robustness", {}).get("perturbations", {})
     if transfer:
         lines += ["### Ground truth carried across", "",
@@ -129,18 +145,21 @@ def _robustness_section(data, out: Path, cache_dir, log) -> list[str]:
         path = _figure(lambda: draw(out / name), name, log)
         if path:
             lines += [f"![{name[:-4].replace('_', ' ')}]({path.name})", ""]
+            parts.figure(path, name[:-4].replace("_", " ").capitalize())
     return lines
 
 
 def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_meshes: int = 3,
-                 log=None) -> Path:
+                 log=None, html: bool = True) -> Path:
     """Write RUN_DIR/report/ and return the path of report.md.
 
     Args:
         run_dir: a run folder (run.json, results.csv, saliency/, units/, models/).
-        cache_dir: geometry cache used to rebuild meshes for the saliency figure (default cache).
+        cache_dir: geometry cache used to rebuild meshes for the saliency figure and the page's
+            mesh browser (default cache).
         n_meshes: meshes in the saliency figure.
         log: callable for warnings (default: stderr).
+        html: also write report/index.html (`reports.html_page`).
     """
     log = log or (lambda m: print(m, file=sys.stderr))
     run_dir = Path(run_dir)
@@ -152,33 +171,35 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
              f"methods: {', '.join(data.methods) or 'none'}. Generated from the stored results of `{run_dir}` "
              "(no method was re-run).", ""]
 
-    lines += _table_section("Table 1: detection", table1(data), out)
+    parts = PageParts()
+    lines += _table_section("Table 1: detection", table1(data), out, parts=parts)
 
     paired = paired_table(data)
     if paired is not None:
         intro = ["SchellingFormer's F1 minus each other method's, per test mesh; the interval is a 95% paired "
                  "bootstrap CI over test meshes, each method's seeds averaged per mesh first.", ""]
-        lines += _table_section("Paired differences", paired, out, intro)
+        lines += _table_section("Paired differences", paired, out, intro, parts=parts)
 
     t2 = table2(data)
     intro2 = [] if has_ablation_variants(data) else [
         "**This run holds no ablation variants** (methods named like "
         "`schellingformer[features=xyz,laplacian=off]`): the table shows the paper's numbers only.", ""]
-    lines += _table_section("Table 2: SchellingFormer ablation", t2, out, intro2)
+    lines += _table_section("Table 2: SchellingFormer ablation", t2, out, intro2, parts=parts)
 
     intro3 = [f"CNN row: the suite's `{TABLE3_CNN}` (see the note below)."]
     if not data.has(TABLE3_CNN):
         intro3 = [f"**This run holds no CNN row** (`{TABLE3_CNN}` was not run)"
                   + ("" if data.has("schellingformer") else " and no SchellingFormer row")
                   + ": the table shows the paper's numbers only."]
-    lines += _table_section("Table 3: CNN vs Transformer backbone", table3(data), out, intro3 + [""])
-    lines += _table_section("Per-category F1", per_category(data), out)
-    lines += _robustness_section(data, out, cache_dir, log)
+    lines += _table_section("Table 3: CNN vs Transformer backbone", table3(data), out, intro3 + [""], parts=parts)
+    lines += _table_section("Per-category F1", per_category(data), out, parts=parts)
+    lines += _robustness_section(data, out, cache_dir, log, parts)
 
     lines += ["## Figures", ""]
     path = _figure(lambda: figures.f1_vs_tolerance(data, out / "f1_vs_tolerance.png"), "F1-vs-r figure", log)
     lines += [f"![F1 against tolerance r]({path.name})" if path else "No f1@r rows in this run: no F1-vs-r figure.",
               ""]
+    parts.figure(path, "F1 against the tolerance r")
     path = _figure(lambda: figures.saliency_grid(data, out / "saliency_grid.png", n_meshes=n_meshes,
                                                  cache_dir=cache_dir), "saliency figure", log)
     if path:
@@ -187,6 +208,7 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
                   "first test mesh of each category, sorted); red circles: ground truth, cyan crosses: "
                   "predicted points at the method's chosen (t, d).", "",
                   f"![saliency on test meshes]({path.name})", ""]
+        parts.figure(path, "Stored saliency on test meshes", "red circles: GT; cyan crosses: predicted points")
     else:
         lines += ["Saliency figure not drawn (no stored saliency, or the meshes could not be rebuilt "
                   "from the dataset).", ""]
@@ -195,9 +217,11 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
         lines += ["Tuning-split mean F1 over each method's (t, d) grid, the chosen cell boxed. An axis whose edge "
                   "was chosen grew outward (x1.5 steps, up to t 50%, d 0.5) and was tuned again; titles give how "
                   "often, and flag a choice left on a hard bound.", "", f"![tuning grids]({path.name})", ""]
+        parts.figure(path, "Tuning-split F1 over each method's (t, d) grid", "the chosen cell boxed")
     path = _figure(lambda: figures.loss_curves(data, out / "loss_curves.png"), "loss-curve figure", log)
     lines += [f"![training loss curves]({path.name})" if path else
               "No learned method in this run stored a training log: no loss curves.", ""]
+    parts.figure(path, "Training loss curves")
     path = _figure(lambda: figures.learning_curves(data, out / "learning_curves.png"), "learning-curve figure",
                    log)
     if path:
@@ -208,13 +232,18 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
         lines += [f"{what} against optimizer steps (epochs for logs without steps): one colour per method, the "
                   "lowest seed solid, other seeds thin; dots: each unit's best validation round.", "",
                   f"![learning curves]({path.name})", ""]
+        parts.figure(path, f"{what} against optimizer steps")
 
     budget = training_table(data)
     if budget is not None:
-        lines += _table_section("Training budget", budget, out)
+        lines += _table_section("Training budget", budget, out, parts=parts)
 
     lines += _provenance_section(data)
     lines += ["## Run configuration", "", "```json", json.dumps(data.config, indent=1), "```", ""]
     target = out / "report.md"
     target.write_text("\n".join(lines))
+    if html:
+        from reports.html_page import write_page
+
+        write_page(data, parts.tables, parts.figures, out, cache_dir=cache_dir, log=log)
     return target
