@@ -21,7 +21,10 @@ bench: $(STAMP)
 	$(VENV)/bin/bench run --methods all --dataset synthetic --out runs/main
 	$(VENV)/bin/bench report runs/main
 
+# The browser test of the report page needs Debian's chromium; without root or a registry it is skipped.
 test: $(STAMP)
+	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y -qq chromium >/dev/null 2>&1) || echo "chromium could not be installed: the browser test is skipped"
 	$(PY) -m pytest -q
 
 benchmarks: $(STAMP)

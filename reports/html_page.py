@@ -86,7 +86,7 @@ def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[Page
             "summary": f"Dataset {data.dataset}, {len(test_ids)} test meshes, methods: {', '.join(data.methods)}. "
                        f"Built from the stored results of {data.root} (no method was re-run).",
             "methods": list(data.methods), "seeds": seeds,
-            "tables": [table_payload(t, intro) for t, intro in tables],
+            "tables": [table_payload(t, intro, data.methods) for t, intro in tables],
             "figures": [{"src": f.src, "title": f.title, "caption": f.caption} for f in figures],
             "run": provenance_payload(data), "meshes": meshes, "meshes_note": note,
             "display": {"display_faces": DISPLAY_FACES, "positions": "uint16 per axis over the bounding box",

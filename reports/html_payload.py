@@ -33,14 +33,15 @@ def sort_key(text: str) -> float | None:
     return float(match.group()) if match else None
 
 
-def table_payload(table: Table, intro: list[str] | None = None) -> dict:
+def table_payload(table: Table, intro: list[str] | None = None, run_methods=()) -> dict:
     """A report `Table` as the page renders it: display text, best-value marks, sort keys and,
-    per row, the method it belongs to (None for rows of the paper only)."""
+    per row, the run's method it belongs to (None for rows of the paper only)."""
+    known = set(run_methods)
     methods = [r.get("method") if isinstance(r, dict) else None for r in table.records]
-    methods += [None] * (len(table.rows) - len(methods))
+    methods = [m if m in known else None for m in methods] + [None] * (len(table.rows) - len(methods))
     return {"name": table.name, "title": table.title, "columns": list(table.columns),
             "intro": [line for line in (intro or []) if line],
-            "rows": [{"method": method if isinstance(method, str) else None,
+            "rows": [{"method": method,
                       "cells": [{"t": c.text, "b": bool(c.bold), "k": sort_key(c.text)} for c in row]}
                      for row, method in zip(table.rows, methods)],
             "notes": list(table.notes)}

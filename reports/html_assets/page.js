@@ -152,7 +152,7 @@
     return out;
   }
 
-  var state = {mesh: null, method: null};
+  var state = {mesh: null, method: null, drawn: null};
 
   function renderScores(mesh) {
     var body = document.querySelector("#mesh-scores tbody");
@@ -178,6 +178,12 @@
     var layout = {uirevision: mesh.id, margin: {l: 0, r: 0, t: 0, b: 0}, showlegend: true,
                   legend: {x: 0, y: 1, bgcolor: "rgba(255,255,255,0.7)"},
                   scene: {aspectmode: "data", xaxis: {visible: false}, yaxis: {visible: false}, zaxis: {visible: false}}};
+    var gd = document.getElementById("viewer");
+    if (state.drawn === mesh.id && gd._fullLayout && gd._fullLayout.scene) {
+      // same mesh, another method: keep the camera where the user left it
+      layout.scene.camera = JSON.parse(JSON.stringify(gd._fullLayout.scene.camera));
+    }
+    state.drawn = mesh.id;
     Plotly.react("viewer", traces(mesh, state.method), layout, {displaylogo: false, responsive: true});
     renderScores(mesh);
   }
