@@ -95,7 +95,8 @@ def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[Page
                              f"normalised); circles: GT points, matched (green) or missed (red) at the run's "
                              f"tolerance; diamonds: the method's predicted points at its chosen (t, d), matched, "
                              f"crosses: unmatched. Meshes above {DISPLAY_FACES:,} faces are simplified for display "
-                             f"only; points keep their exact positions. Each method's lowest seed is shown.")}
+                             f"only; markers sit at their exact vertices, lifted slightly along the normal. Each "
+                             f"method's lowest seed is shown.")}
 
 
 def _finite(value):

@@ -4,11 +4,13 @@ meshes of the 3D browser, from the stored results of a run folder only.
 [suite choices] that keep the page small, each recorded in the payload's `display` entry:
 - a test mesh with more than `DISPLAY_FACES` faces is simplified for display only (QSlim,
   `geometry.decimation.simplify`); each display vertex shows the saliency of its nearest
-  original vertex, and GT and predicted points keep their exact original positions;
+  original vertex, and GT and predicted points are drawn at their original vertices;
 - positions are quantised to 16 bits per axis over the mesh's bounding box, saliency (min-max
   normalised per map, as the extraction sees it) to 8 bits; arrays travel as base64 of
   little-endian bytes;
-- the browser shows each method's lowest seed (its saliency, points and scores).
+- the browser shows each method's lowest seed (its saliency, points and scores);
+- GT and predicted markers sit `MARKER_LIFT` of the bounding-box diagonal off the surface along
+  the vertex normal, so that the surface does not hide half of each.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ import pandas as pd
 from reports.table_model import Table
 
 DISPLAY_FACES = 3000
+MARKER_LIFT = 0.006
 MESH_METRICS = ("f1", "tpr", "fdr", "mde")
 _NUMBER = re.compile(r"[+-]?\d+(?:\.\d+)?(?:e[+-]?\d+)?")
 
@@ -66,6 +69,13 @@ def display_mesh(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.asarray(small.vertices), np.asarray(small.faces), np.asarray(nearest, np.int64)
 
 
+def vertex_normals(mesh) -> np.ndarray:
+    """(V, 3) unit area-weighted vertex normals (trimesh's)."""
+    import trimesh
+
+    return np.asarray(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).vertex_normals)
+
+
 def _minmax(values: np.ndarray) -> np.ndarray:
     lo, hi = float(values.min()), float(values.max())
     return (values - lo) / (hi - lo) if hi > lo else np.zeros_like(values)
@@ -89,9 +99,10 @@ def mesh_payload(sample, maps: dict[str, np.ndarray], points: dict[str, tuple[li
     quantised = np.rint((vertices - lo) / span * 65535)
     face_type = "<u2" if len(vertices) <= 65536 else "<u4"
     gt = np.asarray(sample.gt_points, np.int64)
+    lifted = mesh.vertices + MARKER_LIFT * mesh.bbox_diagonal * vertex_normals(mesh)
 
     def xyz(ids) -> list:
-        return np.round(mesh.vertices[np.asarray(ids, np.int64)], 5).tolist()
+        return np.round(lifted[np.asarray(ids, np.int64)], 5).tolist()
 
     methods = {}
     for method in dict.fromkeys(list(maps) + list(points) + list(scores)):

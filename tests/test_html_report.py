@@ -221,3 +221,13 @@ def test_page_in_headless_chromium(run_dir, tmp_path):
         browser.close()
     assert not problems, problems
     assert (tmp_path / "page.png").stat().st_size > 10_000
+
+
+def test_open_hands_the_page_to_the_default_browser(run_dir, monkeypatch, capsys):
+    import webbrowser
+
+    opened = []
+    monkeypatch.setattr(webbrowser, "open", lambda url: opened.append(url) or False)
+    assert bench_main(["report", str(run_dir), "--open"]) == 0
+    assert opened == [(run_dir / "report" / "index.html").resolve().as_uri()]
+    assert "no browser found here; open" in capsys.readouterr().err

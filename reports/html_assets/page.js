@@ -143,11 +143,11 @@
     var pred = entry.pred || [];
     if (entry.pred_matched) {
       out.push(markers("predicted, matched", pred.filter(function (_, i) { return entry.pred_matched[i]; }),
-                       "diamond", "#17becf", 5));
+                       "diamond", "#17becf", 6));
       out.push(markers("predicted, unmatched", pred.filter(function (_, i) { return !entry.pred_matched[i]; }),
-                       "x", "#ff7f0e", 5));
+                       "x", "#ff7f0e", 6));
     } else {
-      out.push(markers("predicted (matching not stored)", pred, "diamond", "#ff7f0e", 5));
+      out.push(markers("predicted (matching not stored)", pred, "diamond", "#ff7f0e", 6));
     }
     return out;
   }
