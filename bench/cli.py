@@ -115,9 +115,14 @@ def cmd_run(args) -> int:
 
 
 def cmd_train(args) -> int:
+    from dataclasses import replace
+
     from bench.train import train_units
+    from methods.registry import get_spec
 
     config = build_config(args)
+    if args.methods.strip() == "all":  # every learned method of 'all'
+        config = replace(config, methods=tuple(m for m in config.methods if get_spec(m).learned))
     cache, jobs = _cache_and_jobs(args)
     train_units(config, args.out, jobs=jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
     return 0
@@ -326,7 +331,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     train = sub.add_parser("train", help="train learned units into a run folder, data-parallel under torchrun "
                                          "(gloo on CPU, nccl on CUDA); bench run then predicts and evaluates them")
-    train.add_argument("--methods", required=True, help="learned method(s), comma-separated (see bench ls)")
+    train.add_argument("--methods", required=True, help="learned method(s), comma-separated (see bench ls), or "
+                                                         "'all' for the learned methods of 'all'")
     add_run_options(train, executor=False)
     train.set_defaults(func=cmd_train)
 

@@ -195,3 +195,11 @@ def test_bench_train_under_torchrun_then_bench_run_evaluates(tmp_path):
     other = subprocess.run([sys.executable, "-m", "bench", "train", *flags, "--tolerance", "0.1"],
                            capture_output=True, text=True, env=env, timeout=600)
     assert other.returncode == 2 and "different configuration" in other.stderr
+
+
+def test_bench_train_refuses_a_classical_method(tmp_path, capsys):
+    from bench.cli import main
+
+    assert main(["train", "--methods", "curvature", "--out", str(tmp_path / "run")]) == 2
+    assert "'curvature' is not a learned method" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
