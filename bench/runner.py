@@ -163,14 +163,30 @@ def predict_all(method, name: str, options: dict, samples: list[Sample], store: 
     return out  # type: ignore[return-value]
 
 
-def tuned_f1_scorer(samples: list[Sample], params: EvalParams):
+class TunedF1Score:
     """maps (one (V,) saliency per sample) -> mean F1 at the best (t, d) cell of the grid: the
-    validation metric of learned methods, the same number the tuning step maximises."""
-    def score(maps: list[np.ndarray]) -> float:
-        grids = [evaluator_for(s, params).grid_f1(np.asarray(m, np.float32).astype(np.float64))
-                 for s, m in zip(samples, maps)]
+    validation metric of learned methods, the same number the tuning step maximises.
+
+    Decomposable for data-parallel training: `per_mesh` scores one validation map (its (t, d)
+    grid), `combine` turns every mesh's grid into the number, so each rank scores its share.
+    """
+
+    def __init__(self, samples: list[Sample], params: EvalParams) -> None:
+        self.samples, self.params = samples, params
+
+    def per_mesh(self, index: int, saliency: np.ndarray) -> dict:
+        sample = self.samples[index]
+        return evaluator_for(sample, self.params).grid_f1(np.asarray(saliency, np.float32).astype(np.float64))
+
+    def combine(self, grids: list[dict]) -> float:
         return choose_extraction(f1_per_mesh=grids).tuned_f1
-    return score
+
+    def __call__(self, maps: list[np.ndarray]) -> float:
+        return self.combine([self.per_mesh(i, m) for i, m in enumerate(maps)])
+
+
+def tuned_f1_scorer(samples: list[Sample], params: EvalParams) -> TunedF1Score:
+    return TunedF1Score(samples, params)
 
 
 def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int,

@@ -5,7 +5,9 @@ A method maps a mesh to one saliency value per vertex; the shared extraction of
 section 1). Learned methods are fitted on the training split first; the harness hands them
 the tuning split as `validation` and a `val_score` callable (saliency maps of the validation
 meshes, in order -> the tuned F1 the benchmark reports on them, higher is better) to select
-their checkpoint with. They must never see the test split.
+their checkpoint with; the harness's score also offers `per_mesh(index, map)` and
+`combine(parts)`, so that data-parallel training scores each rank's share. They must never
+see the test split.
 """
 from __future__ import annotations
 

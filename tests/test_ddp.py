@@ -44,12 +44,26 @@ def _validation_score(maps) -> float:
     return float(np.mean([m.mean() for m in maps]))
 
 
+class _DecomposableScore:
+    """The same number as `_validation_score`, scored mesh by mesh on each rank."""
+
+    def per_mesh(self, index, saliency):
+        return float(saliency.mean())
+
+    def combine(self, parts):
+        return float(np.mean(parts))
+
+    def __call__(self, maps):
+        return self.combine([self.per_mesh(i, m) for i, m in enumerate(maps)])
+
+
 def _fit(job: dict):
     samples = [bumpy_sphere(i) for i in range(job["n_train"])]
     validation = [bumpy_sphere(100 + i) for i in range(job["n_val"])]
     method = create_method(job["method"], profile="tiny", **job["overrides"])
+    score = _DecomposableScore() if job.get("decomposable") else _validation_score
     method.fit(samples, seed=0, workdir=Path(job["workdir"]), validation=validation,
-               val_score=_validation_score if validation else None)
+               val_score=score if validation else None)
     return method
 
 
@@ -140,14 +154,15 @@ def test_one_step_on_two_processes_equals_one_process(tmp_path, method):
 ALL = (("train_loss", CURVE_RTOL), ("val_loss", CURVE_RTOL), ("val_f1", SCORE_RTOL))
 
 
-@pytest.mark.parametrize("method,n_train,rounds,compared", [("schellingformer", 5, 1, ALL[:1]), ("dgcnn-sphm", 5, 3, ALL),
-                                                            ("dgcnn-sphm", 4, 3, ALL)])
-def test_two_processes_follow_the_one_process_loss_curve(tmp_path, method, n_train, rounds, compared):
+@pytest.mark.parametrize("method,n_train,rounds,compared,decomposable", [
+    ("schellingformer", 5, 1, ALL[:1], False), ("dgcnn-sphm", 5, 3, ALL, True), ("dgcnn-sphm", 4, 3, ALL, False)])
+def test_two_processes_follow_the_one_process_loss_curve(tmp_path, method, n_train, rounds, compared, decomposable):
     """Same global batch (2 meshes): 2 ranks of one mesh each against one process of two.
-    Five training meshes leave a last batch of one mesh per epoch, where rank 1 is idle."""
-    job = {"method": method, "n_train": n_train, "n_val": 2, "overrides": {"epochs": 3, "dropout": 0.0}}
+    Five training meshes leave a last batch of one mesh per epoch, where rank 1 is idle; three
+    validation meshes are shared 2 + 1 (scored per rank when the score is decomposable)."""
+    job = {"method": method, "n_train": n_train, "n_val": 3, "overrides": {"epochs": 3, "dropout": 0.0}}
     single = run_world(tmp_path, "single", 1, **job)
-    double = run_world(tmp_path, "double", 2, **job)
+    double = run_world(tmp_path, "double", 2, decomposable=decomposable, **job)
     one, two = _log(single)[:rounds], _log(double)[:rounds]
     assert [r["step"] for r in one] == [r["step"] for r in two]
     for key, rtol in compared:

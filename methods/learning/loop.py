@@ -39,7 +39,9 @@ from methods.learning.data import draw_augmentations, make_batch, prepare_sample
 from methods.learning.network import build_model, compute_loss, predict_prepared
 from methods.learning.schedule import LoopState, Schedule
 
-ValidationScore = Callable[[list[np.ndarray]], float]  # (V_i,) saliency per validation mesh -> higher is better
+# (V_i,) saliency per validation mesh, in order -> higher is better; optionally decomposable
+# (see `_validation_f1`)
+ValidationScore = Callable[[list[np.ndarray]], float]
 
 
 def split_validation(train: Sequence, seed: int, fraction: float) -> tuple[list, list]:
@@ -235,12 +237,18 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
 
 def _validation_f1(cfg: LearnConfig, net: torch.nn.Module, val_set: Sequence, val_items: Sequence[dict], device,
                    val_score: ValidationScore) -> float:
-    """`val_score` of the validation maps; under data-parallel training each rank predicts its
-    share, rank 0 scores them all and every rank gets its number."""
+    """`val_score` of the validation maps. Under data-parallel training each rank predicts its
+    share; a decomposable score (`per_mesh(index, map)` and `combine(parts)`, as the harness's
+    tuned F1) is also scored per mesh on each rank, else rank 0 scores all maps. Every rank
+    gets the number."""
     indices = _my_share(range(len(val_items)))
     maps = [predict_prepared(cfg, net, val_set[i].mesh, val_items[i], device) for i in indices]
-    everything = distributed.gather_to_main(maps)
-    score = float(val_score(everything)) if everything is not None else None
+    if hasattr(val_score, "per_mesh") and hasattr(val_score, "combine"):
+        parts = distributed.gather_to_main([val_score.per_mesh(i, m) for i, m in zip(indices, maps)])
+        score = float(val_score.combine(parts)) if parts is not None else None
+    else:
+        everything = distributed.gather_to_main(maps)
+        score = float(val_score(everything)) if everything is not None else None
     return distributed.broadcast(score)
 
 
