@@ -19,13 +19,24 @@ def _parse_override(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"expected PATTERN=TOLERANCE, got {text!r}") from None
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 100:
+        raise argparse.ArgumentTypeError(f"expected a whole number of faces of at least 100, got {text!r}")
+    return value
+
+
 def cmd_report(args) -> int:
     import time
 
     from reports.report import write_report
 
     start = time.perf_counter()
-    path = write_report(args.run_dir, cache_dir=args.cache_dir, html=not args.no_html)
+    path = write_report(args.run_dir, cache_dir=args.cache_dir, html=not args.no_html,
+                        display_faces=args.display_faces)
     print(f"report: {path} ({time.perf_counter() - start:.1f} s)")
     if args.no_html:
         return 0
@@ -91,6 +102,9 @@ def add_report_parsers(subparsers) -> None:
                         help="geometry cache for rebuilding the meshes of the saliency figure and the mesh browser")
     report.add_argument("--no-html", action="store_true", help="skip index.html (Markdown, LaTeX, CSV and PNG only)")
     report.add_argument("--open", action="store_true", help="open index.html in the default browser when there is one")
+    report.add_argument("--display-faces", type=_positive_int, default=None, metavar="N",
+                        help="index.html shows test meshes above N faces simplified, for display only (default 3000; "
+                             "the page grows about linearly with N)")
     report.set_defaults(func=cmd_report)
 
     check = subparsers.add_parser("check", help="compare a run's aggregated numbers with a golden file")

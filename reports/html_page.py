@@ -67,7 +67,7 @@ def provenance_payload(data) -> dict:
 
 
 def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[PageFigure], *, cache_dir=None,
-                 log=print) -> dict:
+                 log=print, display_faces: int = DISPLAY_FACES) -> dict:
     """Everything the page shows, as one JSON-able dict."""
     from reports.figures import load_meshes
 
@@ -79,7 +79,8 @@ def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[Page
     except Exception as exc:  # the dataset may be gone (a copied run folder): the rest of the page stands
         samples, note = {}, f"The test meshes could not be rebuilt from the run's dataset ({type(exc).__name__}: {exc})."
     if samples:
-        meshes = mesh_records(data.root, samples, data.methods, seeds, per_mesh_scores(data.results, seeds), log)
+        meshes = mesh_records(data.root, samples, data.methods, seeds, per_mesh_scores(data.results, seeds), log,
+                              display_faces)
     elif not note:
         note = "No test mesh of this run could be rebuilt from its dataset."
     return {"title": f"Report: {data.root.name}",
@@ -89,12 +90,12 @@ def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[Page
             "tables": [table_payload(t, intro, data.methods) for t, intro in tables],
             "figures": [{"src": f.src, "title": f.title, "caption": f.caption} for f in figures],
             "run": provenance_payload(data), "meshes": meshes, "meshes_note": note,
-            "display": {"display_faces": DISPLAY_FACES, "positions": "uint16 per axis over the bounding box",
+            "display": {"display_faces": display_faces, "positions": "uint16 per axis over the bounding box",
                         "saliency": "uint8 of the min-max normalised map", "seed": "lowest per method"},
             "display_note": (f"Drag to turn, scroll to zoom. Colour: the method's stored saliency (min-max "
                              f"normalised); circles: GT points, matched (green) or missed (red) at the run's "
                              f"tolerance; diamonds: the method's predicted points at its chosen (t, d), matched, "
-                             f"crosses: unmatched. Meshes above {DISPLAY_FACES:,} faces are simplified for display "
+                             f"crosses: unmatched. Meshes above {display_faces:,} faces are simplified for display "
                              f"only; markers sit at their exact vertices, lifted slightly along the normal. Each "
                              f"method's lowest seed is shown.")}
 
@@ -146,9 +147,9 @@ def render_page(payload: dict, plotly_name: str) -> str:
 
 
 def write_page(data, tables: list[tuple[Table, list[str]]], figures: list[PageFigure], out: Path, *,
-               cache_dir=None, log=print) -> Path:
+               cache_dir=None, log=print, display_faces: int = DISPLAY_FACES) -> Path:
     """Write `out`/index.html (and plotly.js beside it); returns the page's path."""
-    payload = page_payload(data, tables, figures, cache_dir=cache_dir, log=log)
+    payload = page_payload(data, tables, figures, cache_dir=cache_dir, log=log, display_faces=display_faces)
     plotly_name = plotly_script(out)
     target = out / "index.html"
     tmp = target.with_suffix(".tmp")

@@ -55,16 +55,16 @@ def encode(array: np.ndarray, dtype: str) -> str:
     return base64.b64encode(np.ascontiguousarray(array, dtype=np.dtype(dtype)).tobytes()).decode("ascii")
 
 
-def display_mesh(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def display_mesh(mesh, max_faces: int = DISPLAY_FACES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(vertices (n, 3), faces (m, 3), original vertex of each display vertex (n,)) of a mesh,
-    simplified for display when it has more than DISPLAY_FACES faces."""
-    if mesh.n_faces <= DISPLAY_FACES:
+    simplified for display when it has more than `max_faces` faces."""
+    if mesh.n_faces <= max_faces:
         return mesh.vertices, mesh.faces, np.arange(mesh.n_vertices)
     from scipy.spatial import cKDTree
 
     from geometry.decimation import simplify
 
-    small = simplify(mesh, max(4, DISPLAY_FACES // 2))
+    small = simplify(mesh, max(4, max_faces // 2))
     nearest = cKDTree(mesh.vertices).query(small.vertices, k=1)[1]
     return np.asarray(small.vertices), np.asarray(small.faces), np.asarray(nearest, np.int64)
 
@@ -82,7 +82,7 @@ def _minmax(values: np.ndarray) -> np.ndarray:
 
 
 def mesh_payload(sample, maps: dict[str, np.ndarray], points: dict[str, tuple[list, list]],
-                 scores: dict[str, dict]) -> dict:
+                 scores: dict[str, dict], max_faces: int = DISPLAY_FACES) -> dict:
     """One test mesh of the browser.
 
     Args:
@@ -91,9 +91,10 @@ def mesh_payload(sample, maps: dict[str, np.ndarray], points: dict[str, tuple[li
         points: {method: (predicted vertex ids, matched (pred index, GT index) pairs, or None
             when the run did not store them)}.
         scores: {method: {metric: value}} of this mesh.
+        max_faces: display size (see `display_mesh`).
     """
     mesh = sample.mesh
-    vertices, faces, origin = display_mesh(mesh)
+    vertices, faces, origin = display_mesh(mesh, max_faces)
     lo = vertices.min(axis=0)
     span = np.maximum(vertices.max(axis=0) - lo, 1e-12)
     quantised = np.rint((vertices - lo) / span * 65535)
@@ -159,7 +160,7 @@ def unit_records(run_root: Path, methods: list[str], seeds: dict[str, int]) -> d
 
 
 def mesh_records(run_root: Path, samples: dict, methods: list[str], seeds: dict[str, int], scores: dict,
-                 log) -> list[dict]:
+                 log, max_faces: int = DISPLAY_FACES) -> list[dict]:
     """Every test mesh of `samples` (sorted by category, then id) with each method's stored
     map, points and scores. A unit without stored pairs (a run evaluated before they were
     recorded) has its points drawn without the matched / unmatched distinction, and is named
@@ -184,7 +185,7 @@ def mesh_records(run_root: Path, samples: dict, methods: list[str], seeds: dict[
                 if pairs is None:
                     unpaired.add(method)
                 points[method] = (predicted, pairs)
-        out.append(mesh_payload(sample, maps, points, scores.get(mesh_id, {})))
+        out.append(mesh_payload(sample, maps, points, scores.get(mesh_id, {}), max_faces))
     if unpaired:
         log(f"report: {', '.join(sorted(unpaired))}: no matched pairs stored (evaluated by an older version); "
             f"their points are drawn without the matched / unmatched distinction (rerun the run to store them)")

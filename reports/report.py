@@ -150,7 +150,7 @@ def _robustness_section(data, out: Path, cache_dir, log, parts: PageParts) -> li
 
 
 def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_meshes: int = 3,
-                 log=None, html: bool = True) -> Path:
+                 log=None, html: bool = True, display_faces: int | None = None) -> Path:
     """Write RUN_DIR/report/ and return the path of report.md.
 
     Args:
@@ -160,6 +160,8 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
         n_meshes: meshes in the saliency figure.
         log: callable for warnings (default: stderr).
         html: also write report/index.html (`reports.html_page`).
+        display_faces: the page shows meshes above this many faces simplified (None: the default,
+            `reports.html_payload.DISPLAY_FACES`).
     """
     log = log or (lambda m: print(m, file=sys.stderr))
     run_dir = Path(run_dir)
@@ -244,6 +246,8 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
     target.write_text("\n".join(lines))
     if html:
         from reports.html_page import write_page
+        from reports.html_payload import DISPLAY_FACES
 
-        write_page(data, parts.tables, parts.figures, out, cache_dir=cache_dir, log=log)
+        write_page(data, parts.tables, parts.figures, out, cache_dir=cache_dir, log=log,
+                   display_faces=display_faces or DISPLAY_FACES)
     return target
