@@ -156,15 +156,3 @@ def wrap(model: torch.nn.Module, device: torch.device) -> torch.nn.Module:
     ids = [device.index if device.index is not None else torch.cuda.current_device()] if device.type == "cuda" \
         else None
     return DistributedDataParallel(model, device_ids=ids, forward_sync_buffers=False)
-
-
-def unwrap(model: torch.nn.Module) -> torch.nn.Module:
-    return getattr(model, "module", model)
-
-
-def broadcast_parameters(model: torch.nn.Module) -> None:
-    """Rank 0's parameters and buffers on every rank."""
-    if not current().distributed:
-        return
-    for tensor in list(model.parameters()) + list(model.buffers()):
-        dist.broadcast(tensor.data, src=0)
