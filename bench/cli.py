@@ -4,7 +4,7 @@
     bench run --methods random,curvature --dataset synthetic --out runs/demo --seed 0
     bench predict MESH_FILE --method curvature [--json]
     bench robustness RUN_DIR [--perturb noise,decimate@0.5,...]
-    torchrun --nproc-per-node N -m bench train --method schellingformer --profile paper --out RUN
+    torchrun --nproc-per-node N -m bench train --methods schellingformer --profile paper --out RUN
 """
 from __future__ import annotations
 

@@ -185,10 +185,6 @@ class TunedF1Score:
         return self.combine([self.per_mesh(i, m) for i, m in enumerate(maps)])
 
 
-def tuned_f1_scorer(samples: list[Sample], params: EvalParams) -> TunedF1Score:
-    return TunedF1Score(samples, params)
-
-
 def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int,
                  cache: GeometryCache | None = None) -> dict:
     """Fit a unit and store its saliency maps of the tuning and test meshes; returns what its
@@ -199,7 +195,7 @@ def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: s
     start = time.perf_counter()
     if method.needs_training:
         method.fit(data.fit, seed=seed, workdir=store.model_dir(name, seed), validation=data.tune,
-                   val_score=tuned_f1_scorer(data.tune, config.eval))
+                   val_score=TunedF1Score(data.tune, config.eval))
     else:
         method.fit(data.fit, seed=seed)
     times["fit_s"] = time.perf_counter() - start

@@ -1,6 +1,6 @@
-"""`bench train`: train one learned unit into a run folder, on one process or data-parallel.
+"""`bench train`: train learned units into a run folder, on one process or data-parallel.
 
-    torchrun --standalone --nproc-per-node 4 -m bench train --method schellingformer \
+    torchrun --standalone --nproc-per-node 4 -m bench train --methods schellingformer \
         --profile paper --device cuda --out runs/paper
 
 Every rank prepares the same data (rank 0 first, so the others read the geometry cache),
@@ -17,7 +17,7 @@ from pathlib import Path
 
 from bench.config import RunConfig
 from bench.provenance import provenance
-from bench.runner import check_resumable, method_options, prepare_data, tuned_f1_scorer, write_run_json
+from bench.runner import TunedF1Score, check_resumable, method_options, prepare_data, write_run_json
 from bench.store import RunStore, read_json
 from methods.registry import create_method, get_spec
 
@@ -54,7 +54,7 @@ def train_units(config: RunConfig, out: str | Path, *, jobs: int = 1, cache=None
             method = create_method(name, **method_options(config, name, seed))
             start = time.perf_counter()
             method.fit(data.fit, seed=seed, workdir=store.model_dir(name, seed), validation=data.tune,
-                       val_score=tuned_f1_scorer(data.tune, config.eval))
+                       val_score=TunedF1Score(data.tune, config.eval))
             summary = {"unit": store.unit_name(name, seed), "world_size": world.size,
                        "fit_s": time.perf_counter() - start, **(method.training_summary or {})}
             summary.pop("rounds", None)

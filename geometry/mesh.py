@@ -94,6 +94,16 @@ class Mesh:
         return vertex_face_incidence(self.faces, self.n_vertices)
 
     @cached_property
+    def vertex_normals(self) -> np.ndarray:
+        """(V, 3) area-weighted unit vertex normals (zero vector for an isolated vertex)."""
+        v, f = self.vertices, self.faces
+        face_normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 * area
+        normals = np.asarray(self.vertex_faces @ face_normals)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        normals.setflags(write=False)
+        return normals
+
+    @cached_property
     def vertex_gaussian_curvature(self) -> np.ndarray:
         """(V,) angle deficit 2*pi - sum of incident angles (PROTOCOL section 6)."""
         from geometry.curvature import angle_deficit

@@ -68,7 +68,11 @@ def mean_edge_length(mesh: Mesh) -> float:
 
 
 def vertex_normals(mesh: Mesh) -> np.ndarray:
-    """(V, 3) unit area-weighted vertex normals (zero where undefined)."""
+    """(V, 3) unit area-weighted vertex normals (zero where undefined).
+
+    `Mesh.vertex_normals` up to the order of the sums; this order is the one the pinned
+    noise perturbations (tests/golden) were generated with.
+    """
     v, f = mesh.vertices, mesh.faces
     face_normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 x area
     normals = np.zeros_like(v)

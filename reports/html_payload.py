@@ -69,13 +69,6 @@ def display_mesh(mesh, max_faces: int = DISPLAY_FACES) -> tuple[np.ndarray, np.n
     return np.asarray(small.vertices), np.asarray(small.faces), np.asarray(nearest, np.int64)
 
 
-def vertex_normals(mesh) -> np.ndarray:
-    """(V, 3) unit area-weighted vertex normals (trimesh's)."""
-    import trimesh
-
-    return np.asarray(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).vertex_normals)
-
-
 def _minmax(values: np.ndarray) -> np.ndarray:
     lo, hi = float(values.min()), float(values.max())
     return (values - lo) / (hi - lo) if hi > lo else np.zeros_like(values)
@@ -100,7 +93,7 @@ def mesh_payload(sample, maps: dict[str, np.ndarray], points: dict[str, tuple[li
     quantised = np.rint((vertices - lo) / span * 65535)
     face_type = "<u2" if len(vertices) <= 65536 else "<u4"
     gt = np.asarray(sample.gt_points, np.int64)
-    lifted = mesh.vertices + MARKER_LIFT * mesh.bbox_diagonal * vertex_normals(mesh)
+    lifted = mesh.vertices + MARKER_LIFT * mesh.bbox_diagonal * mesh.vertex_normals
 
     def xyz(ids) -> list:
         return np.round(lifted[np.asarray(ids, np.int64)], 5).tolist()

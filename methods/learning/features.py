@@ -67,15 +67,6 @@ def face_tokens(mesh: Mesh, features: str = "xyz+gauss+gaussdiff", curv_squash: 
     return positions, np.stack([squash(c, curv_squash) for c in curv.T], axis=1)
 
 
-def vertex_normals(mesh: Mesh) -> np.ndarray:
-    """(V, 3) area-weighted unit vertex normals (zero vector for an isolated vertex)."""
-    v, f = mesh.vertices, mesh.faces
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 * area
-    normals = np.asarray(mesh.vertex_faces @ fn)
-    norm = np.linalg.norm(normals, axis=1, keepdims=True)
-    return normals / np.maximum(norm, 1e-12)
-
-
 def face_normals(mesh: Mesh) -> np.ndarray:
     """(F, 3) unit face normals (zero vector for a degenerate face)."""
     v, f = mesh.vertices, mesh.faces
@@ -86,7 +77,7 @@ def face_normals(mesh: Mesh) -> np.ndarray:
 def vertex_tokens(mesh: Mesh, use_normals: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Per-vertex inputs of PointNet++ / DGCNN: normalised xyz and optional unit normals."""
     positions = normalise_points(mesh, mesh.vertices)
-    extra = vertex_normals(mesh) if use_normals else np.zeros((mesh.n_vertices, 0))
+    extra = mesh.vertex_normals if use_normals else np.zeros((mesh.n_vertices, 0))
     return positions, extra
 
 

@@ -17,8 +17,9 @@ the next learning rate or the stop (`methods.learning.schedule`).
 - After training, the kept weights get "precise BN" statistics (`bn_recalibrate`): one
   forward pass over the unaugmented training meshes replaces the lagging EMA statistics.
 - Data parallel (`methods.learning.distributed`, under torchrun): every rank trains on its
-  share of each global batch; validation meshes are shared out too, rank 0 scores them and
-  alone writes checkpoints and the log; every rank reads them to resume.
+  share of each global batch and predicts (and, for a decomposable score, scores) its share
+  of the validation meshes; rank 0 alone writes checkpoints and the log; every rank reads
+  them to resume.
 """
 from __future__ import annotations
 
