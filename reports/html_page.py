@@ -95,7 +95,7 @@ def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[Page
             "display_note": (f"Drag to turn, scroll to zoom. Colour: the method's stored saliency (min-max "
                              f"normalised); circles: GT points, matched (green) or missed (red) at the run's "
                              f"tolerance; diamonds: the method's predicted points at its chosen (t, d), matched, "
-                             f"crosses: unmatched. Meshes above {display_faces:,} faces are simplified for display "
+                             f"orange squares: unmatched. Meshes above {display_faces:,} faces are simplified for display "
                              f"only; markers sit at their exact vertices, lifted slightly along the normal. Each "
                              f"method's lowest seed is shown.")}
 

@@ -145,7 +145,7 @@
       out.push(markers("predicted, matched", pred.filter(function (_, i) { return entry.pred_matched[i]; }),
                        "diamond", "#17becf", 6));
       out.push(markers("predicted, unmatched", pred.filter(function (_, i) { return !entry.pred_matched[i]; }),
-                       "x", "#ff7f0e", 6));
+                       "square", "#ff7f0e", 5));
     } else {
       out.push(markers("predicted (matching not stored)", pred, "diamond", "#ff7f0e", 6));
     }
