@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from shapes.synthetic import portable as pm
 from shapes.synthetic.fields import SDF, Blend, sd_ellipsoid, sd_round_box, sd_round_cone, unit
 from shapes.synthetic.meshing import MeshSpec, Reject, implicit_mesh
 
@@ -110,7 +111,7 @@ class Assembly:
         for i in joints:
             d_in, d_out = unit(points[i] - points[i - 1]), unit(points[i + 1] - points[i])
             bend = d_in - d_out
-            if np.linalg.norm(bend) < _BEND_MIN:
+            if pm.norm(bend) < _BEND_MIN:
                 if joint_hint is None:
                     raise Reject("straight joint without a hint")
                 bend = np.asarray(joint_hint, dtype=np.float64)
@@ -121,7 +122,7 @@ class Assembly:
         centre = np.asarray(centre, dtype=np.float64)
         radii = np.asarray(radii, dtype=np.float64)
         rot = np.eye(3) if axes is None else np.asarray(axes, dtype=np.float64)
-        self.field.add(lambda p: sd_ellipsoid((p - centre) @ rot.T, np.zeros(3), radii), k, centre,
+        self.field.add(lambda p: sd_ellipsoid(pm.transform(p - centre, rot), np.zeros(3), radii), k, centre,
                        1.5 * float(radii.max()))
         self._extend(centre, float(radii.max()))
         self.resolve(float(radii.min()))
@@ -130,8 +131,8 @@ class Assembly:
         """An axis-aligned box of half sizes half (3,), edges rounded by rounding."""
         centre = np.asarray(centre, dtype=np.float64)
         half = np.asarray(half, dtype=np.float64)
-        self.field.add(lambda p: sd_round_box(p - centre, half, rounding), k, centre, float(np.linalg.norm(half)))
-        self._extend(centre, float(np.linalg.norm(half)))
+        self.field.add(lambda p: sd_round_box(p - centre, half, rounding), k, centre, float(pm.norm(half)))
+        self._extend(centre, float(pm.norm(half)))
         self.resolve(float(half.min()), factor=0.5)
 
     def subtract(self, fn: SDF, centre, radius: float, *, k: float) -> None:

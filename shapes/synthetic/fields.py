@@ -6,12 +6,14 @@ from typing import Callable
 
 import numpy as np
 
+from shapes.synthetic import portable as pm
+
 # --------------------------------------------------------------------------------------------
 # Small geometric helpers
 # --------------------------------------------------------------------------------------------
 def unit(v: np.ndarray) -> np.ndarray:
     """Normalise vectors along the last axis. (..., 3) -> (..., 3)."""
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / pm.norm(v, axis=-1, keepdims=True)
 
 
 def random_directions(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -22,10 +24,10 @@ def random_directions(rng: np.random.Generator, n: int) -> np.ndarray:
 def separated_directions(rng: np.random.Generator, n: int, min_angle: float) -> np.ndarray:
     """Up to n unit vectors pairwise at least ``min_angle`` radians apart (dart throwing), (k, 3)."""
     out: list[np.ndarray] = []
-    cos_max = np.cos(min_angle)
+    cos_max = pm.cos(min_angle)
     for _ in range(200 * n):
         d = random_directions(rng, 1)[0]
-        if all(np.dot(d, o) < cos_max for o in out):
+        if all(pm.dot3(d, o) < cos_max for o in out):
             out.append(d)
             if len(out) == n:
                 break
@@ -34,11 +36,11 @@ def separated_directions(rng: np.random.Generator, n: int, min_angle: float) -> 
 
 def rotate_towards(d: np.ndarray, towards: np.ndarray, angle: float) -> np.ndarray:
     """Rotate unit vector d (3,) by ``angle`` radians in the plane of d and ``towards`` (3,)."""
-    perp = towards - np.dot(towards, d) * d
-    n = np.linalg.norm(perp)
+    perp = towards - pm.dot3(towards, d) * d
+    n = pm.norm(perp)
     if n < 1e-12:
         return d
-    return np.cos(angle) * d + np.sin(angle) * perp / n
+    return pm.cos(angle) * d + pm.sin(angle) * perp / n
 
 
 def nearest_vertex(vertices: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -83,7 +85,7 @@ def sd_round_cone(p: np.ndarray, a: np.ndarray, b: np.ndarray, ra: float, rb: fl
     for the mild tapers used here)."""
     ab = b - a
     pa = p - a
-    t = np.clip(pa @ ab / float(ab @ ab), 0.0, 1.0)
+    t = np.clip(pm.dot3(pa, ab) / float(pm.dot3(ab, ab)), 0.0, 1.0)
     return row_norm(pa - t[:, None] * ab) - (ra + t * (rb - ra))
 
 
@@ -92,15 +94,15 @@ def sd_ellipsoid(p: np.ndarray, c: np.ndarray, radii: np.ndarray) -> np.ndarray:
 
     Uses the first-order bound k0 (k0 - 1) / k1 with k0 = |q / r|, k1 = |q / r^2|."""
     q = p - c
-    k0 = np.linalg.norm(q / radii, axis=1)
-    k1 = np.linalg.norm(q / radii**2, axis=1)
+    k0 = pm.norm(q / radii, axis=1)
+    k1 = pm.norm(q / radii**2, axis=1)
     return k0 * (k0 - 1.0) / np.maximum(k1, 1e-12)
 
 
 def sd_round_box(p: np.ndarray, half: np.ndarray, r: float) -> np.ndarray:
     """Axis-aligned box of half sizes ``half`` (3,) rounded by r, centred at 0, p (N, 3) -> (N,)."""
     q = np.abs(p) - (half - r)
-    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    outside = pm.norm(np.maximum(q, 0.0), axis=1)
     inside = np.minimum(q.max(axis=1), 0.0)
     return outside + inside - r
 
@@ -124,7 +126,7 @@ class Blend:
 
     def cone(self, a: np.ndarray, b: np.ndarray, ra: float, rb: float, k: float) -> None:
         """Smooth union with a tapered capsule (see ``sd_round_cone``)."""
-        bound = 0.5 * np.linalg.norm(b - a) + max(ra, rb)
+        bound = 0.5 * pm.norm(b - a) + max(ra, rb)
         self.add(lambda p: sd_round_cone(p, a, b, ra, rb), k, 0.5 * (a + b), bound)
 
     def sphere(self, c: np.ndarray, r: float, k: float, subtract: bool = False) -> None:
@@ -138,7 +140,7 @@ class Blend:
         centres = np.array([it[2] for it in self.items])  # (M, 3)
         radii = np.array([it[3] for it in self.items])
         # Lower bounds of all primitives at once, (N, M): |p - c| - r.
-        d2 = np.einsum("ij,ij->i", p, p)[:, None] - 2.0 * (p @ centres.T)
+        d2 = np.einsum("ij,ij->i", p, p)[:, None] - 2.0 * pm.rows_dot(p, centres)
         d2 += np.einsum("ij,ij->i", centres, centres)
         lower = np.sqrt(np.maximum(d2, 0.0)) - radii - 1e-9
         for j, (fn, k, _, _, subtract) in enumerate(self.items):
@@ -154,4 +156,4 @@ class Blend:
 def ring_points(n: int, z: float, phase: float = 0.0) -> np.ndarray:
     """n points (n, 3) evenly spaced on the unit circle at height z."""
     a = phase + 2.0 * np.pi * np.arange(n) / n
-    return np.stack([np.cos(a), np.sin(a), np.full(n, z)], axis=1)
+    return np.stack([pm.cos(a), pm.sin(a), np.full(n, z)], axis=1)

@@ -4,12 +4,17 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from shapes.synthetic import portable as pm
 from shapes.synthetic.fields import nearest_vertex
-from shapes.synthetic.meshing import GT_MAX_OFFSET, GT_MIN_SPACING, Reject
+from shapes.synthetic.meshing import GT_MAX_OFFSET, GT_MIN_SPACING, Reject, vertex_normals
 
 # --------------------------------------------------------------------------------------------
 # Post-processing: GT mapping, noise, pose, checks
 # --------------------------------------------------------------------------------------------
+def _mean_edge_length(mesh: trimesh.Trimesh) -> float:
+    return float(pm.edge_lengths(np.asarray(mesh.vertices), np.asarray(mesh.edges_unique)).mean())
+
+
 def gt_indices(mesh: trimesh.Trimesh, anchors: np.ndarray, on_surface: bool) -> np.ndarray:
     """Map GT anchor points (K, 3) to vertex indices (K,), checking count and spacing.
 
@@ -20,11 +25,11 @@ def gt_indices(mesh: trimesh.Trimesh, anchors: np.ndarray, on_surface: bool) -> 
     if len(np.unique(idx)) != len(idx) or not 2 <= len(idx) <= 10:
         raise Reject("GT count")
     pts = v[idx]
-    dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(idx)) * 1e9
+    dist = pm.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(idx)) * 1e9
     if dist.min() < GT_MIN_SPACING * np.sqrt(mesh.area):
         raise Reject("GT points too close")
-    tol = max(GT_MAX_OFFSET * np.sqrt(mesh.area), float(mesh.edges_unique_length.mean()))
-    if on_surface and np.linalg.norm(pts - anchors, axis=1).max() > tol:
+    tol = max(GT_MAX_OFFSET * np.sqrt(mesh.area), _mean_edge_length(mesh))
+    if on_surface and pm.norm(pts - anchors, axis=1).max() > tol:
         raise Reject("GT anchor off the surface")
     return idx
 
@@ -50,13 +55,13 @@ def select_landmarks(mesh: trimesh.Trimesh, anchors: np.ndarray, kinds: tuple[st
     far from the mesh or fewer than 2 (more than max_count) remain."""
     v = np.asarray(mesh.vertices)
     idx = nearest_vertex(v, anchors)
-    tol = max(GT_MAX_OFFSET * np.sqrt(mesh.area), float(mesh.edges_unique_length.mean()))
-    if np.linalg.norm(v[idx] - anchors, axis=1).max() > tol:
+    tol = max(GT_MAX_OFFSET * np.sqrt(mesh.area), _mean_edge_length(mesh))
+    if pm.norm(v[idx] - anchors, axis=1).max() > tol:
         raise Reject("GT anchor off the surface")
     spacing = GT_MIN_SPACING * np.sqrt(mesh.area)
     kept: list[int] = []
     for i in sorted(range(len(idx)), key=lambda j: (priority[kinds[j]], j)):
-        if all(np.linalg.norm(v[idx[i]] - v[idx[j]]) >= spacing for j in kept):
+        if all(pm.norm(v[idx[i]] - v[idx[j]]) >= spacing for j in kept):
             kept.append(i)
     kept.sort()
     if not 2 <= len(kept) <= max_count:
@@ -69,15 +74,15 @@ _NOISE_EDGE_CAP = 0.1  # ... and at most this fraction of the vertex's mean edge
 
 
 def add_normal_noise(rng: np.random.Generator, mesh: trimesh.Trimesh) -> np.ndarray:
-    """Vertices (V, 3) moved along their normals by Gaussian noise.
+    """Vertices (V, 3) moved along their (area-weighted) normals by Gaussian noise.
 
     Standard deviation drawn per shape in ``_NOISE_DIAG`` x bounding-box diagonal and capped per
     vertex at ``_NOISE_EDGE_CAP`` x its mean edge length, so small triangles never fold."""
     v = np.asarray(mesh.vertices)
-    diag = float(np.linalg.norm(v.max(0) - v.min(0)))
+    diag = float(pm.norm(v.max(0) - v.min(0)))
     e = np.asarray(mesh.edges_unique)
-    length = np.asarray(mesh.edges_unique_length)
+    length = pm.edge_lengths(v, e)
     deg = np.bincount(e.ravel(), minlength=len(v))
     mean_edge = np.bincount(e.ravel(), weights=np.repeat(length, 2), minlength=len(v)) / deg
     sigma = np.minimum(rng.uniform(*_NOISE_DIAG) * diag, _NOISE_EDGE_CAP * mean_edge)
-    return v + np.asarray(mesh.vertex_normals) * (sigma * rng.normal(size=len(v)))[:, None]
+    return v + vertex_normals(v, np.asarray(mesh.faces)) * (sigma * rng.normal(size=len(v)))[:, None]

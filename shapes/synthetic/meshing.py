@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from shapes.synthetic import portable as pm
 from shapes.synthetic.fields import SDF
 
 # --------------------------------------------------------------------------------------------
@@ -110,8 +111,9 @@ def is_valid_mesh(mesh: trimesh.Trimesh, genus: int) -> bool:
         return False
     if mesh.euler_number != 2 - 2 * genus or mesh.volume <= 0:
         return False
-    e = mesh.edges_unique_length
-    if e.min() <= 1e-6 * e.mean() or mesh.area_faces.min() <= 1e-10 * e.mean() ** 2:
+    e = pm.edge_lengths(np.asarray(mesh.vertices), np.asarray(mesh.edges_unique))
+    areas = 0.5 * pm.norm(pm.face_normals(np.asarray(mesh.vertices), np.asarray(mesh.faces), unit=False))
+    if e.min() <= 1e-6 * e.mean() or areas.min() <= 1e-10 * e.mean() ** 2:
         return False
     return len(np.unique(mesh.vertices, axis=0)) == len(mesh.vertices)
 
@@ -147,19 +149,23 @@ def _coarse_area(sdf: SDF, lo: np.ndarray, hi: np.ndarray) -> float:
 
 def _check_anchors(sdf: SDF, anchors: np.ndarray, area: float, on_surface: bool, spacing: bool = True) -> None:
     """Early (before fine meshing) version of the GT checks on anchor points (K, 3)."""
-    d = np.linalg.norm(anchors[:, None] - anchors[None], axis=-1) + 1e9 * np.eye(len(anchors))
+    d = pm.norm(anchors[:, None] - anchors[None], axis=-1) + 1e9 * np.eye(len(anchors))
     if spacing and d.min() < GT_MIN_SPACING * 1.1 * np.sqrt(area):
         raise Reject("GT anchors too close")
     if on_surface and np.abs(sdf(anchors)).max() > GT_MAX_OFFSET * np.sqrt(area):
         raise Reject("GT anchor off the surface")
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray, incidence) -> np.ndarray:
-    """Area-weighted unit vertex normals (V, 3); incidence is the (V, F) vertex-face matrix."""
-    v0 = vertices[faces[:, 0]]
-    fn = np.cross(vertices[faces[:, 1]] - v0, vertices[faces[:, 2]] - v0)
-    n = incidence @ fn
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray, incidence=None) -> np.ndarray:
+    """Area-weighted unit vertex normals (V, 3) of faces (F, 3); incidence is the (V, F)
+    vertex-face matrix (built when None)."""
+    import scipy.sparse as sp
+
+    if incidence is None:
+        incidence = sp.csr_matrix((np.ones(3 * len(faces)), (faces.ravel(), np.repeat(np.arange(len(faces)), 3))),
+                                  (len(vertices), len(faces)))
+    n = incidence @ pm.face_normals(vertices, faces, unit=False)
+    return n / np.maximum(pm.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def project_to_surface(
@@ -177,8 +183,8 @@ def project_to_surface(
             p = p - np.clip(f, -max_step, max_step)[:, None] * normals
             continue
         g = np.stack([(sdf(p + eps * e) - f) / eps for e in np.eye(3)], axis=1)
-        step = (f / np.maximum((g * g).sum(1), 1e-12))[:, None] * g
-        length = np.maximum(np.linalg.norm(step, axis=1, keepdims=True), 1e-300)
+        step = (f / np.maximum(pm.dot3(g, g), 1e-12))[:, None] * g
+        length = np.maximum(pm.norm(step, axis=1, keepdims=True), 1e-300)
         p = p - step * np.minimum(1.0, max_step / length)
     return p
 
@@ -200,20 +206,16 @@ def relax_on_surface(sdf: SDF, mesh: trimesh.Trimesh, iters: int) -> trimesh.Tri
     adj = sp.csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n_v, n_v))
     avg = sp.diags(1.0 / np.asarray(adj.sum(1)).ravel()) @ adj
     inc = sp.csr_matrix((np.ones(3 * len(f)), (f.ravel(), np.repeat(np.arange(len(f)), 3))), (n_v, len(f)))
-    def unit_face_normals(x: np.ndarray) -> np.ndarray:
-        c = np.cross(x[f[:, 1]] - x[f[:, 0]], x[f[:, 2]] - x[f[:, 0]])
-        return c / np.maximum(np.linalg.norm(c, axis=1, keepdims=True), 1e-300)
-
-    reference = unit_face_normals(v)
+    reference = pm.face_normals(v, f)
     for it in range(iters):
         old = v
         n = vertex_normals(v, f, inc)
         d = avg @ v - v
-        v = v + 0.5 * (d - (d * n).sum(1, keepdims=True) * n)
+        v = v + 0.5 * (d - pm.dot3(d, n)[:, None] * n)
         if it % 2 == 1 or it == iters - 1:
             v = project_to_surface(sdf, v, normals=n)
         # Undo this step for every vertex of a face that turned by more than ~70 degrees.
-        bad = (reference * unit_face_normals(v)).sum(1) < 0.35
+        bad = pm.dot3(reference, pm.face_normals(v, f)) < 0.35
         if bad.any():
             idx = np.unique(f[bad])
             v[idx] = old[idx]

@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from shapes.synthetic import portable as pm
+
 class RevolutionProfile:
     """Radius of a surface of revolution as a function of height z in [0, height].
 
@@ -35,7 +37,7 @@ class RevolutionProfile:
         dr = np.where(inside, self.slope(zc), 0.0)
         for zr, a, s in self.rings:
             u = (zc - zr) / s
-            g = a * np.exp(-0.5 * u * u)
+            g = a * pm.exp(-0.5 * u * u)
             r = r + g
             dr = dr - np.where(inside, g * u / s, 0.0)
         return r, dr

@@ -63,6 +63,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from shapes.synthetic import portable as pm
 from shapes.synthetic.finish import add_normal_noise, first_valid, gt_indices
 from shapes.synthetic.meshing import MeshSpec
 from shapes.synthetic.shape import SyntheticShape, frozen_shape
@@ -165,7 +166,7 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400) -> Synthet
     build, (f_lo, f_hi), adaptive_share = _BUILDERS[category]
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
     def draw():
-        n_faces = int(np.exp(rng.uniform(np.log(f_lo), np.log(f_hi))))
+        n_faces = int(pm.exp(rng.uniform(pm.log(f_lo), pm.log(f_hi))))
         spec = MeshSpec(n_faces, bool(rng.random() < adaptive_share))
         mesh, anchors, on_surface = build(rng, spec)
         return mesh, gt_indices(mesh, np.asarray(anchors, dtype=np.float64), on_surface)
@@ -175,9 +176,9 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400) -> Synthet
     v = add_normal_noise(rng, mesh)
     # Pose: centre, normalise to bounding-box diagonal 2, then random scale, rotation, shift.
     v = v - 0.5 * (v.max(0) + v.min(0))
-    v = v * (2.0 / np.linalg.norm(v.max(0) - v.min(0)))
+    v = v * (2.0 / pm.norm(v.max(0) - v.min(0)))
     rot = Rotation.random(random_state=rng).as_matrix()
-    v = (v @ rot.T) * rng.uniform(0.5, 2.0) + rng.uniform(-1.0, 1.0, 3)
+    v = pm.transform(v, rot) * rng.uniform(0.5, 2.0) + rng.uniform(-1.0, 1.0, 3)
     return frozen_shape(category, index, v, faces, gt_idx)
 
 

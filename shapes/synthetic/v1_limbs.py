@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from shapes.synthetic import portable as pm
 from shapes.synthetic.fields import (Blend, random_directions, rotate_towards, sd_ellipsoid, sd_round_box,
                                      separated_directions, unit)
 from shapes.synthetic.meshing import MeshSpec, implicit_mesh
@@ -35,7 +36,7 @@ def build_star(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimes
         if placed == n_small:
             break
         d = random_directions(rng, 1)[0]
-        if (np.arccos(np.clip(axes @ d, -1.0, 1.0)) < 0.8 * widths + 0.25).any():
+        if (pm.arccos(np.clip(pm.dot3(axes, d), -1.0, 1.0)) < 0.8 * widths + 0.25).any():
             continue
         w = rng.uniform(0.06, 0.12)
         bumps.append((d, w * rng.uniform(0.25, 0.6) * (1.0 if rng.random() < 0.6 else -0.7), w, 2.0))
@@ -45,28 +46,28 @@ def build_star(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimes
     b_h = np.array([b[1] for b in bumps])
     b_w = np.array([b[2] for b in bumps])
     b_blunt = np.array([b[3] == 4.0 for b in bumps])
-    b_cut = np.cos(np.minimum(3.5 * b_w, np.pi))
+    b_cut = pm.cos(np.minimum(3.5 * b_w, np.pi))
 
     def radius(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """r(u) (N,) at unit directions u (N, 3), and a bound (N,) on its angular gradient."""
         r = np.ones(len(u))
         g = np.zeros(len(u))
         for amp, freq, phase, d in waves:
-            r += amp * np.cos(freq * (u @ d) + phase)
+            r += amp * pm.cos(freq * pm.dot3(u, d) + phase)
             g += amp * freq
         # Only (point, bump) pairs within 3.5 widths of the bump axis (the rest add < 1e-5 h).
-        rows, cols = np.nonzero(u @ b_dir.T > b_cut)
-        t = np.arccos(np.clip(np.einsum("ij,ij->i", u[rows], b_dir[cols]), -1.0, 1.0)) / b_w[cols]
+        rows, cols = np.nonzero(pm.rows_dot(u, b_dir) > b_cut)
+        t = pm.arccos(np.clip(np.einsum("ij,ij->i", u[rows], b_dir[cols]), -1.0, 1.0)) / b_w[cols]
         t2 = t * t
         blunt = b_blunt[cols]
-        e = np.exp(-np.where(blunt, t2 * t2, t2))
+        e = pm.exp(-np.where(blunt, t2 * t2, t2))
         r += np.bincount(rows, weights=e * b_h[cols], minlength=len(u))
         slope = e * np.where(blunt, 4.0 * t2 * t, 2.0 * t) * np.abs(b_h[cols]) / b_w[cols]
         g += np.bincount(rows, weights=slope, minlength=len(u))
         return r, g
 
     def sdf(p: np.ndarray) -> np.ndarray:
-        rho = np.maximum(np.linalg.norm(p, axis=1), 1e-9)
+        rho = np.maximum(pm.norm(p, axis=1), 1e-9)
         r, g = radius(p / rho[:, None])
         return (rho - r) / np.sqrt(1.0 + (g / rho) ** 2)
 
@@ -127,7 +128,7 @@ def build_creature(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Tr
     e3 = np.cross(e1, e2)
     rot = np.stack([e1, e2, e3])  # rows: local axes
     def head(p: np.ndarray) -> np.ndarray:
-        return sd_ellipsoid((p - head_c) @ rot.T, np.zeros(3), head_r)
+        return sd_ellipsoid(pm.transform(p - head_c, rot), np.zeros(3), head_r)
 
     sdf.add(head, 0.08, head_c, 1.5 * head_r.max())
     gt.append(head_c + head_r[0] * snout)
@@ -154,10 +155,10 @@ def build_creature(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Tr
     for _ in range(int(rng.integers(3, 11))):
         d = unit(rng.normal(size=3) * np.array([1.0, 1.0, 0.6]) + np.array([0, 0, 0.5]))
         rk = rng.uniform(0.04, 0.08)
-        sdf.sphere(d / np.linalg.norm(d / body) + rng.uniform(0.0, 0.4) * rk * d, rk, 0.02)
+        sdf.sphere(d / pm.norm(d / body) + rng.uniform(0.0, 0.4) * rk * d, rk, 0.02)
     for _ in range(int(rng.integers(0, 5))):
         d = unit(rng.normal(size=3))
-        sdf.sphere(d / np.linalg.norm(d / body) + 0.04 * d, rng.uniform(0.07, 0.11), 0.02, subtract=True)
+        sdf.sphere(d / pm.norm(d / body) + 0.04 * d, rng.uniform(0.07, 0.11), 0.02, subtract=True)
 
     gt_arr = np.array(gt)
     lo = np.minimum(gt_arr.min(0), -body) - 0.4
@@ -182,7 +183,7 @@ def build_hand(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimes
     joints_all = []
     for i, x in enumerate(xs):
         ang = spread * (x / half[0])
-        d = np.array([np.sin(ang), np.cos(ang), 0.0])
+        d = np.array([pm.sin(ang), pm.cos(ang), 0.0])
         length = rng.uniform(0.65, 0.95) * (1.0 - 0.25 * abs(x / half[0]))
         p0 = np.array([x, half[1] - 0.05, 0.0])
         pts, rads = [p0], [r_f]
@@ -220,12 +221,12 @@ def build_hand(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimes
             sdf.sphere(pts[0] + np.array([0.0, -0.04, half[2] - 0.015]), rng.uniform(0.035, 0.055), 0.015)
         if rng.random() < 0.6:
             dj = unit(pts[2] - pts[1])
-            dorsal = unit(up - np.dot(up, dj) * dj)
+            dorsal = unit(up - pm.dot3(up, dj) * dj)
             sdf.sphere(pts[1] + 0.75 * rads[1] * dorsal, rng.uniform(0.35, 0.5) * rads[1], 0.015)
     if rng.random() < 0.4:
         yb, rb, tb = b[1] + rng.uniform(0.25, 0.6) * fl, fr * 0.93, rng.uniform(0.025, 0.04)
         def bracelet(p: np.ndarray) -> np.ndarray:
-            return np.hypot(np.hypot(p[:, 0], p[:, 2]) - rb, p[:, 1] - yb) - tb
+            return pm.hypot(pm.hypot(p[:, 0], p[:, 2]) - rb, p[:, 1] - yb) - tb
 
         sdf.add(bracelet, 0.01, np.array([0.0, yb, 0.0]), rb + tb)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from shapes.synthetic import portable as pm
 from shapes.synthetic.fields import Blend, ring_points, sd_sphere, smax, smin
 from shapes.synthetic.meshing import MeshSpec, Reject, implicit_mesh
 from shapes.synthetic.revolution import RevolutionProfile, revolved_sdf
@@ -39,8 +40,9 @@ def build_polyhedron(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.
     hull = trimesh.convex.convex_hull(corners)
     if len(hull.vertices) != len(corners):
         raise Reject("a corner is not extreme")
-    normals = np.array(hull.face_normals)
-    offsets = np.einsum("ij,ij->i", normals, hull.triangles[:, 0])
+    normals = pm.face_normals(np.asarray(hull.vertices), np.asarray(hull.faces))
+    offsets = pm.dot3(normals, hull.triangles[:, 0])
+    normals_all = normals
     # Merge (nearly) coplanar hull triangles into one plane each.
     keys = np.round(np.concatenate([normals, offsets[:, None]], 1), 6)
     _, first = np.unique(keys, axis=0, return_index=True)
@@ -48,9 +50,9 @@ def build_polyhedron(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.
     rho = rng.uniform(0.03, 0.07)
 
     def planes(p: np.ndarray) -> np.ndarray:
-        z = (p @ normals.T - offsets) / rho
+        z = (pm.rows_dot(p, normals) - offsets) / rho
         zmax = z.max(axis=1, keepdims=True)
-        return rho * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(axis=1)))
+        return rho * (zmax[:, 0] + pm.log(pm.exp(z - zmax).sum(axis=1)))
 
     # Distractors on the faces: small dents (or studs), away from the corners.
     sdf = Blend(planes)
@@ -59,9 +61,9 @@ def build_polyhedron(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.
         for _try in range(30):
             fi = rng.choice(len(hull.faces), p=tri_area)
             b = rng.dirichlet([2.0, 2.0, 2.0])
-            pt = b @ hull.triangles[fi]
-            if np.linalg.norm(corners - pt, axis=1).min() > 0.3:
-                n = hull.face_normals[fi]
+            pt = pm.dot3(hull.triangles[fi].T, b)
+            if pm.norm(corners - pt, axis=1).min() > 0.3:
+                n = normals_all[fi]
                 r = rng.uniform(0.04, 0.08)
                 dent = rng.random() < 0.7
                 depth = rng.uniform(0.4, 0.7) * r  # how deep the pit / how high the stud
@@ -95,7 +97,7 @@ def build_vase(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimes
 
     def sdf(p: np.ndarray) -> np.ndarray:
         z = p[:, 2]
-        rho = np.hypot(p[:, 0], p[:, 1])
+        rho = pm.hypot(p[:, 0], p[:, 1])
         rz, slope = r.with_slope(z)
         f = smax(smax(revolved_sdf(rho, rz, slope), -z, k_rim), z - H, k_rim)
         if style == "open":
@@ -145,21 +147,21 @@ def build_mug(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimesh
     handles = []
     for i in range(n_handles):
         phi = phi0 + np.pi * i
-        e_r, e_t = np.array([np.cos(phi), np.sin(phi), 0.0]), np.array([-np.sin(phi), np.cos(phi), 0.0])
+        e_r, e_t = np.array([pm.cos(phi), pm.sin(phi), 0.0]), np.array([-pm.sin(phi), pm.cos(phi), 0.0])
         handles.append((e_r, e_t))
 
     def handle_sdf(p: np.ndarray, e_r: np.ndarray, e_t: np.ndarray, mid_wall: np.ndarray) -> np.ndarray:
-        x = p @ e_r - r_wall  # radial offset from the wall
-        y = p @ e_t  # out of the handle plane
+        x = pm.dot3(p, e_r) - r_wall  # radial offset from the wall
+        y = pm.dot3(p, e_t)  # out of the handle plane
         z = p[:, 2] - zc
-        ring = np.hypot(x / ell, z) - R
-        d = np.hypot(ring * np.sqrt(ell), y) - rt  # approximate tube around an ellipse
+        ring = pm.hypot(x / ell, z) - R
+        d = pm.hypot(ring * np.sqrt(ell), y) - rt  # approximate tube around an ellipse
         # Keep the part outside the middle of the wall (follows the wall's curvature).
         return smax(d, -mid_wall, 0.01)
 
     def sdf(p: np.ndarray) -> np.ndarray:
         z = p[:, 2]
-        rho = np.hypot(p[:, 0], p[:, 1])
+        rho = pm.hypot(p[:, 0], p[:, 1])
         rz, slope = r.with_slope(z)
         outer = smax(smax(revolved_sdf(rho, rz, slope), -z, k_rim), z - H, k_rim)
         inner = smax(revolved_sdf(rho, rz - wall, slope), floor - z, 0.03)

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from shapes.synthetic import portable as pm
 from shapes.synthetic.assembly import KIND_PRIORITY
 from shapes.synthetic.finish import add_normal_noise, first_valid, select_landmarks
 from shapes.synthetic.meshing import MeshSpec
@@ -159,7 +160,7 @@ def draw_mesh_spec(rng: np.random.Generator, resolution: str) -> MeshSpec:
     """The face count and triangulation of one mesh (see FACE_RANGES, TRIANGULATION_SHARES)."""
     ranges = FACE_RANGES[resolution]
     band = ranges[int(rng.choice(len(ranges), p=[share for share, _ in ranges]))][1]
-    target = int(np.exp(rng.uniform(np.log(band[0]), np.log(band[1]))))
+    target = int(pm.exp(rng.uniform(pm.log(band[0]), pm.log(band[1]))))
     style = int(rng.choice(3, p=TRIANGULATION_SHARES[resolution]))
     if style == 0:  # relaxed
         return MeshSpec(target, adaptive=False, max_faces=int(SIMPLIFY_ABOVE * target), max_mc_faces=MAX_MC_FACES,
@@ -177,7 +178,7 @@ def _pose(rng: np.random.Generator, pose: str) -> np.ndarray:
         return Rotation.random(random_state=rng).as_matrix()
     axis = rng.normal(size=3)
     angle = np.deg2rad(POSE_JITTER_DEG) * rng.uniform(0.0, 1.0)
-    return Rotation.from_rotvec(angle * axis / np.linalg.norm(axis)).as_matrix()
+    return Rotation.from_rotvec(angle * axis / pm.norm(axis)).as_matrix()
 
 
 def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400,
@@ -206,8 +207,8 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400,
     faces = np.array(mesh.faces, dtype=np.int64)
     v = add_normal_noise(_stream(seed, index, 2), mesh)
     pose_rng = _stream(seed, index, 3)
-    v = v @ _pose(pose_rng, options.pose).T
+    v = pm.transform(v, _pose(pose_rng, options.pose))
     v = v - 0.5 * (v.max(0) + v.min(0))
-    v = v * (2.0 / np.linalg.norm(v.max(0) - v.min(0)))
+    v = v * (2.0 / pm.norm(v.max(0) - v.min(0)))
     v = v * pose_rng.uniform(*SCALE_RANGE) + pose_rng.uniform(-1.0, 1.0, 3)
     return frozen_shape(category, index, v, faces, gt_idx, kinds)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from shapes.synthetic import portable as pm
 from shapes.synthetic.assembly import Assembly, frame
 from shapes.synthetic.fields import sd_ellipsoid, sd_round_box, unit
 from shapes.synthetic.meshing import MeshSpec
@@ -26,7 +27,7 @@ def add_surface_detail(rng: np.random.Generator, a: Assembly, centre, radii, n_r
     centre, radii = np.asarray(centre, float), np.asarray(radii, float)
     for _ in range(int(rng.integers(*n_range))):
         d = unit(rng.normal(size=3))
-        on_surface = centre + d / np.linalg.norm(d / radii)
+        on_surface = centre + d / pm.norm(d / radii)
         r = rng.uniform(*size)
         if rng.random() < 0.6:
             a.field.sphere(on_surface, r, 0.015)
@@ -49,10 +50,10 @@ def build_humanoid(rng: np.random.Generator, spec: MeshSpec):
     for side in (1.0, -1.0):
         shoulder = np.array([0.0, side * 0.23 * w, 1.45])
         lift = np.deg2rad(rng.uniform(15.0, 80.0))
-        d1 = np.array([rng.uniform(-0.2, 0.3), side * np.sin(lift), -np.cos(lift)])
+        d1 = np.array([rng.uniform(-0.2, 0.3), side * pm.sin(lift), -pm.cos(lift)])
         elbow = shoulder + 0.29 * unit(d1)
         bend = np.deg2rad(rng.uniform(5.0, 70.0))
-        d2 = unit(np.cos(bend) * unit(d1) + np.sin(bend) * np.array([1.0, 0.0, 0.3]))
+        d2 = unit(pm.cos(bend) * unit(d1) + pm.sin(bend) * np.array([1.0, 0.0, 0.3]))
         wrist = elbow + 0.26 * d2
         hand = wrist + 0.16 * d2
         a.limb([shoulder, elbow, wrist, hand], [0.055, 0.045, 0.035, 0.03], k=0.02, root_k=0.06,
@@ -60,8 +61,8 @@ def build_humanoid(rng: np.random.Generator, spec: MeshSpec):
         a.mark(shoulder, [0.0, 0.3 * side, 1.0], "junction")
         hip = np.array([0.0, side * 0.1 * w, 0.93])
         flex = np.deg2rad(rng.uniform(0.0, 25.0))
-        knee = hip + 0.44 * np.array([np.sin(flex), side * 0.03, -np.cos(flex)])
-        ankle = knee + 0.42 * unit(np.array([-np.sin(flex) * rng.uniform(0.5, 1.0), 0.0, -1.0]))
+        knee = hip + 0.44 * np.array([pm.sin(flex), side * 0.03, -pm.cos(flex)])
+        ankle = knee + 0.42 * unit(np.array([-pm.sin(flex) * rng.uniform(0.5, 1.0), 0.0, -1.0]))
         ankle[2] = 0.07
         a.limb([hip, knee, ankle], [0.08, 0.06, 0.045], k=0.02, root_k=0.06, tip=False,
                joints=[1], joint_hint=[1.0, 0.0, 0.0])
@@ -158,7 +159,7 @@ def build_octopus(rng: np.random.Generator, spec: MeshSpec):
     phase = rng.uniform(0.0, 2 * np.pi / 8)
     for i in range(8):
         phi = phase + 2 * np.pi * i / 8 + rng.uniform(-0.12, 0.12)
-        e_r, e_t = np.array([np.cos(phi), np.sin(phi), 0.0]), np.array([-np.sin(phi), np.cos(phi), 0.0])
+        e_r, e_t = np.array([pm.cos(phi), pm.sin(phi), 0.0]), np.array([-pm.sin(phi), pm.cos(phi), 0.0])
         length = rng.uniform(0.7, 1.1)
         curl = rng.uniform(-1.2, 1.2)
         pts = [0.16 * e_r + [0.0, 0.0, 0.25]]
@@ -167,7 +168,7 @@ def build_octopus(rng: np.random.Generator, spec: MeshSpec):
             pts.append(pts[-1] + 0.2 * length * heading)
             pts[-1][2] = max(pts[-1][2], 0.05)
             turn = curl * k / 4.0
-            heading = unit(np.cos(turn) * e_r + np.sin(turn) * e_t + np.array([0.0, 0.0, -0.1 if k < 2 else 0.15]))
+            heading = unit(pm.cos(turn) * e_r + pm.sin(turn) * e_t + np.array([0.0, 0.0, -0.1 if k < 2 else 0.15]))
         a.limb(pts, np.linspace(0.085, 0.03, len(pts)), k=0.02, root_k=0.06)
         a.mark(pts[1], [0.0, 0.0, 1.0], "junction")  # top of the tentacle where it leaves the mantle
     a.mark([0.0, 0.0, 0.3], [0.0, 0.0, -1.0], "centre")  # mouth, between the tentacles
@@ -239,11 +240,11 @@ def build_hand(rng: np.random.Generator, spec: MeshSpec):
     up = np.array([0.0, 0.0, 1.0])
     for x in xs:
         ang = spread * (x / half[0])
-        d = np.array([np.sin(ang), np.cos(ang), 0.0])
+        d = np.array([pm.sin(ang), pm.cos(ang), 0.0])
         length = rng.uniform(0.7, 0.95) * (1.0 - 0.25 * abs(x / half[0]))
         pts, rads = [np.array([x, half[1] - 0.05, 0.0])], [r_f]
         for seg in (0.45, 0.3, 0.25):
-            d = unit(d * np.cos(rng.uniform(0.05, 0.4)) - up * np.sin(rng.uniform(0.05, 0.4)))
+            d = unit(d * pm.cos(rng.uniform(0.05, 0.4)) - up * pm.sin(rng.uniform(0.05, 0.4)))
             pts.append(pts[-1] + seg * length * d)
             rads.append(rads[-1] * 0.9)
         a.limb(pts, rads, k=0.015, joints=[1, 2], joint_hint=up)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from shapes.synthetic import portable as pm
 from shapes.synthetic.assembly import Assembly, frame
 from shapes.synthetic.fields import sd_ellipsoid, sd_round_box, smax, unit
 from shapes.synthetic.meshing import MeshSpec
@@ -24,7 +25,7 @@ def build_airplane(rng: np.random.Generator, spec: MeshSpec):
     span = rng.uniform(0.5, 0.75)
     thickness = 0.04
     for side in (1.0, -1.0):
-        axis = np.array([-np.sin(sweep), side * np.cos(sweep), 0.0])
+        axis = np.array([-pm.sin(sweep), side * pm.cos(sweep), 0.0])
         root = np.array([0.05, side * 0.6 * radius, -0.3 * radius])
         centre = root + 0.5 * span * axis
         a.ellipsoid(centre, [0.5 * span + 0.05, 0.16, thickness], k=0.04, axes=frame(axis, [0.0, 0.0, 1.0]))
@@ -34,7 +35,7 @@ def build_airplane(rng: np.random.Generator, spec: MeshSpec):
         a.limb([engine + [-0.16, 0.0, 0.0], engine], [0.05, 0.055], k=0.02, tip=False)
         a.limb([engine, engine + [0.0, 0.0, 0.06]], [0.03, 0.03], k=0.02, tip=False)
         a.mark(engine, [1.0, 0.0, 0.0], "centre")  # engine intake
-        stab_axis = np.array([-np.sin(sweep), side * np.cos(sweep), 0.05])
+        stab_axis = np.array([-pm.sin(sweep), side * pm.cos(sweep), 0.05])
         stab_root = np.array([-0.82 * length, side * 0.3 * radius, 0.0])
         stab_c = stab_root + 0.12 * stab_axis
         a.ellipsoid(stab_c, [0.16, 0.07, 0.03], k=0.03, axes=frame(stab_axis, [0.0, 0.0, 1.0]))
@@ -47,7 +48,7 @@ def build_airplane(rng: np.random.Generator, spec: MeshSpec):
 
 def build_plier(rng: np.random.Generator, spec: MeshSpec):
     """Pliers lying flat (z up), jaws towards +x, two arms crossing at a pivot at the origin."""
-    a = Assembly(lambda p: np.hypot(np.maximum(np.hypot(p[:, 0], p[:, 1]) - 0.06, 0.0),
+    a = Assembly(lambda p: pm.hypot(np.maximum(pm.hypot(p[:, 0], p[:, 1]) - 0.06, 0.0),
                                     np.maximum(np.abs(p[:, 2]) - 0.05, 0.0)) - 0.04,
                  np.array([-0.1, -0.1, -0.09]), np.array([0.1, 0.1, 0.09]))
     a.mark(np.zeros(3), [0.0, 0.0, 1.0], "centre")  # pivot, top
@@ -56,7 +57,7 @@ def build_plier(rng: np.random.Generator, spec: MeshSpec):
     handle = rng.uniform(0.75, 1.0)
     opening = np.deg2rad(rng.uniform(4.0, 12.0))
     for side in (1.0, -1.0):
-        jaw_tip = jaw * np.array([np.cos(opening), side * np.sin(opening), 0.0])
+        jaw_tip = jaw * np.array([pm.cos(opening), side * pm.sin(opening), 0.0])
         bend = np.array([-0.4 * handle, side * rng.uniform(0.07, 0.12), 0.0])
         end = np.array([-handle, side * rng.uniform(0.18, 0.3), 0.0])
         a.limb([end, bend, np.zeros(3), jaw_tip], [0.05, 0.045, 0.055, 0.028], k=0.015, joints=[1],
@@ -91,7 +92,7 @@ def build_chair(rng: np.random.Generator, spec: MeshSpec):
     if rng.random() < 0.5:
         hole = np.array([0.1, half[1] - 0.07, 0.5 * back_h - 0.09])
         hole_c = back_c + [0.0, 0.0, 0.02]
-        a.subtract(lambda p: sd_round_box(p - hole_c, hole, 0.03), hole_c, float(np.linalg.norm(hole)), k=0.01)
+        a.subtract(lambda p: sd_round_box(p - hole_c, hole, 0.03), hole_c, float(pm.norm(hole)), k=0.01)
         a.mark([back_c[0], 0.0, top], [0.0, 0.0, 1.0], "centre")  # middle of the top rail
         genus = 1
     else:
@@ -127,8 +128,8 @@ def build_glasses(rng: np.random.Generator, spec: MeshSpec):
     def rims(p: np.ndarray) -> np.ndarray:
         out = np.full(len(p), np.inf)
         for cy in (centre_y, -centre_y):
-            ring = np.hypot((p[:, 1] - cy) / ell, p[:, 2]) - rz
-            out = np.minimum(out, np.hypot(ring * np.sqrt(ell), p[:, 0]) - tube)
+            ring = pm.hypot((p[:, 1] - cy) / ell, p[:, 2]) - rz
+            out = np.minimum(out, pm.hypot(ring * np.sqrt(ell), p[:, 0]) - tube)
         return out
 
     extent = np.array([tube, centre_y + ry + tube, rz + tube])
@@ -162,17 +163,17 @@ def build_cup(rng: np.random.Generator, spec: MeshSpec):
     r_wall = float(profile(np.linspace(zc - half_h, zc + half_h, 50)).mean())
 
     def body(p: np.ndarray) -> np.ndarray:
-        z, rho = p[:, 2], np.hypot(p[:, 0], p[:, 1])
+        z, rho = p[:, 2], pm.hypot(p[:, 0], p[:, 1])
         rz, slope = profile.with_slope(z)
         outer = smax(smax(revolved_sdf(rho, rz, slope), -z, k_rim), z - height, k_rim)
         inner = smax(revolved_sdf(rho, rz - wall, slope), floor - z, 0.03)
         return smax(outer, -inner, k_rim)
 
     def handle(p: np.ndarray) -> np.ndarray:
-        z, rho = p[:, 2], np.hypot(p[:, 0], p[:, 1])
+        z, rho = p[:, 2], pm.hypot(p[:, 0], p[:, 1])
         rz, slope = profile.with_slope(z)
-        ring = np.hypot((p[:, 1] - r_wall) / ell, z - zc) - half_h
-        tube_d = np.hypot(ring * np.sqrt(ell), p[:, 0]) - tube
+        ring = pm.hypot((p[:, 1] - r_wall) / ell, z - zc) - half_h
+        tube_d = pm.hypot(ring * np.sqrt(ell), p[:, 0]) - tube
         return smax(tube_d, -revolved_sdf(rho, rz - 0.5 * wall, slope), 0.01)
 
     r_top = float(profile(np.array([height]))[0])
@@ -210,13 +211,13 @@ def build_spring(rng: np.random.Generator, spec: MeshSpec):
     t_end = 2 * np.pi * turns
 
     def helix_point(t: np.ndarray) -> np.ndarray:
-        return np.stack([coil_r * np.cos(t), coil_r * np.sin(t), pitch * t / (2 * np.pi)], axis=-1)
+        return np.stack([coil_r * pm.cos(t), coil_r * pm.sin(t), pitch * t / (2 * np.pi)], axis=-1)
 
     def helix(p: np.ndarray) -> np.ndarray:
-        theta = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2 * np.pi)
+        theta = np.mod(pm.arctan2(p[:, 1], p[:, 0]), 2 * np.pi)
         turn = np.round((p[:, 2] * 2 * np.pi / pitch - theta) / (2 * np.pi))
         t = np.clip(theta + 2 * np.pi * turn, 0.0, t_end)
-        return np.linalg.norm(p - helix_point(t), axis=1) - wire
+        return pm.norm(p - helix_point(t), axis=1) - wire
 
     ends = helix_point(np.array([0.0, t_end]))
     tangent = helix_point(np.array([1e-3, t_end - 1e-3])) - ends
@@ -243,7 +244,7 @@ def build_mech(rng: np.random.Generator, spec: MeshSpec):
            k=0.03, tip=False)
     a.mark([boss_x, 0.0, half[2]], [0.0, 0.0, 1.0], "centre")
     hole_c, hole_r = np.array([-0.55 * half[0], 0.0, 0.0]), rng.uniform(0.07, 0.11)
-    a.subtract(lambda p: np.hypot(p[:, 0] - hole_c[0], p[:, 1] - hole_c[1]) - hole_r
+    a.subtract(lambda p: pm.hypot(p[:, 0] - hole_c[0], p[:, 1] - hole_c[1]) - hole_r
                + np.maximum(np.abs(p[:, 2]) - 2.0 * half[2], 0.0), hole_c, hole_r + 2.0 * half[2], k=0.02)
     return (*a.mesh(spec, genus=1), 1)
 
