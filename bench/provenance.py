@@ -1,6 +1,7 @@
-"""Where a result came from: git commit, dirty flag, package versions, machine."""
+"""Where a result came from: git commit, dirty flag, package versions, machine and its float kernels."""
 from __future__ import annotations
 
+import importlib.util
 import platform
 import subprocess
 import sys
@@ -37,6 +38,27 @@ def package_versions() -> dict:
     return versions
 
 
+def float_kernels() -> dict:
+    """The code paths that decide the last bits of a float result on this machine.
+
+    numpy's SIMD dispatch targets in use (``NPY_DISABLE_CPU_FEATURES`` removes some), the BLAS
+    kernel family (``OPENBLAS_CORETYPE`` picks another), torch's CPU capability
+    (``ATEN_CPU_CAPABILITY``) and the architecture. Two machines with the same value run the same
+    kernels; a trained network is reproduced bit for bit only then (docs/reproducibility.md)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    from threadpoolctl import threadpool_info
+
+    blas = sorted({f"{i.get('internal_api')}:{i.get('architecture')}" for i in threadpool_info()
+                   if i.get("user_api") == "blas"})
+    torch_capability = None
+    if importlib.util.find_spec("torch") is not None:
+        import torch
+
+        torch_capability = torch.backends.cpu.get_cpu_capability()
+    return {"machine": platform.machine(), "numpy_dispatch": [t for t in __cpu_dispatch__ if __cpu_features__.get(t)],
+            "blas": blas, "torch_cpu_capability": torch_capability}
+
+
 def provenance() -> dict:
     return {
         "git": git_state(),
@@ -44,6 +66,7 @@ def provenance() -> dict:
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
+        "float_kernels": float_kernels(),
         "command": " ".join(sys.argv),
         "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }

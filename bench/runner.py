@@ -210,7 +210,8 @@ def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: s
     summary = getattr(method, "training_summary", None)
     if summary:
         training = {k: summary.get(k) for k in ("steps", "max_steps", "best_step", "best_metric", "stop_reason",
-                                                "lr_drops", "n_train", "n_val")}
+                                                "lr_drops", "n_train", "n_val", "first_losses",
+                                                "first_grad_norms")}
         training["best_val_f1"] = training.pop("best_metric")
         work["training"] = training
     return work

@@ -58,6 +58,18 @@ class Mesh:
         return digest.hexdigest()
 
     @cached_property
+    def identity_hash(self) -> str:
+        """SHA-256 of the name, the vertex count and the faces, not of the positions: what seeds
+        random draws per mesh (random saliency, perturbation noise). The last bits of generated or
+        computed positions differ between CPUs; connectivity and names do not, so a draw seeded
+        from this is the same on every machine."""
+        digest = hashlib.sha256()
+        digest.update((self.name or "").encode())
+        digest.update(np.int64(self.n_vertices).tobytes())
+        digest.update(np.ascontiguousarray(self.faces, dtype=np.int64).tobytes())
+        return digest.hexdigest()
+
+    @cached_property
     def face_areas(self) -> np.ndarray:
         """(F,) triangle areas."""
         from geometry.measure import face_areas

@@ -8,10 +8,12 @@ from methods.base import ClassicalMethod
 
 
 class RandomSaliency(ClassicalMethod):
-    """i.i.d. U(0, 1) per vertex, seeded by the run seed and the mesh content.
+    """i.i.d. U(0, 1) per vertex, seeded by the run seed and the mesh's identity (its name,
+    vertex count and faces: `Mesh.identity_hash`).
 
-    Seeding by the mesh hash keeps predictions independent of evaluation order (a resumed
-    run gives the same table as an uninterrupted one).
+    Seeding per mesh keeps predictions independent of evaluation order (a resumed run gives the
+    same table as an uninterrupted one); seeding by identity rather than by the positions' bytes
+    keeps them the same on every CPU, whose float kernels differ in the last bits.
     """
 
     name = "random"
@@ -23,5 +25,5 @@ class RandomSaliency(ClassicalMethod):
         return {"seed": self.seed}
 
     def predict(self, mesh: Mesh) -> np.ndarray:
-        entropy = [self.seed, int(mesh.content_hash[:16], 16)]
+        entropy = [self.seed, int(mesh.identity_hash[:16], 16)]
         return np.random.default_rng(np.random.SeedSequence(entropy)).random(mesh.n_vertices)

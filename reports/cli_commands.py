@@ -51,8 +51,7 @@ def cmd_report(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from reports.golden import (check_against_golden, format_differences, make_golden, read_golden,
-                                write_golden)
+    from reports.golden import compare_with_golden, format_differences, make_golden, read_golden, write_golden
 
     run_dir, golden_path = Path(args.run_dir), Path(args.golden)
     if not (run_dir / "run.json").exists() or not (run_dir / "results.csv").exists():
@@ -83,13 +82,16 @@ def cmd_check(args) -> int:
     except ValueError as exc:
         print(f"bench check: {exc}", file=sys.stderr)
         return 2
-    diffs = check_against_golden(run_dir, golden)
-    if diffs:
-        print(format_differences(diffs))
+    result = compare_with_golden(run_dir, golden)
+    if result.summary_line():
+        print(result.summary_line())
+    if result.differences:
+        print(format_differences(result.differences))
         print(f"(golden: {golden_path}, made from commit {golden['provenance'].get('commit')} on "
               f"{golden['provenance'].get('date')}; rerun with --update to accept the new numbers)")
         return 1
-    print(f"golden check passed: {len(golden.get('entries', {}))} entries of {golden_path} match {run_dir}")
+    compared = len(golden.get("entries", {})) - len(result.not_compared)
+    print(f"golden check passed: {compared} entries of {golden_path} match {run_dir}")
     return 0
 
 
@@ -115,7 +117,8 @@ def add_report_parsers(subparsers) -> None:
     check.add_argument("--tol-deterministic", type=float, default=None,
                        help="with --update: tolerance of deterministic methods' metrics (default 1e-9)")
     check.add_argument("--tol-learned", type=float, default=None,
-                       help="with --update: tolerance of learned methods' metrics (default 0.02)")
+                       help="with --update: tolerance of trained learned methods' metrics, compared on the "
+                            "golden's float kernels only (default 1e-9)")
     check.add_argument("--tol", action="append", type=_parse_override, metavar="PATTERN=TOL",
                        help="with --update: per-entry override, fnmatch pattern (repeatable), e.g. 'msg/*=1e-6'")
     check.set_defaults(func=cmd_check)

@@ -12,22 +12,36 @@ tolerance policy used to make it. Entries:
 - ``<method>/<kind>@<level>/<metric>``, ``.../n_meshes`` and ``.../n_mde``: the same means on the rows of
   each perturbation the run holds (`bench robustness`), with the same tolerance classes.
 
-Tolerances (absolute) and how they are chosen, `DEFAULT_TOLERANCES`:
-- ``deterministic`` = 1e-9 for the metrics of deterministic (classical, seeded) methods.
-  results.csv stores every per-mesh value with ``repr`` so it round-trips exactly; what can
-  move across machines is the last bits of the float sums (order of summation, BLAS, heat-method
-  solves around 1e-12) - far below 1e-9 - while the smallest real change, one match gained or
-  lost on one mesh of a 60-mesh test split, moves mean F1 by about 1e-3.
-- ``learned`` = 0.02 for learned methods (registry ``learned``, or a ``models/<method>``
-  folder): CPU float nondeterminism across machines and thread counts (reduction order in
-  torch kernels) perturbs training, which can flip a few matches; 0.02 is a few such flips on
-  a 60-mesh split while still catching a broken model (which moves F1 by far more).
-- ``learned_distance`` = 0.002 for the MDE of learned methods: MDE values are about 0.02-0.03
-  (normalised distances below r = 0.05), so 0.02 would accept any value; 0.002 is about one
-  vertex spacing of the tiny meshes.
+- ``<method>/seed<k>/first_loss`` and ``.../first_grad_norm`` (learned units): the training loss
+  and gradient norm of the first optimizer step.
+
+What is compared where (docs/reproducibility.md has the measurements):
+- Everywhere: every entry of the deterministic methods (their inputs, the synthetic meshes and
+  the per-mesh random seeds, are the same bits on every x86-64 SIMD path), the counts and split
+  sizes, and the learned units' first step.
+- Only where the run used the golden's float kernels (`bench.provenance.float_kernels`: numpy's
+  SIMD targets, the BLAS kernel family, torch's CPU capability): the trained learned methods'
+  metrics, chosen t and d and match counts. Rounding differences between kernels move the
+  weights from the second step on and training amplifies them (tiny profile: F1 0.26 -> 0.04 for
+  one network between torch's AVX-512 and default kernels), so elsewhere those entries are
+  listed as not compared, never loosened.
+
+Tolerances and how they are chosen, `DEFAULT_TOLERANCES`:
+- ``deterministic`` = 1e-9 (absolute) for the metrics of deterministic methods. results.csv
+  stores every per-mesh value with ``repr`` so it round-trips exactly; what can move across
+  machines is the last bits of float sums (order of summation, heat-method solves around
+  1e-12; measured: 0 between numpy's AVX-512, AVX2 and baseline paths) - far below 1e-9 -
+  while the smallest real change, one match gained or lost on one mesh of a 12-mesh test
+  split, moves mean F1 by about 1e-2.
+- ``learned`` = 1e-9 (absolute) for the trained learned metrics, MDE included, on the same
+  float kernels: single-threaded training is then bit-for-bit repeatable (measured: equal to
+  the last digit between runs), so any difference is a change.
+- ``first_step_relative`` = 1e-4, relative, for the first step's loss and gradient norm:
+  float32 rounding of the forward and backward passes, measured at most 4e-6 relative between
+  torch's default, AVX2 and AVX-512 kernels; a changed feature, network or loss moves them by
+  far more.
 - ``counts`` = 0 for integer entries (mesh counts, split sizes) and ``extraction`` = 0 for the
-  chosen t and d (grid values: any change is worth seeing, for learned methods too unless
-  overridden).
+  chosen t and d (grid values: any change is worth seeing).
 - Any entry can be overridden: ``tolerances={"overrides": {"msg/*": 1e-6, "pointnet2/f1": 0.05}}``
   (fnmatch patterns; the longest matching pattern wins). The policy is stored in the golden
   file so `--update` keeps it.
@@ -46,8 +60,9 @@ from bench.store import read_json
 from reports.tables import load_run
 
 FORMAT = "schelling-bench-golden/1"
-DEFAULT_TOLERANCES = {"deterministic": 1e-9, "learned": 0.02, "learned_distance": 0.002, "counts": 0.0,
+DEFAULT_TOLERANCES = {"deterministic": 1e-9, "learned": 1e-9, "first_step_relative": 1e-4, "counts": 0.0,
                       "extraction": 0.0, "overrides": {}}
+ALWAYS, SAME_KERNELS = "always", "same float kernels"
 # config keys that do not change a number (machine-specific paths, devices)
 CONFIG_IGNORED = ("data_root", "device", "methods")
 
@@ -109,8 +124,9 @@ def _is_learned(method: str, run_dir: Path) -> bool:
     return (run_dir / "models" / method).is_dir()
 
 
-def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str]]:
-    """{entry: (value, tolerance class)} of a run folder."""
+def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str, str]]:
+    """{entry: (value, tolerance class, scope)} of a run folder; scope is ``ALWAYS`` or
+    ``SAME_KERNELS`` (compared only on the golden's float kernels)."""
     run_dir = Path(run_dir)
     data = load_run(run_dir)
     # means only: the CI is not part of the golden check, so a tiny bootstrap is enough
@@ -120,15 +136,20 @@ def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str]
         method, seed = rec.get("method"), rec.get("seed")
         if method not in data.methods:
             continue
+        scope = SAME_KERNELS if _is_learned(method, run_dir) else ALWAYS
         ex = rec.get("extraction", {})
         for key in ("top_percent", "min_separation"):
             if key in ex:
-                out[f"{method}/seed{seed}/{key}"] = (float(ex[key]), "extraction")
+                out[f"{method}/seed{seed}/{key}"] = (float(ex[key]), "extraction", scope)
+        training = rec.get("training") or {}
+        for key, recorded in (("first_loss", "first_losses"), ("first_grad_norm", "first_grad_norms")):
+            if training.get(recorded):
+                out[f"{method}/seed{seed}/{key}"] = (float(training[recorded][0]), "first_step", ALWAYS)
     out.update(_perturbed_entries(run_dir, data.methods))
     split = data.info.get("split", {})
     for key in ("n_train", "n_test"):
         if key in split:
-            out[f"split/{key}"] = (int(split[key]), "counts")
+            out[f"split/{key}"] = (int(split[key]), "counts", ALWAYS)
     return out
 
 
@@ -138,14 +159,14 @@ def _summary_entries(summary, run_dir: Path, condition: str) -> dict:
     for _, row in summary.iterrows():
         method = row["method"]
         prefix = f"{method}/{condition}/" if condition else f"{method}/"
-        cls = "learned" if _is_learned(method, run_dir) else "deterministic"
+        learned = _is_learned(method, run_dir)
+        cls, scope = ("learned", SAME_KERNELS) if learned else ("deterministic", ALWAYS)
         for metric in HEADLINE:
             v = row[metric]
-            metric_cls = "learned_distance" if (cls == "learned" and metric == "mde") else cls
             out[prefix + metric] = (None if v is None or (isinstance(v, float) and math.isnan(v)) else float(v),
-                                    metric_cls)
-        out[prefix + "n_meshes"] = (int(row["n_f1"]), "counts")
-        out[prefix + "n_mde"] = (int(row["n_mde"]), "counts")
+                                    cls, scope)
+        out[prefix + "n_meshes"] = (int(row["n_f1"]), "counts", ALWAYS)
+        out[prefix + "n_mde"] = (int(row["n_mde"]), "counts", scope)  # meshes with a match: trained ones vary
     return out
 
 
@@ -161,11 +182,16 @@ def _perturbed_entries(run_dir: Path, methods: list[str]) -> dict:
     return out
 
 
-def tolerance_for(entry: str, cls: str, policy: dict) -> float:
+def tolerance_for(entry: str, cls: str, policy: dict, value: float | None = None) -> float:
+    """The absolute tolerance of one entry: an override, else its class's (``first_step`` is
+    relative: ``first_step_relative`` x |value|)."""
     overrides = policy.get("overrides") or {}
     matches = [p for p in overrides if fnmatch.fnmatchcase(entry, p)]
     if matches:
         return float(overrides[max(matches, key=len)])
+    if cls == "first_step":
+        relative = float(policy.get("first_step_relative", DEFAULT_TOLERANCES["first_step_relative"]))
+        return relative * abs(float(value or 0.0))
     return float(policy.get(cls, DEFAULT_TOLERANCES.get(cls, 0.0)))
 
 
@@ -180,14 +206,15 @@ def make_golden(run_dir: str | Path, *, tolerances: dict | None = None) -> dict:
     run_dir = Path(run_dir)
     info = read_json(run_dir / "run.json")
     policy = _policy(tolerances)
-    entries = {name: {"value": value, "tolerance": tolerance_for(name, cls, policy)}
-               for name, (value, cls) in sorted(run_entries(run_dir).items())}
+    entries = {name: {"value": value, "tolerance": tolerance_for(name, cls, policy, value), "compare": scope}
+               for name, (value, cls, scope) in sorted(run_entries(run_dir).items())}
     prov = info.get("provenance", {})
     return {
         "format": FORMAT,
         "provenance": {"commit": prov.get("git", {}).get("commit"), "dirty": prov.get("git", {}).get("dirty"),
                        "command": prov.get("command"), "date": prov.get("started_utc"),
                        "dataset": info.get("config", {}).get("dataset"), "config": info.get("config", {}),
+                       "float_kernels": prov.get("float_kernels"),
                        "run_dir": str(run_dir), "golden_written_utc":
                            datetime.now(timezone.utc).isoformat(timespec="seconds")},
         "tolerance_policy": policy,
@@ -206,19 +233,60 @@ def _config_differences(golden_config: dict, run_config: dict) -> list[Differenc
             if old.get(k) != new.get(k)]
 
 
-def check_against_golden(run_dir: str | Path, golden: dict) -> list[Difference]:
-    """Every difference between a run folder and a golden record (empty list: passes).
+@dataclass(frozen=True)
+class GoldenCheck:
+    """The outcome of comparing a run folder with a golden record.
+
+    Attributes:
+        differences: every mismatch (empty: the check passes).
+        not_compared: entries left out because the run's float kernels are not the golden's.
+        kernels: (golden's, run's) `bench.provenance.float_kernels` records.
+    """
+
+    differences: list[Difference]
+    not_compared: list[str]
+    kernels: tuple[dict | None, dict | None]
+
+    def summary_line(self) -> str:
+        """One line on the entries that were not compared, and why ('' when all were)."""
+        if not self.not_compared:
+            return ""
+        golden, run = self.kernels
+        return (f"{len(self.not_compared)} trained-network entries not compared: the run's float kernels "
+                f"({_kernels_text(run)}) are not the golden's ({_kernels_text(golden)}); "
+                f"see docs/reproducibility.md")
+
+
+def _kernels_text(kernels: dict | None) -> str:
+    if not kernels:
+        return "not recorded"
+    return (f"numpy {'+'.join(kernels.get('numpy_dispatch') or []) or 'baseline'}, "
+            f"{', '.join(kernels.get('blas') or []) or 'no BLAS'}, torch {kernels.get('torch_cpu_capability')}")
+
+
+def compare_with_golden(run_dir: str | Path, golden: dict) -> GoldenCheck:
+    """Compare a run folder with a golden record.
 
     Values are compared as |new - golden| <= tolerance; None (undefined, e.g. MDE with no
-    match) equals only None. Config differences that change numbers (the eval parameters,
-    dataset, seeds...) are reported too, so a changed metric definition is named as such.
+    match) equals only None. Entries compared only on the same float kernels are skipped (and
+    listed) when the run's kernels differ from the golden's. Config differences that change
+    numbers (the eval parameters, dataset, seeds...) are reported too, so a changed metric
+    definition is named as such.
     """
     run_dir = Path(run_dir)
     info = read_json(run_dir / "run.json")
     entries = golden.get("entries", {})
     current = run_entries(run_dir)
+    golden_kernels = golden.get("provenance", {}).get("float_kernels")
+    run_kernels = info.get("provenance", {}).get("float_kernels")
+    same_kernels = golden_kernels is not None and golden_kernels == run_kernels
     diffs = _config_differences(golden.get("provenance", {}).get("config", {}), info.get("config", {}))
+    skipped = []
     for name in sorted(set(entries) | set(current)):
+        scope = entries[name].get("compare", ALWAYS) if name in entries else current[name][2]
+        if scope == SAME_KERNELS and not same_kernels:
+            skipped.append(name)
+            continue
         if name not in current:
             diffs.append(Difference(name, "missing", golden=entries[name].get("value")))
             continue
@@ -232,7 +300,13 @@ def check_against_golden(run_dir: str | Path, golden: dict) -> list[Difference]:
                 diffs.append(Difference(name, "changed", g, v, tol))
         elif not abs(float(v) - float(g)) <= tol:
             diffs.append(Difference(name, "changed", g, v, tol))
-    return diffs
+    return GoldenCheck(diffs, skipped, (golden_kernels, run_kernels))
+
+
+def check_against_golden(run_dir: str | Path, golden: dict) -> list[Difference]:
+    """Every difference between a run folder and a golden record (empty list: passes); see
+    `compare_with_golden`."""
+    return compare_with_golden(run_dir, golden).differences
 
 
 def read_golden(path: str | Path) -> dict:

@@ -98,7 +98,7 @@ def parse_perturbations(text: str | None) -> list[Perturbation]:
 def _rng(mesh: Mesh, perturbation: Perturbation, seed: int) -> np.random.Generator:
     kind_index = list(KINDS).index(perturbation.kind)
     return np.random.default_rng([int(seed), kind_index, int(round(perturbation.level * 1e6)),
-                                  zlib.crc32(mesh.content_hash.encode())])
+                                  zlib.crc32(mesh.identity_hash.encode())])
 
 
 def perturb_mesh(mesh: Mesh, perturbation: Perturbation, seed: int = 0) -> ops.Perturbed:

@@ -38,7 +38,7 @@ from methods.learning.checkpoints import (append_log, atomic_save, data_digest, 
 from methods.learning.config import LearnConfig, pick_device, show_progress, torch_threads
 from methods.learning.data import draw_augmentations, make_batch, prepare_samples, to_device
 from methods.learning.network import build_model, compute_loss, predict_prepared
-from methods.learning.schedule import LoopState, Schedule
+from methods.learning.schedule import FIRST_LOSS_STEPS, LoopState, Schedule
 
 # (V_i,) saliency per validation mesh, in order -> higher is better; optionally decomposable
 # (see `_validation_f1`)
@@ -191,6 +191,9 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
             weight = distributed.loss_weight(len(mine), len(chunk), world, idle)
             optimizer.zero_grad(set_to_none=True)
             (loss * weight if world.distributed else loss).backward()
+            if step < FIRST_LOSS_STEPS and not world.distributed:
+                state.first_losses.append(float(loss.detach()))
+                state.first_grad_norms.append(_gradient_norm(net))
             if cfg.grad_clip:
                 torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
             optimizer.step()
@@ -253,9 +256,16 @@ def _validation_f1(cfg: LearnConfig, net: torch.nn.Module, val_set: Sequence, va
     return distributed.broadcast(score)
 
 
+def _gradient_norm(net: torch.nn.Module) -> float:
+    """Global L2 norm of the parameters' gradients (before any clipping)."""
+    norms = [p.grad.detach().norm() for p in net.parameters() if p.grad is not None]
+    return float(torch.linalg.vector_norm(torch.stack(norms))) if norms else 0.0
+
+
 def _budget(state: LoopState, schedule: Schedule) -> dict:
     """What the run spent and why it stopped (recorded per unit in run.json)."""
     return {"steps": state.step, "max_steps": schedule.total_steps, "best_step": state.best_step,
+            "first_losses": list(state.first_losses), "first_grad_norms": list(state.first_grad_norms),
             "best_metric": state.best_metric if math.isfinite(state.best_metric) else None,
             "stop_reason": state.stop_reason, "lr_drops": state.lr_drops}
 

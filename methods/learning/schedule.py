@@ -14,9 +14,17 @@ The validation metric is "higher is better": validation F1, or minus the validat
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 from methods.learning.config import LearnConfig
+
+
+# The loss and gradient norm of the first optimizer steps are recorded per unit. The first
+# step's are what a learned method reproduces across CPUs (to float32 rounding of the forward
+# and backward passes: 4e-6 relative measured between torch's default, AVX2 and AVX-512
+# kernels); from the second step on, that rounding has moved the weights and can flip a
+# discrete choice (a sampled point), and the trained weights differ (docs/reproducibility.md).
+FIRST_LOSS_STEPS = 3
 
 
 @dataclass
@@ -30,6 +38,8 @@ class LoopState:
     reference: float = -math.inf  # metric of the last improvement that counted for the plateau
     bad_rounds: int = 0
     stop_reason: str | None = None  # "plateau" | "budget" | None (still training)
+    first_losses: list[float] = field(default_factory=list)  # loss of each of the first FIRST_LOSS_STEPS steps
+    first_grad_norms: list[float] = field(default_factory=list)  # their gradient norms, before clipping
 
     def to_dict(self) -> dict:
         return asdict(self)
