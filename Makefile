@@ -30,9 +30,9 @@ test: $(STAMP)
 benchmarks: $(STAMP)
 	$(PY) -m pytest tests/benchmarks -o addopts="" --benchmark-only -q --benchmark-columns=median,min,max,rounds
 
-# Hand-made mutants of metrics/: each must make tests/test_metrics.py fail.
+# Hand-made mutants of the protocol code (tests/mutants.py): each must make the tests it names fail.
 mutants: $(STAMP)
-	$(PY) -m tests.benchmarks.metric_mutants
+	$(PY) -m pytest -q tests/test_mutants.py
 
 # Explicitly rewrite the golden numbers of tests/test_golden.py (commit the result with a reason).
 golden: $(STAMP)

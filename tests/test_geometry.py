@@ -163,6 +163,25 @@ def test_truncated_exact_geodesics_are_exact_below_the_radius():
         assert np.isinf(b).sum() > 0  # it really is truncated
 
 
+def test_truncated_exact_geodesics_keep_the_faces_a_path_below_the_radius_crosses():
+    """On a flat grid geodesics are straight: the path to a vertex just inside the radius
+    crosses triangles with a corner outside it, which the truncated patch must keep."""
+    n, h = 21, 0.1
+    xs, ys = np.meshgrid(np.arange(n) * h, np.arange(n) * h * 0.87, indexing="ij")
+    vertices = np.stack([xs.ravel() + 0.5 * h * (np.arange(n * n) % 2 == 0) * 0.3, ys.ravel(), 0 * xs.ravel()], 1)
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    mesh = Mesh(vertices, faces)
+    source = int(idx[n // 2, n // 2])
+    full = GeodesicSolver(mesh, backend="exact").from_source(source)
+    for target in idx[n // 2 + 4, n // 2 - 4:n // 2 + 5]:  # a row of vertices at oblique angles
+        radius = float(full[target]) + 1e-6  # the target just inside the radius
+        truncated = GeodesicSolver(mesh, backend="exact", exact_radius=radius).from_source(source)
+        inside = full < radius
+        np.testing.assert_allclose(truncated[inside], full[inside], atol=1e-9, err_msg=f"radius {radius}")
+
+
 def test_truncated_exact_geodesics_never_report_unreached_vertices_as_zero():
     from shapes.poor_meshes import anisotropic_cad
 

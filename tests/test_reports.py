@@ -85,8 +85,24 @@ def test_ablation_names():
 # ---------------------------------------------------------------- tables
 
 
-def test_table1_rows_columns_and_bold(run_dir):
-    data = tb.load_run(run_dir)
+def with_values(src: Path, dst: Path, values: dict[str, dict[str, float | None]]) -> Path:
+    """A copy of a run whose per-mesh metric values are set by construction: values[method][metric]
+    on every test mesh (None: the row is dropped, as for MDE on a mesh without a match)."""
+    copy_run(src, dst)
+    res = pd.read_csv(dst / "results.csv", dtype={"mesh_id": str})
+    for method, metrics in values.items():
+        for metric, value in metrics.items():
+            mask = (res["method"] == method) & (res["metric"] == metric)
+            res = res[~mask] if value is None else res.assign(value=res["value"].where(~mask, value))
+    res.to_csv(dst / "results.csv", index=False)
+    return dst
+
+
+def test_table1_rows_columns_and_bold(run_dir, workdir):
+    # random is better on FDR, curvature on the rest; only curvature has an MDE in the second copy
+    chosen = {"random": {"f1": 0.2, "tpr": 0.3, "fdr": 0.6, "mde": 0.03},
+              "curvature": {"f1": 0.5, "tpr": 0.4, "fdr": 0.7, "mde": 0.02}}
+    data = tb.load_run(with_values(run_dir, workdir / "bold", chosen))
     t = tb.table1(data)
     # paper order (only reported-only rows of it here), then suite extras at the end in run order
     assert t.row_labels() == ["DS-Net", "CA-SAMNet", "MMA-POINet", "random", "curvature"]
@@ -101,16 +117,21 @@ def test_table1_rows_columns_and_bold(run_dir):
         assert rows[label][1].text == tb.DASH
     assert rows["DS-Net"][t.columns.index("F1 reported (Chen 2012, not comparable)")].text == "0.4872"
     # bold on the best measured value of each column, respecting the arrow
-    summary = data.summary
-    for metric in ("f1", "tpr", "fdr", "mde"):
+    expected = {"f1": "curvature", "tpr": "curvature", "fdr": "random", "mde": "curvature"}
+    for metric, best in expected.items():
         header = f"{tb.LABELS[metric]} {'↑' if metric in ('f1', 'tpr') else '↓'}"
-        values = summary[metric].astype(float)
-        best = values.idxmax() if metric in ("f1", "tpr") else values.idxmin()
         bold = [label for label, cell in zip(t.row_labels(), t.column(header)) if cell.bold]
         assert bold == [best], (metric, bold)
         assert f"**{rows[best][t.columns.index(header)].text}**" in t.to_markdown()
+    assert rows["curvature"][t.columns.index("F1 ↑")].text.startswith("0.500 [0.500, 0.500]")
     assert "\\textbf{" in t.to_latex() and "\\toprule" in t.to_latex()
     assert not has_nan(all_text(t))
+    # one method with an MDE: nothing to compare, so no bold in that column; a tie: no bold either
+    chosen["random"].update(mde=None, f1=0.5)
+    t = tb.table1(tb.load_run(with_values(run_dir, workdir / "bold_single", chosen)))
+    for header in ("MDE ↓", "F1 ↑"):
+        assert not any(cell.bold for cell in t.column(header)), header
+    assert [cell.bold for cell in t.column("TPR ↑")][-2:] == [False, True]
 
 
 def test_deltas_only_on_schelling2012(run_dir, workdir):
