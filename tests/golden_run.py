@@ -33,6 +33,7 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", default="runs/golden-tiny")
     parser.add_argument("--update", action="store_true", help="rewrite the golden file from this run")
+    parser.add_argument("--cache-dir", default=None, help="geometry cache (default: the run's usual one)")
     args = parser.parse_args()
-    code = run_tiny(Path(args.out))
+    code = run_tiny(Path(args.out), cache_dir=Path(args.cache_dir) if args.cache_dir else None)
     sys.exit(code or check(Path(args.out), update=args.update))

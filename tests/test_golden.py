@@ -1,16 +1,23 @@
-"""CI regression check: the tiny deterministic run must reproduce the committed golden numbers.
+"""CI regression check: the tiny run must reproduce the committed golden numbers, on this
+machine and under another SIMD code path.
 
-Tolerances (chosen in reports/golden.py): 1e-9 for deterministic classical methods, 0.02 for
-learned ones, 0 for counts and the chosen t and d. To accept a deliberate change, rerun
-`make golden` and commit the rewritten file with the reason.
+What is compared where, and the tolerances, are chosen in reports/golden.py and measured in
+docs/reproducibility.md: deterministic methods to 1e-9 everywhere, the learned units' first step
+to 1e-4 relative everywhere, trained networks to 1e-9 only on the golden's float kernels. To
+accept a deliberate change, rerun `make golden` and commit the rewritten file with the reason.
 """
 from __future__ import annotations
 
+import copy
 import json
+import subprocess
+import sys
 
 import pytest
 
+from reports import golden as gold
 from tests.golden_run import GOLDEN_FILE, check, run_tiny
+from tests.simd_paths import baseline_environment, dispatched_targets
 
 
 @pytest.fixture(scope="module")
@@ -20,19 +27,74 @@ def tiny_run(tmp_path_factory):
     return out
 
 
-def test_tiny_run_matches_golden(tiny_run, capsys):
+@pytest.fixture(scope="module")
+def golden() -> dict:
     assert GOLDEN_FILE.exists(), "no golden file: run `make golden` and commit it"
+    return gold.read_golden(GOLDEN_FILE)
+
+
+def test_tiny_run_matches_golden(tiny_run, capsys):
     code = check(tiny_run)
     assert code == 0, capsys.readouterr().out
 
 
-def test_golden_covers_every_method_of_the_run(tiny_run):
-    from methods.registry import method_names
+def test_golden_covers_every_method_of_the_run(tiny_run, golden):
+    from methods.registry import get_spec, method_names
 
-    entries = json.loads(GOLDEN_FILE.read_text())["entries"]
+    entries = golden["entries"]
     run = json.loads((tiny_run / "run.json").read_text())
     assert run["config"]["methods"] == method_names()  # the golden run is --methods all
     for method in method_names():
         for metric in ("f1", "tpr", "fdr", "n_meshes"):
             assert f"{method}/{metric}" in entries, f"{method}/{metric}"
             assert f"{method}/noise@0.3/{metric}" in entries, f"{method}/noise@0.3/{metric}"
+        if get_spec(method).learned:
+            for key in ("first_loss", "first_grad_norm"):
+                assert entries[f"{method}/seed0/{key}"]["compare"] == gold.ALWAYS
+            assert entries[f"{method}/f1"]["compare"] == gold.SAME_KERNELS
+        else:
+            assert entries[f"{method}/f1"]["compare"] == gold.ALWAYS
+
+
+def _edited(golden: dict, step) -> tuple[dict, set[str]]:
+    """A copy of the golden with every numeric entry moved by step(entry), and their names."""
+    edited, names = copy.deepcopy(golden), set()
+    for name, entry in edited["entries"].items():
+        if isinstance(entry["value"], (int, float)):
+            entry["value"] = entry["value"] + step(entry)
+            names.add(name)
+    return edited, names
+
+
+def test_every_golden_number_edited_beyond_its_tolerance_fails(tiny_run, golden):
+    """Deterministic entries moved by 1e-6, the others by twice their tolerance (or 1 for a
+    count): every compared entry is reported, and nothing else; within half the tolerance
+    nothing is."""
+    def beyond(entry):
+        return 1e-6 if entry["tolerance"] <= 1e-9 else 2 * entry["tolerance"] if entry["tolerance"] else 1
+
+    edited, names = _edited(golden, beyond)
+    result = gold.compare_with_golden(tiny_run, edited)
+    changed = {d.entry for d in result.differences if d.kind == "changed"}
+    assert changed == names - set(result.not_compared)
+    assert {d.kind for d in result.differences} == {"changed"}
+    assert all(golden["entries"][n]["compare"] == gold.SAME_KERNELS for n in result.not_compared)
+    within, _ = _edited(golden, lambda entry: 0.5 * entry["tolerance"])
+    assert gold.compare_with_golden(tiny_run, within).differences == []
+
+
+@pytest.mark.slow
+def test_golden_holds_under_another_simd_path(tmp_path):
+    """The tiny run in a child process with numpy's dispatched kernels, OpenBLAS's AVX kernels
+    and torch's vector kernels switched off reproduces every entry compared across machines."""
+    if not dispatched_targets():
+        pytest.skip("numpy uses no dispatched SIMD kernel here: there is no second path to try")
+    out = tmp_path / "run"
+    # a fresh cache: the child generates the meshes and computes every field itself
+    result = subprocess.run([sys.executable, "-m", "tests.golden_run", "--out", str(out), "--cache-dir",
+                             str(tmp_path / "cache")], env=baseline_environment(), capture_output=True, text=True,
+                            timeout=1200)
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-2000:]
+    kernels = json.loads((out / "run.json").read_text())["provenance"]["float_kernels"]
+    assert kernels["numpy_dispatch"] == [] and kernels["torch_cpu_capability"] == "DEFAULT"
+    assert "not compared" in result.stdout and "golden check passed" in result.stdout
