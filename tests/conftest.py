@@ -1,4 +1,5 @@
-"""Shared fixtures: small analytic meshes and the optional real meshes of ../shared/meshes."""
+"""Shared fixtures and test meshes: small analytic and bumpy meshes, the tiny synthetic run's
+command-line flags, and the optional real meshes of ../shared/meshes."""
 from __future__ import annotations
 
 import os
@@ -9,9 +10,12 @@ import pytest
 import trimesh
 
 from geometry.mesh import Mesh
+from shapes.sample import Sample
 
 REPO = Path(__file__).resolve().parent.parent
 SHARED_MESHES = Path(os.environ.get("SCHELLING_SHARED_MESHES", REPO.parent / "shared" / "meshes"))
+# the dataset flags of the small CLI runs: 12 synthetic v1 shapes (2 per category)
+TINY = ["--dataset", "synthetic-v1", "--n-shapes", "12", "--seed", "0"]
 
 
 def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:
@@ -47,6 +51,49 @@ def double_torus(resolution: int = 64) -> Mesh:
     verts, faces, _, _ = marching_cubes(field, level=0.0, spacing=(grid[1] - grid[0],) * 3)
     mesh = trimesh.Trimesh(verts, faces, process=True)
     return Mesh(mesh.vertices, mesh.faces, name="double_torus")
+
+
+def bumpy_sphere(seed: int, subdivisions: int = 2) -> Sample:
+    """Icosphere with a few radial bumps; GT = the bump tips."""
+    ico = trimesh.creation.icosphere(subdivisions=subdivisions)
+    rng = np.random.default_rng(seed)
+    v = np.asarray(ico.vertices)
+    tips = rng.choice(len(v), 4, replace=False)
+    radius = np.ones(len(v))
+    for t in tips:
+        radius += 0.35 * np.exp(-np.sum((v - v[t]) ** 2, axis=1) / 0.08)
+    mesh = Mesh(v * radius[:, None], ico.faces, name=f"bumpy{seed}")
+    return Sample(f"bumpy{seed}", "bumpy", mesh, tips)
+
+
+def noisy_ellipsoid(subdivisions: int = 3, seed: int = 1) -> Mesh:
+    """Icosphere with radial noise, stretched to axes (1, 0.7, 0.5): no symmetry left."""
+    ico = trimesh.creation.icosphere(subdivisions)
+    rng = np.random.default_rng(seed)
+    radial = 1.0 + 0.05 * rng.standard_normal((len(ico.vertices), 1))
+    return Mesh(np.asarray(ico.vertices) * radial * np.array([1.0, 0.7, 0.5]), ico.faces, name="ellipsoid")
+
+
+def spiky_sphere(subdivisions: int = 4, height: float = 0.5, width: float = 0.25, seed: int = 0):
+    """Unit icosphere with 5 sharp cusps at icosahedron vertices.
+
+    Returns:
+        mesh, (5, 3) unit spike directions, (V,) angle of each vertex to its nearest spike.
+    """
+    ico = trimesh.creation.icosphere(subdivisions)
+    unit = np.asarray(ico.vertices) / np.linalg.norm(ico.vertices, axis=1, keepdims=True)
+    centres = unit[[0, 3, 5, 8, 10]]
+    angle = np.arccos(np.clip(unit @ centres.T, -1.0, 1.0)).min(axis=1)
+    vertices = unit * (1.0 + height * np.clip(1.0 - angle / width, 0.0, None) ** 2)[:, None]
+    vertices += np.random.default_rng(seed).normal(scale=1e-3, size=vertices.shape)
+    return Mesh(vertices, ico.faces, name="spiky"), centres, angle
+
+
+def rigidly_moved(mesh: Mesh, scale: float = 3.7) -> Mesh:
+    from scipy.spatial.transform import Rotation
+
+    rotation = Rotation.from_euler("xyz", [0.3, -1.1, 2.0]).as_matrix()
+    return Mesh(scale * mesh.vertices @ rotation.T + np.array([5.0, -2.0, 1.5]), mesh.faces)
 
 
 @pytest.fixture(scope="session")

@@ -15,10 +15,7 @@ import pytest
 
 from bench.cli import main
 from bench.store import RESULT_COLUMNS
-from tests.conftest import REPO
-
-TINY = ["--dataset", "synthetic-v1", "--n-shapes", "12", "--seed", "0"]
-
+from tests.conftest import REPO, TINY
 
 def run_cli(args, tmp_path):
     return main(["run", *args, "--cache-dir", str(tmp_path / "cache")])

@@ -19,18 +19,24 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from methods.registry import create_method  # noqa: E402
-from tests.test_learning import bumpy_sphere  # noqa: E402
+from tests.conftest import bumpy_sphere  # noqa: E402
 
 # [suite choice] How closely W gloo processes reproduce one process with the same global batch
 # (dropout off, the only part drawn per rank). One step: the gradients agree to 2.5e-5 of the
 # largest gradient (SchellingFormer) and 2.3e-6 (DGCNN), the float32 rounding of sums taken in
-# another order. Training amplifies such differences at its own rate: a 1e-6 relative change of
-# the initial weights of one process moves the tiny SchellingFormer's training loss by 3% by the
-# third epoch (DGCNN-SPHM's by 2e-4), so SchellingFormer's training loss is compared over its
-# first epoch and DGCNN-SPHM's training loss, validation loss and score over all three.
+# another order, under torch's AVX-512, AVX2 and default kernels alike. Training then amplifies
+# such differences at a rate that depends on the kernels and the inputs, so curves are compared
+# only where that amplification was measured small (docs/reproducibility.md):
+# - DGCNN-SPHM, first round: at most 1.2e-5 relative (train loss), 0 (validation) here under the
+#   three kernels; later rounds up to 3.7e-4 here and 4.4e-3 on an AVX2-only AMD EPYC, so they
+#   get LATER_RTOL.
+# - SchellingFormer's tiny training is chaotic from the second step on: its first-round
+#   training loss moved 1.2% between one and two processes under the default kernels (0.8%
+#   for a 1e-6 relative nudge of the initial weights); it is checked by the one-step test only.
 ONE_STEP_ATOL = 2e-5  # parameters after one SGD step (lr 0.05)
-CURVE_RTOL = 1e-3  # training and validation loss per epoch
-SCORE_RTOL = 5e-3  # the validation score (a correlation of the min-max-scaled maps)
+CURVE_RTOL = 1e-3  # training and validation loss, first round
+SCORE_RTOL = 5e-3  # the validation score (a correlation of the min-max-scaled maps), first round
+LATER_RTOL = 2e-2  # any of them, later rounds
 
 
 def _free_port() -> int:
@@ -151,23 +157,22 @@ def test_one_step_on_two_processes_equals_one_process(tmp_path, method):
     assert any(not torch.equal(a[k], b[k]) for k in a)  # two genuinely different computations
 
 
-ALL = (("train_loss", CURVE_RTOL), ("val_loss", CURVE_RTOL), ("val_f1", SCORE_RTOL))
+FIRST_ROUND = (("train_loss", CURVE_RTOL), ("val_loss", CURVE_RTOL), ("val_f1", SCORE_RTOL))
 
 
-@pytest.mark.parametrize("method,n_train,rounds,compared,decomposable", [
-    ("schellingformer", 5, 1, ALL[:1], False), ("dgcnn-sphm", 5, 3, ALL, True), ("dgcnn-sphm", 4, 3, ALL, False)])
-def test_two_processes_follow_the_one_process_loss_curve(tmp_path, method, n_train, rounds, compared, decomposable):
+@pytest.mark.parametrize("n_train,decomposable", [(5, True), (4, False)])
+def test_two_processes_follow_the_one_process_curves(tmp_path, n_train, decomposable):
     """Same global batch (2 meshes): 2 ranks of one mesh each against one process of two.
     Five training meshes leave a last batch of one mesh per epoch, where rank 1 is idle; three
     validation meshes are shared 2 + 1 (scored per rank when the score is decomposable)."""
-    job = {"method": method, "n_train": n_train, "n_val": 3, "overrides": {"epochs": 3, "dropout": 0.0}}
-    single = run_world(tmp_path, "single", 1, **job)
-    double = run_world(tmp_path, "double", 2, decomposable=decomposable, **job)
-    one, two = _log(single)[:rounds], _log(double)[:rounds]
-    assert [r["step"] for r in one] == [r["step"] for r in two]
-    for key, rtol in compared:
-        np.testing.assert_allclose([float(r[key]) for r in two], [float(r[key]) for r in one], rtol=rtol,
-                                   err_msg=key)
+    job = {"method": "dgcnn-sphm", "n_train": n_train, "n_val": 3, "overrides": {"epochs": 3, "dropout": 0.0}}
+    one = _log(run_world(tmp_path, "single", 1, **job))
+    two = _log(run_world(tmp_path, "double", 2, decomposable=decomposable, **job))
+    assert [r["step"] for r in one] == [r["step"] for r in two] and len(one) == 3
+    for key, rtol in FIRST_ROUND:
+        for round_, tolerance in ((0, rtol), (1, LATER_RTOL), (2, LATER_RTOL)):
+            np.testing.assert_allclose(float(two[round_][key]), float(one[round_][key]), rtol=tolerance,
+                                       err_msg=f"{key}, round {round_ + 1}")
 
 
 def test_resume_with_more_epochs_and_with_another_world_size(tmp_path):

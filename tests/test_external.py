@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from bench.cli import main
-from tests.test_cli import TINY
+from tests.conftest import TINY
 
 
 @pytest.fixture(scope="module")

@@ -10,11 +10,9 @@ import sys
 
 import numpy as np
 import pytest
-import trimesh
 
 torch = pytest.importorskip("torch")
 
-from geometry.mesh import Mesh  # noqa: E402
 from methods.learning import features as feats  # noqa: E402
 from methods.learning import ops  # noqa: E402
 from methods.learning.losses import per_point_bce, region_aware_loss  # noqa: E402
@@ -23,6 +21,7 @@ from methods.learning.data import make_batch, prepare, vertex_target  # noqa: E4
 from methods.learning.network import build_model, compute_loss  # noqa: E402
 from methods.registry import REGISTRY, create_method, method_class  # noqa: E402
 from shapes.sample import Sample  # noqa: E402
+from tests.conftest import bumpy_sphere  # noqa: E402
 
 LEARNED = ("schellingformer", "pointnet2", "dgcnn", "pointnet2-sphm", "dgcnn-sphm")
 KINDS = {"schellingformer": ("schellingformer", "region"), "pointnet2": ("pointnet2", "bce"),
@@ -35,19 +34,6 @@ def _one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(previous)
-
-
-def bumpy_sphere(seed: int, subdivisions: int = 2) -> Sample:
-    """Icosphere with a few radial bumps; GT = the bump tips."""
-    ico = trimesh.creation.icosphere(subdivisions=subdivisions)
-    rng = np.random.default_rng(seed)
-    v = np.asarray(ico.vertices)
-    tips = rng.choice(len(v), 4, replace=False)
-    radius = np.ones(len(v))
-    for t in tips:
-        radius += 0.35 * np.exp(-np.sum((v - v[t]) ** 2, axis=1) / 0.08)
-    mesh = Mesh(v * radius[:, None], ico.faces, name=f"bumpy{seed}")
-    return Sample(f"bumpy{seed}", "bumpy", mesh, tips)
 
 
 @pytest.fixture(scope="module")

@@ -18,38 +18,9 @@ from geometry.mean_curvature import boundary_vertices, mean_curvature
 from geometry.mesh import Mesh
 from methods.msg import (MeshSaliency, gaussian_weighted_average, gaussian_weighted_averages, local_maxima,
                          minmax_normalise, suppress)
+from tests.conftest import noisy_ellipsoid, rigidly_moved, spiky_sphere
 
 MESH_DIR = Path(__file__).resolve().parents[2] / "shared" / "meshes"
-
-
-def noisy_ellipsoid(subdivisions: int = 3, seed: int = 1) -> Mesh:
-    """Icosphere with radial noise, stretched to axes (1, 0.7, 0.5): no symmetry left."""
-    ico = trimesh.creation.icosphere(subdivisions)
-    rng = np.random.default_rng(seed)
-    radial = 1.0 + 0.05 * rng.standard_normal((len(ico.vertices), 1))
-    return Mesh(np.asarray(ico.vertices) * radial * np.array([1.0, 0.7, 0.5]), ico.faces, name="ellipsoid")
-
-
-def spiky_sphere(subdivisions: int = 4, height: float = 0.5, width: float = 0.25, seed: int = 0):
-    """Unit icosphere with 5 sharp cusps at icosahedron vertices.
-
-    Returns:
-        mesh, (5, 3) unit spike directions, (V,) angle of each vertex to its nearest spike.
-    """
-    ico = trimesh.creation.icosphere(subdivisions)
-    unit = np.asarray(ico.vertices) / np.linalg.norm(ico.vertices, axis=1, keepdims=True)
-    centres = unit[[0, 3, 5, 8, 10]]
-    angle = np.arccos(np.clip(unit @ centres.T, -1.0, 1.0)).min(axis=1)
-    vertices = unit * (1.0 + height * np.clip(1.0 - angle / width, 0.0, None) ** 2)[:, None]
-    vertices += np.random.default_rng(seed).normal(scale=1e-3, size=vertices.shape)
-    return Mesh(vertices, ico.faces, name="spiky"), centres, angle
-
-
-def rigidly_moved(mesh: Mesh, scale: float = 3.7) -> Mesh:
-    from scipy.spatial.transform import Rotation
-
-    rotation = Rotation.from_euler("xyz", [0.3, -1.1, 2.0]).as_matrix()
-    return Mesh(scale * mesh.vertices @ rotation.T + np.array([5.0, -2.0, 1.5]), mesh.faces)
 
 
 def dense_gaussian_average(points, values, sigma, cutoff=2.0):

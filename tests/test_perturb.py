@@ -12,7 +12,7 @@ from methods.curvature_saliency import CurvatureSaliency
 from shapes.perturb import (KINDS, Perturbation, PerturbationError, parse_perturbations, perturb_mesh,
                             perturb_sample, transfer_points)
 from shapes.sample import Sample
-from tests.test_msg import noisy_ellipsoid
+from tests.conftest import noisy_ellipsoid
 
 
 @pytest.fixture(scope="module")

@@ -8,14 +8,14 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
 ray = pytest.importorskip("ray")
 
 from bench.cli import main  # noqa: E402
-from tests.conftest import REPO  # noqa: E402
-from tests.test_cli import TINY  # noqa: E402
+from tests.conftest import REPO, TINY  # noqa: E402
 
 GRID = ["--methods", "random,curvature,pointnet2", *TINY, "--profile", "tiny", "--option", "pointnet2.epochs=2",
         "--jobs", "2"]
@@ -41,9 +41,29 @@ def test_ray_run_equals_the_local_run(local_run, tmp_path):
     assert (tmp_path / "run" / "results.csv").read_text() == (local_run / "results.csv").read_text()
 
 
-def _ray_task_workers() -> list[int]:
+def _descendants(root: int) -> set[int]:
+    """Every process below `root` in the process tree (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            continue
+        children.setdefault(parent, []).append(int(stat.parent.name))
+    found, todo = set(), [root]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            if child not in found:
+                found.add(child)
+                todo.append(child)
+    return found
+
+
+def _ray_task_workers(root: int) -> list[int]:
+    """Ray task workers started by the run `root` (its local Ray instance), none of another."""
     listed = subprocess.run(["pgrep", "-f", "ray::_run_chunk"], capture_output=True, text=True)
-    return [int(p) for p in listed.stdout.split()]
+    ours = _descendants(root)
+    return [int(p) for p in listed.stdout.split() if int(p) in ours]
 
 
 def test_a_killed_ray_worker_is_retried_to_the_same_results(local_run, tmp_path):
@@ -55,7 +75,7 @@ def test_a_killed_ray_worker_is_retried_to_the_same_results(local_run, tmp_path)
     def kill_one() -> None:
         deadline = time.time() + 300
         while time.time() < deadline and proc.poll() is None and not killed:
-            for pid in _ray_task_workers():
+            for pid in _ray_task_workers(proc.pid):
                 try:
                     os.kill(pid, signal.SIGKILL)
                     killed.append(pid)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from methods.base import Method
-from methods.registry import REGISTRY, UnknownMethodError, create_method, get_spec, method_names, resolve_method_list
+from methods.registry import REGISTRY, UnknownMethodError, create_method, get_spec, resolve_method_list
 from shapes.sample import Sample
 from tests.conftest import REPO, icosphere, torus
 

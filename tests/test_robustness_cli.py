@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from bench.cli import main
-from tests.test_cli import TINY
+from tests.conftest import TINY
 
 PERTURB = "noise@0.3,decimate@0.5,rotate@90"
 

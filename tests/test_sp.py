@@ -19,7 +19,7 @@ from geometry.decimation import (barycentric_transfer, decimate, nearest_vertex_
 from methods.sp import (SpectralSaliency, adaptive_factor, degenerate_group_mean, edge_weights,
                         gaussian_filter_positions, laplacian_eigenpairs, log_spectrum, moving_average,
                         scale_normalised, spectral_saliency, unique_edges)
-from tests.test_msg import noisy_ellipsoid, rigidly_moved, spiky_sphere
+from tests.conftest import noisy_ellipsoid, rigidly_moved, spiky_sphere
 
 MESH_DIR = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 
