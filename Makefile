@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup bench test benchmarks mutants golden clean
+.PHONY: setup bench test test-fast benchmarks mutants golden clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ test: $(STAMP)
 	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
 		apt-get install -y -qq chromium >/dev/null 2>&1) || echo "chromium could not be installed: the browser test is skipped"
 	$(PY) -m pytest -q
+
+# The inner loop: every test not marked slow (no browser install, no child-process reruns).
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
 
 benchmarks: $(STAMP)
 	$(PY) -m pytest tests/benchmarks -o addopts="" --benchmark-only -q --benchmark-columns=median,min,max,rounds

@@ -45,7 +45,11 @@ def float_kernels() -> dict:
     kernel family (``OPENBLAS_CORETYPE`` picks another), torch's CPU capability
     (``ATEN_CPU_CAPABILITY``) and the architecture. Two machines with the same value run the same
     kernels; a trained network is reproduced bit for bit only then (docs/reproducibility.md)."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    import scipy.linalg  # noqa: F401 - loads scipy's BLAS too, so the list is the same whatever ran before
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:  # numpy 1.x
+        from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
     from threadpoolctl import threadpool_info
 
     blas = sorted({f"{i.get('internal_api')}:{i.get('architecture')}" for i in threadpool_info()

@@ -36,8 +36,9 @@ Tolerances and how they are chosen, `DEFAULT_TOLERANCES`:
 - ``learned`` = 1e-9 (absolute) for the trained learned metrics, MDE included, on the same
   float kernels: single-threaded training is then bit-for-bit repeatable (measured: equal to
   the last digit between runs), so any difference is a change.
-- ``first_step_relative`` = 1e-4, relative, for the first step's loss and gradient norm:
-  float32 rounding of the forward and backward passes, measured at most 4e-6 relative between
+- ``first_loss_relative`` = 1e-4 and ``first_grad_norm_relative`` = 2e-3, relative, for the
+  first step's loss and gradient norm: float32 rounding of the forward and backward passes,
+  measured at most 4.1e-6 (loss) and 9.3e-5 (gradient norm, SchellingFormer) relative between
   torch's default, AVX2 and AVX-512 kernels; a changed feature, network or loss moves them by
   far more.
 - ``counts`` = 0 for integer entries (mesh counts, split sizes) and ``extraction`` = 0 for the
@@ -60,8 +61,9 @@ from bench.store import read_json
 from reports.tables import load_run
 
 FORMAT = "schelling-bench-golden/1"
-DEFAULT_TOLERANCES = {"deterministic": 1e-9, "learned": 1e-9, "first_step_relative": 1e-4, "counts": 0.0,
-                      "extraction": 0.0, "overrides": {}}
+DEFAULT_TOLERANCES = {"deterministic": 1e-9, "learned": 1e-9, "first_loss_relative": 1e-4,
+                      "first_grad_norm_relative": 2e-3, "counts": 0.0, "extraction": 0.0, "overrides": {}}
+RELATIVE = {"first_loss": "first_loss_relative", "first_grad_norm": "first_grad_norm_relative"}
 ALWAYS, SAME_KERNELS = "always", "same float kernels"
 # config keys that do not change a number (machine-specific paths, devices)
 CONFIG_IGNORED = ("data_root", "device", "methods")
@@ -144,7 +146,7 @@ def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str,
         training = rec.get("training") or {}
         for key, recorded in (("first_loss", "first_losses"), ("first_grad_norm", "first_grad_norms")):
             if training.get(recorded):
-                out[f"{method}/seed{seed}/{key}"] = (float(training[recorded][0]), "first_step", ALWAYS)
+                out[f"{method}/seed{seed}/{key}"] = (float(training[recorded][0]), key, ALWAYS)
     out.update(_perturbed_entries(run_dir, data.methods))
     split = data.info.get("split", {})
     for key in ("n_train", "n_test"):
@@ -183,14 +185,14 @@ def _perturbed_entries(run_dir: Path, methods: list[str]) -> dict:
 
 
 def tolerance_for(entry: str, cls: str, policy: dict, value: float | None = None) -> float:
-    """The absolute tolerance of one entry: an override, else its class's (``first_step`` is
-    relative: ``first_step_relative`` x |value|)."""
+    """The absolute tolerance of one entry: an override, else its class's (the first step's
+    classes are relative: e.g. ``first_loss_relative`` x |value|)."""
     overrides = policy.get("overrides") or {}
     matches = [p for p in overrides if fnmatch.fnmatchcase(entry, p)]
     if matches:
         return float(overrides[max(matches, key=len)])
-    if cls == "first_step":
-        relative = float(policy.get("first_step_relative", DEFAULT_TOLERANCES["first_step_relative"]))
+    if cls in RELATIVE:
+        relative = float(policy.get(RELATIVE[cls], DEFAULT_TOLERANCES[RELATIVE[cls]]))
         return relative * abs(float(value or 0.0))
     return float(policy.get(cls, DEFAULT_TOLERANCES.get(cls, 0.0)))
 

@@ -15,7 +15,10 @@ import platform
 
 def dispatched_targets() -> list[str]:
     """numpy's SIMD dispatch targets that this process uses (empty: baseline only)."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:  # numpy 1.x
+        from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
 
     return [t for t in __cpu_dispatch__ if __cpu_features__.get(t)]
 

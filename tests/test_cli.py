@@ -96,6 +96,7 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_kill_and_resume_gives_same_table(demo_run, tmp_path):
     """SIGKILL while worker processes are busy: finished units survive, no worker outlives the
@@ -170,6 +171,7 @@ def test_predict_uses_a_runs_tuned_extraction(demo_run, tmp_path, capsys):
     assert (result["top_percent"], result["min_separation"]) == (ext["top_percent"], ext["min_separation"])
 
 
+@pytest.mark.slow
 def test_one_tuning_split_for_every_method_and_seed(tmp_path):
     """Learned methods are fitted without the tuning split, validated on it, and every unit
     tunes (t, d) on the same meshes; the split is recorded."""
@@ -197,6 +199,7 @@ def test_tuning_fraction_is_validated(tmp_path, capsys):
     assert "--tuning-fraction" in str(err.value) and not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_diverged_training_is_one_line_and_keeps_finished_units(tmp_path, capsys):
     out = tmp_path / "run"
     code = run_cli(["--methods", "random,pointnet2", *TINY, "--profile", "tiny", "--option", "pointnet2.lr=1e30",
@@ -207,6 +210,7 @@ def test_diverged_training_is_one_line_and_keeps_finished_units(tmp_path, capsys
     assert (out / "units" / "random__seed0.json").exists()
 
 
+@pytest.mark.slow
 def test_default_dataset_is_v2_and_recorded_by_version(tmp_path, capsys):
     out = tmp_path / "v2"
     assert run_cli(["--methods", "random", "--n-shapes", "32", "--out", str(out)], tmp_path) == 0
@@ -288,6 +292,7 @@ def test_unwritable_out_and_bad_checkpoints_are_one_line(tmp_path, capsys):
         assert message in text and str(checkpoint) in text and len(text.splitlines()) == 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("extra", [["--normalize", "diameter"], ["--geodesic", "exact"]])
 def test_predict_with_a_run_reproduces_its_points(extra, tmp_path, capsys):
     import numpy as np
@@ -319,6 +324,7 @@ def _copy(run, tmp_path, name):
     return target
 
 
+@pytest.mark.slow
 def test_damaged_unit_files_are_named_and_recomputed(demo_run, tmp_path, capsys):
     from bench.store import DamagedFileWarning
 
@@ -361,12 +367,14 @@ def test_damaged_saliency_map_is_named_and_recomputed(demo_run, tmp_path):
         assert RunStore(run).load_saliency("curvature", 0, path.stem, 10) is None
 
 
+@pytest.mark.slow
 def test_jobs_do_not_change_results(demo_run, tmp_path):
     out = tmp_path / "serial"
     assert run_cli(["--methods", "random,curvature", *TINY, "--jobs", "1", "--out", str(out)], tmp_path) == 0
     assert (out / "results.csv").read_text() == (demo_run / "results.csv").read_text()  # demo: --jobs default (2)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_kill_during_learned_training_resumes_to_the_same_table(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO)}

@@ -21,6 +21,8 @@ torch = pytest.importorskip("torch")
 from methods.registry import create_method  # noqa: E402
 from tests.conftest import bumpy_sphere  # noqa: E402
 
+pytestmark = pytest.mark.slow  # child processes or a full tiny run: make test-fast leaves them out
+
 # [suite choice] How closely W gloo processes reproduce one process with the same global batch
 # (dropout off, the only part drawn per rank). One step: the gradients agree to 2.5e-5 of the
 # largest gradient (SchellingFormer) and 2.3e-6 (DGCNN), the float32 rounding of sums taken in

@@ -19,6 +19,8 @@ from reports import golden as gold
 from tests.golden_run import GOLDEN_FILE, check, run_tiny
 from tests.simd_paths import baseline_environment, dispatched_targets
 
+pytestmark = pytest.mark.slow  # child processes or a full tiny run: make test-fast leaves them out
+
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
@@ -83,7 +85,6 @@ def test_every_golden_number_edited_beyond_its_tolerance_fails(tiny_run, golden)
     assert gold.compare_with_golden(tiny_run, within).differences == []
 
 
-@pytest.mark.slow
 def test_golden_holds_under_another_simd_path(tmp_path):
     """The tiny run in a child process with numpy's dispatched kernels, OpenBLAS's AVX kernels
     and torch's vector kernels switched off reproduces every entry compared across machines."""

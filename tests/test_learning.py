@@ -330,6 +330,7 @@ def test_bce_targets_survive_subsampling():
     assert item["target"].sum() >= len(sample.gt_points)  # every GT vertex marks a kept point
 
 
+@pytest.mark.slow
 def test_tiny_model_overfits_one_mesh():
     sample = bumpy_sphere(0)  # 320 faces, all kept (max_points 512)
     method = create_method("schellingformer", profile="tiny", epochs=60, augment=False, batch_size=1,

@@ -6,7 +6,7 @@ import pytest
 
 from tests.mutants import MUTANTS, Mutant, run_mutant
 
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.slow  # a copy of the tree and a pytest run per mutant: make test-fast leaves them out
 
 
 def test_the_named_tests_pass_without_a_mutant():

@@ -17,6 +17,8 @@ ray = pytest.importorskip("ray")
 from bench.cli import main  # noqa: E402
 from tests.conftest import REPO, TINY  # noqa: E402
 
+pytestmark = pytest.mark.slow  # child processes or a full tiny run: make test-fast leaves them out
+
 GRID = ["--methods", "random,curvature,pointnet2", *TINY, "--profile", "tiny", "--option", "pointnet2.epochs=2",
         "--jobs", "2"]
 

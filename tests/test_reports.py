@@ -364,6 +364,7 @@ def test_extra_entries_reported(run_dir):
 # ---------------------------------------------------------------- figures and report
 
 
+@pytest.mark.slow
 def test_report_and_figures(run_dir, workdir, capsys):
     from reports.report import write_report
 

@@ -10,6 +10,8 @@ import pytest
 from bench.cli import main
 from tests.conftest import TINY
 
+pytestmark = pytest.mark.slow  # child processes or a full tiny run: make test-fast leaves them out
+
 PERTURB = "noise@0.3,decimate@0.5,rotate@90"
 
 

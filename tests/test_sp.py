@@ -93,6 +93,7 @@ def test_spectral_saliency_matches_dense_reference(two_components):
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-8 * expected.max())
 
 
+@pytest.mark.slow
 def test_eigen_drivers_give_the_same_saliency():
     """Divide and conquer (the default) against MRRR on a 2.6k-vertex mesh; documented
     tolerance 1e-9 of the maximum (measured at most 3e-12 at n = 3,001)."""
@@ -105,6 +106,7 @@ def test_eigen_drivers_give_the_same_saliency():
         SpectralSaliency(eigen_driver="qr")
 
 
+@pytest.mark.slow
 def test_single_precision_eigenvectors_with_rayleigh_quotients():
     """eigen_precision="single": float32 eigenvectors, float64 Rayleigh-quotient eigenvalues.
     The eigenvalues agree with float64's to 3e-8 of the largest and the 50 lowest to 1e-4 of

@@ -15,6 +15,8 @@ import pytest
 from shapes.synthetic_dataset import _generator
 from tests.simd_paths import baseline_environment, dispatched_targets
 
+pytestmark = pytest.mark.slow  # child processes or a full tiny run: make test-fast leaves them out
+
 # (version, index): indices 0-5 are v1's six categories, 0-15 v2's sixteen; 400 is v2's default size
 SHAPES = [(1, i) for i in range(6)] + [(2, i) for i in range(16)]
 
@@ -31,7 +33,6 @@ def fingerprints(shapes=SHAPES) -> dict[str, str]:
     return out
 
 
-@pytest.mark.slow
 def test_every_category_is_bitwise_the_same_on_the_baseline_simd_path():
     if not dispatched_targets():
         pytest.skip("numpy uses no dispatched SIMD kernel here: there is no second path to try")

@@ -26,6 +26,7 @@ def test_classes_mirror_the_real_collection():
     assert set(KIND_PRIORITY) == set(LANDMARK_KINDS)
 
 
+@pytest.mark.slow
 def test_meshes_are_valid_and_of_their_class(shapes):
     for i, s in enumerate(shapes):
         assert s.category == CATEGORIES[i] and s.mesh_id == f"{s.category}-{i:04d}"
@@ -61,6 +62,7 @@ def test_human_is_upright_and_facing_forward(shapes):
     assert (centres[:, 0] > np.median(human.vertices[:, 0])).all()
 
 
+@pytest.mark.slow
 def test_deterministic_and_independent_of_dataset_size():
     a, b = generate_shape(3, seed=1), generate_shape(3, seed=1, n_shapes=4)
     assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.gt_points, b.gt_points)
@@ -77,6 +79,7 @@ def test_pose_ablation_changes_only_the_pose():
     np.testing.assert_allclose(d1 / d1.sum(), d0 / d0.sum(), rtol=1e-9, atol=1e-15)  # rigid up to scale
 
 
+@pytest.mark.slow
 def test_pose_is_consistent_within_a_class_and_random_pose_is_not():
     def axes(options):
         rows = []
@@ -92,6 +95,7 @@ def test_pose_is_consistent_within_a_class_and_random_pose_is_not():
     assert pose_consistency(axes(V2Options(pose="random"))) < 0.8
 
 
+@pytest.mark.slow
 def test_landmark_ablation_keeps_the_extremities_of_the_same_mesh():
     full, ends = generate_shape(1), generate_shape(1, options=V2Options(landmarks="extremities"))
     assert np.array_equal(full.vertices, ends.vertices)
@@ -104,6 +108,7 @@ def test_landmark_ablation_keeps_the_extremities_of_the_same_mesh():
         assert np.array_equal(shape.vertices, generate_shape(index).vertices)  # the same mesh, always
 
 
+@pytest.mark.slow
 def test_resolution_ablation_uses_v1_face_counts():
     for i in range(4):
         s = generate_shape(i, options=V2Options(resolution="v1"))

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from bench.cli import main
 from metrics.tuning import D_BOUNDS, T_BOUNDS, TunedExtraction, extended_axes, on_hard_bound
 from tests.conftest import TINY
@@ -34,6 +36,7 @@ def test_hard_bounds_stop_the_rule_and_are_flagged():
     assert on_hard_bound(choice(3.0, D_BOUNDS[0]))
 
 
+@pytest.mark.slow
 def test_a_run_whose_optimum_lies_past_the_grid_extends_it(tmp_path):
     args = ["--methods", "curvature", *TINY, "--d-grid", "0.01,0.02", "--cache-dir", str(tmp_path / "cache")]
     assert main(["run", *args, "--out", str(tmp_path / "grown")]) == 0

@@ -20,10 +20,11 @@ from methods.learning.config import LearnConfig
 
 
 # The loss and gradient norm of the first optimizer steps are recorded per unit. The first
-# step's are what a learned method reproduces across CPUs (to float32 rounding of the forward
-# and backward passes: 4e-6 relative measured between torch's default, AVX2 and AVX-512
-# kernels); from the second step on, that rounding has moved the weights and can flip a
-# discrete choice (a sampled point), and the trained weights differ (docs/reproducibility.md).
+# step's are what a learned method reproduces across CPUs, to the float32 rounding of the
+# forward and backward passes (measured up to 4.1e-6 relative for the loss and 9.3e-5 for the
+# gradient norm between torch's default, AVX2 and AVX-512 kernels). From the second step on,
+# that rounding has moved the weights, can flip a discrete choice (a sampled point), and the
+# trained weights differ (docs/reproducibility.md).
 FIRST_LOSS_STEPS = 3
 
 
