@@ -25,7 +25,10 @@ def dispatched_targets() -> list[str]:
 
 def baseline_environment() -> dict[str, str]:
     """os.environ with every SIMD path above the baseline switched off for a child process."""
-    env = {**os.environ, "NPY_DISABLE_CPU_FEATURES": " ".join(dispatched_targets()), "ATEN_CPU_CAPABILITY": "default"}
+    # keep what this process already disables: numpy re-enables a target the variable leaves out
+    disabled = dict.fromkeys(os.environ.get("NPY_DISABLE_CPU_FEATURES", "").replace(",", " ").split() +
+                             dispatched_targets())
+    env = {**os.environ, "NPY_DISABLE_CPU_FEATURES": " ".join(disabled), "ATEN_CPU_CAPABILITY": "default"}
     if platform.machine() in ("x86_64", "AMD64"):
         env["OPENBLAS_CORETYPE"] = "Nehalem"
     return env
