@@ -127,7 +127,8 @@ MUTANTS: tuple[Mutant, ...] = (
            "pos_weight=None", "BCE positive weight ignored", (f"{T_HAND}::test_bce_loss_by_hand",)),
     # geometry/geodesic.py
     Mutant("geometry/geodesic.py", "    dist = np.where(dist > 0, dist, np.inf)\n", "", "unreached vertices reported at 0",
-           (f"{T_GEOMETRY}::test_truncated_exact_geodesics_never_report_unreached_vertices_as_zero",)),
+           (f"{T_GEOMETRY}::test_truncated_exact_geodesics_report_vertices_cut_off_in_the_patch_as_unreached",
+            f"{T_GEOMETRY}::test_truncated_exact_geodesics_never_report_unreached_vertices_as_zero")),
     Mutant("geometry/geodesic.py", "query_ball_point(vertices[source], radius + self._longest_edge)",
            "query_ball_point(vertices[source], radius)", "truncated exact solves cut at the radius itself",
            (f"{T_GEOMETRY}::test_truncated_exact_geodesics_keep_the_faces_a_path_below_the_radius_crosses",)),

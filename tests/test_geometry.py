@@ -182,6 +182,38 @@ def test_truncated_exact_geodesics_keep_the_faces_a_path_below_the_radius_crosse
         np.testing.assert_allclose(truncated[inside], full[inside], atol=1e-9, err_msg=f"radius {radius}")
 
 
+def hairpin(n_long: int = 40, h: float = 0.1, gap: float = 0.3) -> tuple[Mesh, int, int]:
+    """Two flat arms of 2 x n_long squares (side h), joined only at their far end: the arms'
+    near tips are 2 h + gap apart in space and about 2 n_long h apart on the surface.
+    Returns (mesh, the tip vertex of one arm, the tip vertex of the other)."""
+    xs = np.arange(n_long + 1) * h
+    ys = np.r_[0.0, h, 2 * h, 2 * h + gap / 2, 2 * h + gap, 3 * h + gap, 4 * h + gap]
+    grid_x, grid_y = np.meshgrid(xs, ys, indexing="ij")
+    vertices = np.stack([grid_x.ravel(), grid_y.ravel(), 0 * grid_x.ravel()], 1)
+    idx = np.arange(len(vertices)).reshape(len(xs), len(ys))
+    faces = []
+    for i in range(len(xs) - 1):
+        for j in range(len(ys) - 1):
+            if j in (2, 3) and i < len(xs) - 3:  # the slot between the arms
+                continue
+            a, b, c, d = idx[i, j], idx[i + 1, j], idx[i + 1, j + 1], idx[i, j + 1]
+            faces += [(a, b, c), (a, c, d)]
+    used = np.unique(faces)
+    remap = np.full(len(vertices), -1)
+    remap[used] = np.arange(len(used))
+    return Mesh(vertices[used], remap[np.array(faces)]), int(remap[idx[0, 0]]), int(remap[idx[0, -1]])
+
+
+def test_truncated_exact_geodesics_report_vertices_cut_off_in_the_patch_as_unreached():
+    """By construction: the truncation ball around one arm's tip holds the other arm's tip,
+    whose path leaves the ball; libigl reports such vertices as 0, the solver as inf."""
+    mesh, tip, other = hairpin()
+    assert GeodesicSolver(mesh, backend="exact").from_source(tip)[other] > 7.0
+    truncated = GeodesicSolver(mesh, backend="exact", exact_radius=0.8).from_source(tip)
+    assert np.isinf(truncated[other])
+    assert np.count_nonzero(truncated == 0.0) == 1  # the source alone
+
+
 def test_truncated_exact_geodesics_never_report_unreached_vertices_as_zero():
     from shapes.poor_meshes import anisotropic_cad
 

@@ -122,7 +122,14 @@ def test_single_precision_eigenvectors_with_rayleigh_quotients():
     exact_values, _ = laplacian_eigenpairs(n, edges, weights)
     values, basis = laplacian_eigenpairs(n, edges, weights, precision="single")
     assert basis.dtype == np.float64 and np.all(np.diff(values) >= 0)
-    np.testing.assert_allclose(values, exact_values, rtol=0, atol=3e-8 * exact_values.max())
+    # A near-degenerate pair (18559.09 and 18559.18 here) may rotate inside its plane between
+    # float paths: its Rayleigh quotients then move, their sum does not. So clusters closer than
+    # 100x the tolerance are compared by their sums (measured on numpy's baseline path).
+    atol = 3e-8 * exact_values.max()
+    starts = np.r_[0, np.flatnonzero(np.diff(exact_values) > 100 * atol) + 1]
+    sizes = np.diff(np.r_[starts, n])
+    gaps = np.abs(np.add.reduceat(values, starts) - np.add.reduceat(exact_values, starts))
+    assert np.all(gaps <= atol * sizes), (gaps / sizes).max() / atol
     np.testing.assert_allclose(values[1:50], exact_values[1:50], rtol=0, atol=1e-4 * exact_values[1])
     double = spectral_saliency(coarse.vertices, coarse.faces)
     single = spectral_saliency(coarse.vertices, coarse.faces, eigen_precision="single")

@@ -12,9 +12,10 @@ into another one. Two sources of such noise depend on the CPU rather than on the
 The functions here avoid both: transcendental functions go through the C library one value
 at a time (``math``; about 0.1 us per value), and products of rows of 3-vectors are written
 as three elementwise multiply-adds in a fixed order, which IEEE 754 rounds identically
-everywhere. Elementwise ``+ - * /``, ``sqrt`` and comparisons are exact-rounded in numpy on
-every path and need no wrapper. ``tests/test_synthetic_portable.py`` regenerates meshes under
-other numpy dispatch targets and compares bits.
+everywhere. Elementwise ``+ - * /``, ``sqrt`` and comparisons are correctly rounded in numpy
+on every path and need no wrapper; ``einsum`` and sums were measured to give the same bits on
+numpy's dispatch targets. ``tests/test_synthetic_portable.py`` regenerates meshes on the
+baseline path and compares bits (docs/reproducibility.md).
 """
 from __future__ import annotations
 
