@@ -10,8 +10,7 @@ tolerance policy used to make it. Entries:
 - ``<method>/seed<k>/top_percent`` and ``.../min_separation``: the chosen t and d per unit;
 - ``split/n_train``, ``split/n_test``: split sizes;
 - ``<method>/<kind>@<level>/<metric>``, ``.../n_meshes`` and ``.../n_mde``: the same means on the rows of
-  each perturbation the run holds (`bench robustness`), with the same tolerance classes.
-
+  each perturbation the run holds (`bench robustness`), with the same tolerance classes;
 - ``<method>/seed<k>/first_loss`` and ``.../first_grad_norm`` (learned units): the training loss
   and gradient norm of the first optimizer step.
 
