@@ -193,7 +193,8 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
             (loss * weight if world.distributed else loss).backward()
             if step < FIRST_LOSS_STEPS and not world.distributed:
                 state.first_losses.append(float(loss.detach()))
-                state.first_grad_norms.append(_gradient_norm(net))
+                state.first_grad_norms.append(float(torch.nn.utils.get_total_norm(
+                    [p.grad for p in net.parameters() if p.grad is not None])))
             if cfg.grad_clip:
                 torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
             optimizer.step()
@@ -254,12 +255,6 @@ def _validation_f1(cfg: LearnConfig, net: torch.nn.Module, val_set: Sequence, va
         everything = distributed.gather_to_main(maps)
         score = float(val_score(everything)) if everything is not None else None
     return distributed.broadcast(score)
-
-
-def _gradient_norm(net: torch.nn.Module) -> float:
-    """Global L2 norm of the parameters' gradients (before any clipping)."""
-    norms = [p.grad.detach().norm() for p in net.parameters() if p.grad is not None]
-    return float(torch.linalg.vector_norm(torch.stack(norms))) if norms else 0.0
 
 
 def _budget(state: LoopState, schedule: Schedule) -> dict:
