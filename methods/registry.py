@@ -17,6 +17,8 @@ class MethodSpec:
     description: str
     learned: bool = False
     in_all: bool = True  # part of `--methods all`
+    loss: str | None = None  # learned methods: the training target, "region" (heat map) or "bce" (GT vertices)
+    architecture: str | None = None  # learned methods: the network, "schellingformer" | "pointnet2" | "dgcnn"
 
 
 _SPECS: tuple[MethodSpec, ...] = (
@@ -27,15 +29,23 @@ _SPECS: tuple[MethodSpec, ...] = (
     MethodSpec("msg", "methods.msg:MeshSaliency", "Lee et al. 2005 mesh saliency: multi-scale DoG of mean curvature"),
     MethodSpec("sp", "methods.sp:SpectralSaliency", "Song et al. 2014 spectral saliency, log-Laplacian irregularity"),
     MethodSpec("schellingformer", "methods.schellingformer:SchellingFormer",
-               "SchellingFormer: Laplacian-guided Point Transformer U-Net on face tokens", learned=True),
+               "SchellingFormer: Laplacian-guided Point Transformer U-Net on face tokens", learned=True,
+               loss="region", architecture="schellingformer"),
+    MethodSpec("schellingformer-bce", "methods.schellingformer:SchellingFormerBCE",
+               "SchellingFormer on the plain baselines' target: per-point BCE on GT vertices", learned=True,
+               loss="bce", architecture="schellingformer"),
     MethodSpec("pointnet2", "methods.pointnet2_method:PointNet2",
-               "PointNet++ SSG per-vertex regressor, per-point BCE on GT vertices", learned=True),
+               "PointNet++ SSG per-vertex regressor, per-point BCE on GT vertices", learned=True,
+               loss="bce", architecture="pointnet2"),
     MethodSpec("dgcnn", "methods.dgcnn_method:DGCNN",
-               "DGCNN (k=20) per-vertex regressor, per-point BCE on GT vertices", learned=True),
+               "DGCNN (k=20) per-vertex regressor, per-point BCE on GT vertices", learned=True,
+               loss="bce", architecture="dgcnn"),
     MethodSpec("pointnet2-sphm", "methods.pointnet2_method:PointNet2SPHM",
-               "PointNet++ SSG regressing the GT heat map, region-aware loss (SPHM)", learned=True),
+               "PointNet++ SSG regressing the GT heat map, region-aware loss (SPHM)", learned=True,
+               loss="region", architecture="pointnet2"),
     MethodSpec("dgcnn-sphm", "methods.dgcnn_method:DGCNNSPHM",
-               "DGCNN (k=20) regressing the GT heat map, region-aware loss (SPHM)", learned=True),
+               "DGCNN (k=20) regressing the GT heat map, region-aware loss (SPHM)", learned=True,
+               loss="region", architecture="dgcnn"),
 )
 
 REGISTRY: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}

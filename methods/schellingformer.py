@@ -18,3 +18,13 @@ class SchellingFormer(LearnedMethod):
     name = "schellingformer"
     model_kind = "schellingformer"
     loss_kind = "region"
+
+
+class SchellingFormerBCE(LearnedMethod):
+    """The same network on the plain baselines' target (per-point BCE on binary GT vertices):
+    the like-for-like partner of `pointnet2` and `dgcnn`, as `schellingformer` is of the
+    region-loss rows `pointnet2-sphm` and `dgcnn-sphm`."""
+
+    name = "schellingformer-bce"
+    model_kind = "schellingformer"
+    loss_kind = "bce"
