@@ -114,8 +114,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("shapes/splits.py", "            n_test = min(max(n_test, 1), len(members) - 1)", "            n_test = min(n_test, len(members) - 1)",
            "small categories left without a test mesh", (f"{T_HAND}::test_split_sizes_round_the_test_share",)),
     # methods/learning/losses.py
-    Mutant("methods/learning/losses.py", "weight = torch.where(target > tau, 1.0 - lam, lam)",
-           "weight = torch.where(target > tau, lam, 1.0 - lam)", "region weights swapped",
+    Mutant("methods/learning/losses.py", "weight = torch.where(inside, 1.0 - lam, lam)",
+           "weight = torch.where(inside, lam, 1.0 - lam)", "region weights swapped",
            (f"{T_LEARNING}::test_region_aware_loss_matches_hand_computation",)),
     Mutant("methods/learning/losses.py", "parts = [per_point[s:e].sum() if reduction == \"sum\" else per_point[s:e].mean()",
            "parts = [per_point[s:e].mean() if reduction == \"sum\" else per_point[s:e].sum()",

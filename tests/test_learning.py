@@ -16,7 +16,7 @@ torch = pytest.importorskip("torch")
 from methods.learning import features as feats  # noqa: E402
 from methods.learning import ops  # noqa: E402
 from methods.learning.losses import per_point_bce, region_aware_loss  # noqa: E402
-from methods.learning.config import resolve_config  # noqa: E402
+from methods.learning.config import CALIBRATED, LOSSES, MODELS, PROFILES, resolve_config  # noqa: E402
 from methods.learning.data import make_batch, prepare, vertex_target  # noqa: E402
 from methods.learning.network import build_model, compute_loss  # noqa: E402
 from methods.registry import REGISTRY, create_method, method_class  # noqa: E402
@@ -497,11 +497,13 @@ def test_plateau_schedule_drops_twice_then_stops():
     # 0.2 twice without improvement -> first drop; 0.301 and 0.302 are within plateau_delta of 0.3
     assert lrs[:4] == pytest.approx([0.05, 0.05, 0.05, 0.005])
     assert state.lr_drops == 2 and state.stop_reason == "plateau" and state.best_step == 70
-    # the quick profile: the paper's drops over the step budget; early stop only after the last one
+    # the quick profile: the paper's drops over the step budget, no early stop (it could not fire)
     quick = resolve_config("pointnet2", "bce", "quick")
     s = Schedule.for_config(quick, batches_per_epoch=72)
-    assert (s.total_steps, s.milestones, quick.early_stop) == (1500, (900, 1200), True)
-    longer = resolve_config("pointnet2", "bce", "quick", max_steps=3000)  # drops at 1800 and 2400
+    assert (s.total_steps, s.milestones, quick.early_stop) == (1500, (900, 1200), False)
+    with pytest.raises(ValueError, match="early_stop can never fire: 3 validation"):
+        resolve_config("pointnet2", "bce", "quick", early_stop=True)
+    longer = resolve_config("pointnet2", "bce", "quick", max_steps=3000, early_stop=True)  # drops at 1800, 2400
     s2, state = Schedule.for_config(longer, batches_per_epoch=72), LoopState()
     for i in range(30):  # no improvement after the first validation
         state.step = 100 * (i + 1)
@@ -542,7 +544,9 @@ def test_paper_profile_is_the_paper_recipe():
     assert sum(p.numel() for p in build_model(cfg).parameters()) == 7_766_277
     quick = resolve_config("schellingformer", "region", "quick")
     assert all(b >= 2 for b in quick.blocks)  # attention at every encoder stage
-    assert (quick.loss_reduction, quick.loss_scale) == ("mean", 10.0)
+    assert (quick.loss_reduction, quick.loss_scale) == ("mean", CALIBRATED["region"]["loss_scale"])
+    every = {resolve_config(m, loss, p).grad_clip for m in MODELS for loss in LOSSES for p in PROFILES}
+    assert every == {2.0}  # one gradient clip for every network, loss and profile
 
 
 def test_ablation_options_of_the_learned_comparison(samples):

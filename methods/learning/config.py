@@ -11,6 +11,20 @@ The `paper` profile, as written in the paper and the recipe it cites:
 - the region-aware loss (Eq. 11-12) is a per-mesh SUM (`loss_reduction="sum"`, no scale);
 - augmentation of Point Transformer's segmentation recipe: random scaling in [0.9, 1.1],
   no rotation, no jitter (its colour augmentations have no counterpart on meshes).
+- [suite choice, where the paper is silent] the global gradient norm clipped at
+  `grad_clip` = 2, for every network: the summed loss at lr 0.05 diverges unclipped for
+  SchellingFormer and PointNet++ (gradient norm 1.3e5 at the first step at 16,384 faces,
+  non-finite loss by step 3); the paper states no clip, so it either clipped or read Eq. 11
+  as a mean. Both readings are measured by `bench calibrate` (docs/calibration.md).
+
+One training protocol for every network [suite choices, every profile]:
+- the same gradient clip (`grad_clip` = 2, the value DGCNN needed and the others now share);
+- the loss scale, `pos_weight` and BCE dilation per LOSS (not per network) chosen by
+  `bench calibrate` on the tuning split, the same grid and budget for every network
+  (`CALIBRATED` below holds the synthetic default's choice; `bench run --calibration FILE`
+  applies another dataset's);
+- the region threshold tau refers to the heat maps it was set on (`tau_reference_sigma`,
+  `methods.learning.losses.region_tau`).
 
 [suite choices] of the `quick` profile, each a field below, with what it was measured against:
 - Budget: the same `max_steps` = 1,500 optimizer steps of `batch_size` = 4 meshes for every
@@ -36,12 +50,11 @@ The `paper` profile, as written in the paper and the recipe it cites:
 - SchellingFormer at half the paper's width (`width` 0.5: planes 16-32-64-128-256) with
   attention at EVERY stage (blocks 2-2-2-2-2: one attention block after each transition, as
   the paper's network has): 1,223,145 parameters against the paper's 7,766,277.
-- The region loss reduced per mesh by a mean times `loss_scale` = 10 (`REGION_LOSS_SCALE`):
-  the paper's per-mesh sum (`loss_reduction="sum"`, `loss_scale` 1) at lr 0.05 diverged
-  (non-finite training loss before step 100, quick SchellingFormer, 1,024 faces per mesh,
-  synthetic, seed 0); the sum is about 100x the mean x 10 at that size, and 16x more at the
-  paper profile's 16,384 faces, where the same may happen: the trainer then stops with a
-  message naming lr, reduction and `grad_clip`.
+- Both losses reduced per mesh by a mean, times the calibrated `loss_scale` (`CALIBRATED`).
+- No early stop: every unit spends the whole budget (the checkpoint is still chosen on
+  validation). With the last lr drop at step 1,200 and validations every 100 steps, a
+  patience of 3 can never be reached before step 1,500, so the former `early_stop` flag of
+  this profile never fired (`validate_config` now refuses such a combination).
 - No rotation augmentation (`aug_rotation="none"`), as the paper's recipe: pose
   robustness is measured on the robustness axis, not trained in silently.
 """
@@ -103,6 +116,7 @@ class LearnConfig:
     dropout: float = 0.5  # before the last layer of PointNet++ / DGCNN (reference value)
     # --- loss
     tau: float = 0.015
+    tau_reference_sigma: float | None = 0.01  # sigma factor of the maps tau was set on (Chen's); None: tau as is
     lam: float = 0.1
     loss_reduction: str = "sum"  # sum (the paper's Eq. 11-12, per mesh) | mean (sum / n per mesh)
     loss_scale: float = 1.0  # constant factor on the training loss (logged losses include it)
@@ -122,8 +136,9 @@ class LearnConfig:
     patience: int = 3  # validations without improvement: plateau lr drop / early stop
     plateau_delta: float = 0.005  # improvement that counts: absolute on val F1, relative on val loss
     early_stop: bool = False  # multistep: stop at a plateau after the last milestone
-    grad_clip: float | None = None  # max global grad norm, None: off
-    bn_recalibrate: bool = True  # recompute BatchNorm statistics of the kept weights ("precise BN")
+    grad_clip: float | None = 2.0  # max global grad norm (every network alike), None: off
+    bn_recalibrate: bool = True  # BatchNorm statistics recomputed before every validation ("precise BN")
+    bn_recalibrate_meshes: int | None = 96  # training meshes of that pass (None: all)
     val_fraction: float = 0.1  # only when fit() is given no validation set
     # --- augmentation (training only)
     augment: bool = True
@@ -139,24 +154,25 @@ class LearnConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
 
-# [suite choice] The mean-reduced region loss is about n times smaller than the paper's sum
-# (n = points per mesh); x10 brought SchellingFormer (306 synthetic training meshes, the earlier
-# quick profile) from validation loss 0.0074 to 0.0062 and heat-map CC on held-out meshes from
-# 0.47 to 0.54. Applied where a profile reduces by the mean, unless loss_scale is given.
-REGION_LOSS_SCALE = 10.0
+# [suite choice] The loss options per loss chosen by `bench calibrate` on the synthetic
+# default's tuning split (quick profile, the grid and budget of `bench.calibrate`; the table is
+# in docs/calibration.md). Applied to every network of that loss where a profile reduces by
+# the mean, under any option the user gives.
+CALIBRATED: dict[str, dict[str, Any]] = {
+    "region": {"loss_scale": 10.0},
+    "bce": {"loss_scale": 1.0, "pos_weight": 10.0, "bce_dilate": 1},
+}
 
 RUNTIME_FIELDS = {"epochs", "progress", "device", "num_threads"}
 
 PROFILES: dict[str, dict[str, dict[str, Any]]] = {
-    # the base config is the paper; DGCNN clips the global gradient norm at 2 (dgcnn-sphm
-    # diverged in its first epoch at lr 0.05 unclipped; clipped, it trains)
-    "paper": {"common": {}, "dgcnn": {"grad_clip": 2.0}},
+    "paper": {"common": {}},  # the base config
     "quick": {
         "common": {"max_points": 1024, "batch_size": 4, "num_threads": 1, "max_steps": 1500, "eval_every": 100,
-                   "early_stop": True, "loss_reduction": "mean", "aug_scale": (0.8, 1.2), "aug_jitter": 0.005},
+                   "loss_reduction": "mean", "aug_scale": (0.8, 1.2), "aug_jitter": 0.005},
         "schellingformer": {"width": 0.5, "blocks": (2, 2, 2, 2, 2), "dec_blocks": (1, 1, 1, 1, 1)},
         "pointnet2": {"width": 0.5},
-        "dgcnn": {"width": 0.5, "dgcnn_emb": 256, "grad_clip": 2.0},
+        "dgcnn": {"width": 0.5, "dgcnn_emb": 256},
     },
     "tiny": {
         "common": {"num_threads": 1, "epochs": 2, "max_points": 192, "batch_size": 2, "progress": False,
@@ -169,8 +185,10 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
 }
 
 
-def resolve_config(model: str, loss: str, profile: str = "quick", **overrides) -> LearnConfig:
-    """Base config <- profile overrides (common, then per model) <- user overrides."""
+def resolve_config(model: str, loss: str, profile: str = "quick", calibration: dict | None = None,
+                   **overrides) -> LearnConfig:
+    """Base config <- profile overrides (common, then per model) <- the calibrated options of
+    the loss (`calibration`, default `CALIBRATED`; mean-reduced profiles only) <- user overrides."""
     if model not in MODELS:
         raise ValueError(f"unknown model {model!r}; choose from {MODELS}")
     if loss not in LOSSES:
@@ -181,9 +199,10 @@ def resolve_config(model: str, loss: str, profile: str = "quick", **overrides) -
     unknown = sorted(set(overrides) - known)
     if unknown:
         raise TypeError(f"unknown config field(s) {unknown}; known: {sorted(known)}")
-    values = {**PROFILES[profile]["common"], **PROFILES[profile].get(model, {}), **overrides}
-    if loss == "region" and values.get("loss_reduction", "sum") == "mean" and "loss_scale" not in values:
-        values["loss_scale"] = REGION_LOSS_SCALE
+    values = {**PROFILES[profile]["common"], **PROFILES[profile].get(model, {})}
+    if {**values, **overrides}.get("loss_reduction", "sum") == "mean":
+        values.update((CALIBRATED if calibration is None else calibration).get(loss, {}))
+    values.update(overrides)
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
     cfg = LearnConfig(model=model, loss=loss, profile=profile, **{k: v for k, v in values.items()
                                                                    if k not in ("model", "loss", "profile")})
@@ -204,6 +223,13 @@ def validate_config(cfg: LearnConfig) -> None:
     for name, value in positive.items():
         if int(value) < 1:
             raise ValueError(f"{name} must be at least 1, got {value}")
+    if cfg.early_stop and cfg.lr_schedule == "multistep" and cfg.max_steps is not None:
+        last_drop = int(max(cfg.lr_milestones, default=0.0) * cfg.max_steps)
+        left = (cfg.max_steps - last_drop) // int(cfg.eval_every or cfg.max_steps)
+        if left <= cfg.patience:
+            raise ValueError(f"early_stop can never fire: {left} validation(s) follow the last lr drop at step "
+                             f"{last_drop}, and the first of them only sets the reference for patience "
+                             f"{cfg.patience}; lower patience or turn early_stop off")
 
 
 def config_from_dict(values: dict[str, Any]) -> LearnConfig:

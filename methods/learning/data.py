@@ -3,7 +3,9 @@
 [suite choices, fields of `LearnConfig`]
 - Network input capped at `max_points` faces / vertices per mesh by farthest point sampling
   (`subsample="fps"`, seeded start; or "random"); predictions go back to every face / vertex
-  by nearest neighbour. Targets on the subset: heat-map values at the kept points; binary
+  by the networks' own upsampling, 3-NN inverse-distance interpolation from the kept points
+  (power 2 for PointNet++, as its feature propagation; power 1 otherwise, as Point
+  Transformer's). Targets on the subset: heat-map values at the kept points; binary
   targets max-pooled over each kept point's nearest-neighbour cell (so a GT vertex dropped by
   the subsampling still marks its nearest kept point).
 - FPS starts at `fps_start` (index 0) at train and predict time alike: the plan is cached per
@@ -29,7 +31,8 @@ from geometry.affinity import AffinityParams
 from geometry.mesh import Mesh
 from methods.learning import features as feats
 from methods.learning.config import LearnConfig, domain, show_progress
-from methods.learning.ops import build_level_plan, collate_plans, farthest_point_sample
+from methods.learning.losses import region_tau
+from methods.learning.ops import build_level_plan, collate_plans, farthest_point_sample, three_nn_weights
 
 # Built heat maps by (geometry, points, params): several methods fitted in one process on the
 # same split (schellingformer, pointnet2-sphm, dgcnn-sphm) compute each geodesic map once.
@@ -84,13 +87,20 @@ def tokens(cfg: LearnConfig, mesh: Mesh) -> tuple[np.ndarray, np.ndarray, int | 
     return positions, extra, (0 if cfg.use_normals else None)
 
 
+def interpolation_power(cfg: LearnConfig) -> float:
+    """Exponent of the inverse-distance weights from the kept points back to every point."""
+    return 2.0 if cfg.model == "pointnet2" else 1.0
+
+
 def prepare(cfg: LearnConfig, mesh: Mesh, *, target_vertex: np.ndarray | None = None, fps_start: int = 0,
-            rng: np.random.Generator | None = None) -> dict:
+            rng: np.random.Generator | None = None, region_threshold: float | None = None) -> dict:
     """Tokens, subset, level plan and (optionally) targets of one mesh.
 
     Returns a dict: pos (n, 3) float32, extra (n, c) float32, vector_col (first column of the
     normal in extra, or None), plan, nn_full (M,) index of the kept point nearest to every
-    face / vertex, target (n,) float32 when `target_vertex` is given.
+    face / vertex, up_idx / up_w (M, 3) its 3-NN interpolation from the kept points, target
+    (n,) float32 when `target_vertex` is given, and in_region (n,) bool (target above
+    `region_threshold`) when that is given too.
     """
     positions, extra, vector_col = tokens(cfg, mesh)
     m = len(positions)
@@ -100,13 +110,16 @@ def prepare(cfg: LearnConfig, mesh: Mesh, *, target_vertex: np.ndarray | None = 
         else:  # seeded by the config seed and the geometry: identical at train and predict time
             seed = int(mesh.content_hash[:8], 16) ^ cfg.seed
             keep = np.sort((rng or np.random.default_rng(seed)).choice(m, cfg.max_points, replace=False))
-        nn_full = cKDTree(positions[keep]).query(positions, k=1, workers=-1)[1].astype(np.int64)
+        up_idx, up_w = three_nn_weights(positions[keep], positions, power=interpolation_power(cfg))
+        nn_full = up_idx[:, 0].copy()
     else:
         keep = np.arange(m)
         nn_full = keep.copy()
+        up_idx = np.repeat(keep[:, None], 3, axis=1)
+        up_w = np.tile(np.array([1.0, 0.0, 0.0], np.float32), (m, 1))
     pos = positions[keep]
     out = {"pos": pos.astype(np.float32), "extra": extra[keep].astype(np.float32), "vector_col": vector_col,
-           "plan": level_plan(cfg, pos, fps_start), "nn_full": nn_full}
+           "plan": level_plan(cfg, pos, fps_start), "nn_full": nn_full, "up_idx": up_idx, "up_w": up_w}
     if target_vertex is not None:
         full = feats.face_targets(mesh, target_vertex) if domain(cfg) == "face" else np.asarray(target_vertex)
         if cfg.loss == "bce":
@@ -116,7 +129,16 @@ def prepare(cfg: LearnConfig, mesh: Mesh, *, target_vertex: np.ndarray | None = 
         else:
             target = full[keep]
         out["target"] = target.astype(np.float32)
+        if region_threshold is not None:
+            out["in_region"] = target > region_threshold
     return out
+
+
+def sample_region_threshold(cfg: LearnConfig, sample) -> float:
+    """The region loss's threshold for a sample's heat map: tau as is on a map the dataset
+    ships, tau moved to the suite's map width on a map made here (`losses.region_tau`)."""
+    made_here = sample.gt_heatmap is None
+    return region_tau(cfg.tau, cfg.heat_sigma_factor if made_here else None, cfg.tau_reference_sigma)
 
 
 def prepare_samples(cfg: LearnConfig, samples: Sequence, desc: str = "prepare") -> list[dict]:
@@ -126,8 +148,19 @@ def prepare_samples(cfg: LearnConfig, samples: Sequence, desc: str = "prepare") 
     out = []
     for s in tqdm(samples, desc=desc, disable=not show_progress(cfg), leave=False):
         target = vertex_target(cfg, s.mesh, s.gt_points, s.gt_heatmap)
-        out.append(prepare(cfg, s.mesh, target_vertex=target, fps_start=cfg.fps_start))
+        threshold = sample_region_threshold(cfg, s) if cfg.loss == "region" else None
+        out.append(prepare(cfg, s.mesh, target_vertex=target, fps_start=cfg.fps_start, region_threshold=threshold))
     return out
+
+
+def in_region_share(items: Sequence[dict]) -> dict | None:
+    """How much of the sampled points the region loss's T > tau marks: mean, min and max
+    over meshes of each mesh's share (None without region targets)."""
+    shares = [float(np.mean(it["in_region"])) for it in items if "in_region" in it and len(it["in_region"])]
+    if not shares:
+        return None
+    return {"mean": float(np.mean(shares)), "min": float(np.min(shares)), "max": float(np.max(shares)),
+            "n_meshes": len(shares)}
 
 
 def to_device(item: dict, device: torch.device) -> dict:
@@ -139,6 +172,8 @@ def to_device(item: dict, device: torch.device) -> dict:
     for key in ("pos", "extra", "target"):
         if key in item:
             moved[key] = torch.from_numpy(np.ascontiguousarray(item[key], np.float32)).to(device)
+    if "in_region" in item:
+        moved["in_region"] = torch.from_numpy(np.ascontiguousarray(item["in_region"])).to(device)
     return moved
 
 
@@ -220,4 +255,7 @@ def make_batch(cfg: LearnConfig, items: Sequence[dict], device: torch.device,
     if all("target" in it for it in items):
         targets = [it["target"] for it in items]
         batch["target"] = (torch.cat(targets) if on_device else torch.from_numpy(np.concatenate(targets))).to(device)
+    if all("in_region" in it for it in items):
+        masks = [it["in_region"] for it in items]
+        batch["in_region"] = (torch.cat(masks) if on_device else torch.from_numpy(np.concatenate(masks))).to(device)
     return batch

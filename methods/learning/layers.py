@@ -1,4 +1,9 @@
-"""Small shared building blocks (batch norm over any leading dims, MLP stacks)."""
+"""Small shared building blocks (batch norm over any leading dims, MLP stacks).
+
+A neighbourhood tensor (n, k, C) of a level with fewer than k points repeats its last real
+neighbour to fill k columns; `BN` takes that level's (n, k) mask, and its training-mode
+statistics are then those of the real rows only (the repeats are normalised with them).
+"""
 from __future__ import annotations
 
 from typing import Sequence
@@ -18,23 +23,32 @@ class BN(nn.BatchNorm1d):
     CPU / gloo).
     """
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+    def forward(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:  # type: ignore[override]
+        """x (..., C); mask: bool over x's leading dims (..., ), True on the rows that count
+        for the batch statistics (None: all)."""
         shape = x.shape
         rows = x.reshape(-1, shape[-1])
-        if self.training and distributed.current().distributed:
-            return self._synced(rows).reshape(shape)
+        counted = None
+        if mask is not None and self.training and not bool(mask.all()):
+            counted = mask.reshape(-1)
+        if self.training and (distributed.current().distributed or counted is not None):
+            return self._synced(rows, counted).reshape(shape)
         return super().forward(rows).reshape(shape)
 
-    def _synced(self, rows: torch.Tensor) -> torch.Tensor:
-        """Batch norm of (n, C) rows with mean and (biased) variance summed over the ranks, in two
-        passes (mean, then the centred squares); gradients flow through both sums."""
+    def _synced(self, rows: torch.Tensor, counted: torch.Tensor | None = None) -> torch.Tensor:
+        """Batch norm of (n, C) rows with mean and (biased) variance of the `counted` rows (all
+        when None), summed over the ranks, in two passes (mean, then the centred squares);
+        gradients flow through both sums. Every row is normalised."""
         weight = distributed.rows_weight()
-        count = torch.tensor([rows.shape[0] * weight], dtype=rows.dtype, device=rows.device)
-        totals = distributed.differentiable_sum(torch.cat([rows.sum(0) * weight, count]))
+        total = distributed.differentiable_sum if distributed.current().distributed else (lambda t: t)
+        kept = rows if counted is None else rows[counted]
+        count = torch.tensor([kept.shape[0] * weight], dtype=rows.dtype, device=rows.device)
+        totals = total(torch.cat([kept.sum(0) * weight, count]))
         n = totals[-1]
         mean = totals[:-1] / n
         centred = rows - mean
-        var = distributed.differentiable_sum((centred * centred).sum(0) * weight) / n
+        centred_kept = centred if counted is None else centred[counted]
+        var = total((centred_kept * centred_kept).sum(0) * weight) / n
         out = centred * torch.rsqrt(var + self.eps)
         if self.affine:
             out = out * self.weight + self.bias
@@ -48,7 +62,17 @@ class BN(nn.BatchNorm1d):
         return out
 
 
-def mlp(channels: Sequence[int], *, bias: bool = False, act: str = "relu", last_act: bool = True) -> nn.Sequential:
+class MaskedSequential(nn.Sequential):
+    """nn.Sequential that hands a row mask to its `BN` layers (see the module docstring)."""
+
+    def forward(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:  # type: ignore[override]
+        for module in self:
+            x = module(x, mask) if isinstance(module, BN) else module(x)
+        return x
+
+
+def mlp(channels: Sequence[int], *, bias: bool = False, act: str = "relu", last_act: bool = True
+        ) -> MaskedSequential:
     """Linear-BN-activation stack; `last_act=False` leaves the last layer a plain Linear."""
     layers: list[nn.Module] = []
     for i, (a, b) in enumerate(zip(channels[:-1], channels[1:])):
@@ -58,4 +82,4 @@ def mlp(channels: Sequence[int], *, bias: bool = False, act: str = "relu", last_
             break
         layers += [nn.Linear(a, b, bias=bias), BN(b),
                    nn.LeakyReLU(0.2) if act == "leaky" else nn.ReLU(inplace=True)]
-    return nn.Sequential(*layers)
+    return MaskedSequential(*layers)

@@ -14,8 +14,11 @@ the next learning rate or the stop (`methods.learning.schedule`).
 - On an accelerator, every training mesh's plan, tokens and target are moved to it once;
   batches are then collated and augmented there, so a step does no host work beyond
   drawing its random rotation and scale.
-- After training, the kept weights get "precise BN" statistics (`bn_recalibrate`): one
-  forward pass over the unaugmented training meshes replaces the lagging EMA statistics.
+- Before every validation, a copy of the weights gets "precise BN" statistics
+  (`bn_recalibrate`): one forward pass over a fixed seeded subset of the unaugmented training
+  meshes (`bn_recalibrate_meshes`) replaces the lagging EMA statistics. That copy is what is
+  scored, kept as the best checkpoint and deployed, so the model that predicts is the model
+  that was selected; training goes on with the EMA statistics.
 - Data parallel (`methods.learning.distributed`, under torchrun): every rank trains on its
   share of each global batch and predicts (and, for a decomposable score, scores) its share
   of the validation meshes; rank 0 alone writes checkpoints and the log; every rank reads
@@ -36,7 +39,7 @@ from methods.learning import distributed
 from methods.learning.checkpoints import (append_log, atomic_save, data_digest, incompatible_fields,
                                           truncate_log)
 from methods.learning.config import LearnConfig, pick_device, show_progress, torch_threads
-from methods.learning.data import draw_augmentations, make_batch, prepare_samples, to_device
+from methods.learning.data import draw_augmentations, in_region_share, make_batch, prepare_samples, to_device
 from methods.learning.network import build_model, compute_loss, predict_prepared
 from methods.learning.schedule import FIRST_LOSS_STEPS, LoopState, Schedule
 
@@ -163,6 +166,10 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     if device.type != "cpu":  # plans and tokens live on the accelerator for the whole fit
         train_items = [to_device(it, device) for it in train_items]
     summary["prepare_seconds"] = time.perf_counter() - t0
+    share = in_region_share(train_items)
+    if share is not None:
+        summary["in_region_share"] = share
+    recal_items = recalibration_items(cfg, train_items)
     if world.distributed:
         summary["world_size"] = world.size
     model = distributed.wrap(net, device)
@@ -211,14 +218,21 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
                 f"loss_scale {cfg.loss_scale:g}, grad_clip {cfg.grad_clip}); lower the lr or clip the gradient "
                 f"(--option {name}.grad_clip=2)")
         state.step = end
-        val_loss = mean_loss(cfg, net, val_items, device) if val_items else float("nan")
-        val_f1 = _validation_f1(cfg, net, val_set, val_items, device, val_score) if selecting_on_f1 else float("nan")
+        scored = net
+        if cfg.bn_recalibrate:
+            scored = copy.deepcopy(net)
+            recalibrate_batchnorm(cfg, scored, recal_items, device)
+        val_loss = mean_loss(cfg, scored, val_items, device) if val_items else float("nan")
+        val_f1 = (_validation_f1(cfg, scored, val_set, val_items, device, val_score) if selecting_on_f1
+                  else float("nan"))
         metric = val_f1 if selecting_on_f1 else -(val_loss if val_items else train_loss)
         if schedule.observe(cfg, state, metric, relative=not selecting_on_f1) or best_state is None:
-            best_state = copy.deepcopy(net.state_dict())
+            best_state = copy.deepcopy(scored.state_dict())
             if workdir is not None and world.is_main:
                 atomic_save({"config": cfg.to_dict(), "step": state.step, "model": best_state,
-                             "metric": state.best_metric}, workdir / "best.pt")
+                             "metric": state.best_metric, "bn_recalibrated": cfg.bn_recalibrate},
+                            workdir / "best.pt")
+        del scored
         row = {"step": state.step, "epoch": state.step / n_batches, "train_loss": train_loss, "val_loss": val_loss,
                "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round}
         if workdir is not None and world.is_main:
@@ -228,13 +242,6 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
         summary.setdefault("rounds", []).append(row)
     bar.close()
     net.load_state_dict(best_state)
-    if cfg.bn_recalibrate:
-        t_bn = time.perf_counter()
-        recalibrate_batchnorm(cfg, net, train_items, device)
-        summary["bn_recalibrate_seconds"] = time.perf_counter() - t_bn
-        if workdir is not None and world.is_main:
-            atomic_save({"config": cfg.to_dict(), "step": state.best_step, "model": net.state_dict(),
-                         "metric": state.best_metric, "bn_recalibrated": True}, workdir / "best.pt")
     distributed.barrier()  # best.pt is complete before any rank goes on to use it
     summary.update(_budget(state, schedule))
     return net, summary
@@ -265,10 +272,20 @@ def _budget(state: LoopState, schedule: Schedule) -> dict:
             "stop_reason": state.stop_reason, "lr_drops": state.lr_drops}
 
 
+def recalibration_items(cfg: LearnConfig, items: Sequence[dict]) -> list[dict]:
+    """The training meshes of every "precise BN" pass: `bn_recalibrate_meshes` of them in a
+    permutation seeded by the config seed (all when None or more), in their original order."""
+    n = cfg.bn_recalibrate_meshes
+    if n is None or n >= len(items):
+        return list(items)
+    chosen = np.sort(np.random.default_rng([cfg.seed, 4099]).permutation(len(items))[:int(n)])
+    return [items[i] for i in chosen]
+
+
 @torch.no_grad()
 def recalibrate_batchnorm(cfg: LearnConfig, model: torch.nn.Module, items: Sequence[dict], device) -> None:
     """"Precise BN": replace every BatchNorm's running mean / variance by their average over
-    one pass of the (unaugmented) training meshes with the final weights.
+    one pass of the (unaugmented) training meshes `items` with the current weights.
 
     The EMA statistics (momentum 0.1) lag behind weights that still move at lr 0.05 and are
     noisy at the coarsest U-Net levels (a few points per mesh); eval-mode predictions then

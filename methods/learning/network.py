@@ -38,7 +38,7 @@ def compute_loss(cfg: LearnConfig, output: torch.Tensor, batch: dict) -> torch.T
     offsets = batch["offsets"][0]
     if cfg.loss == "region":
         loss = region_aware_loss(output, batch["target"], tau=cfg.tau, lam=cfg.lam,
-                                 reduction=cfg.loss_reduction, offsets=offsets)
+                                 reduction=cfg.loss_reduction, offsets=offsets, in_region=batch.get("in_region"))
     else:
         loss = per_point_bce(output, batch["target"], pos_weight=cfg.pos_weight, offsets=offsets)
     return loss * cfg.loss_scale if cfg.loss_scale != 1.0 else loss
@@ -48,17 +48,24 @@ def compute_loss(cfg: LearnConfig, output: torch.Tensor, batch: dict) -> torch.T
 def predict_prepared(cfg: LearnConfig, model: torch.nn.Module, mesh: Mesh, item: dict,
                      device: torch.device | None = None) -> np.ndarray:
     """(V,) float64 saliency in [0, 1] of a mesh from its `prepare`d item: the network on the
-    subset, nearest neighbour to every face / vertex, (faces: min-max, one-ring mean to
-    vertices), min-max over the mesh."""
+    subset, 3-NN interpolation to every face / vertex (`data.prepare`), (faces: min-max,
+    one-ring mean to vertices), min-max over the mesh.
+
+    Raises FloatingPointError naming the mesh when the network outputs NaN or inf."""
     device = device or next(model.parameters()).device
     model.eval()
     out = model(make_batch(cfg, [item], device))
     if cfg.loss == "bce":
         out = torch.sigmoid(out)
-    values = out.double().cpu().numpy()[item["nn_full"]]
+    kept = out.double().cpu().numpy()
+    bad = int((~np.isfinite(kept)).sum())
+    if bad:
+        raise FloatingPointError(f"{cfg.model}: {bad} of {len(kept)} network outputs are NaN or inf on mesh "
+                                 f"{mesh.name!r} (a diverged or damaged checkpoint)")
+    values = (kept[item["up_idx"]] * item["up_w"]).sum(1)
     if domain(cfg) == "face":
         values = mesh.faces_to_vertices(minmax(values))
-    return minmax(np.nan_to_num(values, nan=0.0, posinf=0.0, neginf=0.0))
+    return minmax(values)
 
 
 def predict_mesh(cfg: LearnConfig, model: torch.nn.Module, mesh: Mesh, device: torch.device | None = None) -> np.ndarray:

@@ -242,7 +242,8 @@ def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Seq
           "orig" (n_l,) indices into level-0 points (level 0: arange),
           "nbr" (n_l, k_l) and "mask" (n_l, k_l) bool (False on columns that only pad a level
           with fewer than k_l points), "lap" (n_l, k_l) float32 when requested (0 on padding),
-          level > 0 only: "down" (n_l, k_l) indices into level l-1, "up_idx"/"up_w" (n_{l-1}, 3)
+          level > 0 only: "down" (n_l, k_l) indices into level l-1 and "down_mask" (n_l, k_l)
+          bool (False on padding columns of a level l-1 with fewer than k_l points), "up_idx"/"up_w" (n_{l-1}, 3)
           indices into level l and weights (interpolation from level l back to level l-1).
     """
     points = np.asarray(points, np.float64)
@@ -261,6 +262,7 @@ def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Seq
             if radii is not None:
                 down = np.where(dist <= radii[level], down, down[:, :1])
             entry["down"] = down
+            entry["down_mask"] = neighbour_mask(len(orig), len(prev_orig), k)
             entry["up_idx"], entry["up_w"] = three_nn_weights(new_pts, prev_pts, power=interp_power)
         entry["orig"] = orig
         level_pts = points[orig]

@@ -3,7 +3,8 @@
 Set abstraction: FPS to n/stride centroids, ball query (radius r, nsample neighbours) on the
 previous level, shared MLP on cat(p_j - p_c, x_j), max-pool. Feature propagation: 3-NN
 inverse-distance interpolation + skip features, shared MLP. Head: Linear-BN-ReLU-Dropout-
-Linear(1). Ball query is emulated on a KD-tree kNN [suite choice]: the nsample nearest points,
+Linear(1). BatchNorm statistics of a set abstraction count only the real neighbours of a
+level with fewer points than nsample (`layers.BN`). Ball query is emulated on a KD-tree kNN [suite choice]: the nsample nearest points,
 those beyond the radius replaced by the nearest one (the reference fills with the first point
 found, which is not necessarily the nearest). Indices come from the precomputed level plan.
 Widths follow the reference semseg SSG (SA [32,32,64] .. [256,256,512], FP [256,256] ..
@@ -54,7 +55,7 @@ class PointNet2Net(nn.Module):
             prev, lv = levels[i], levels[i + 1]
             rel = gather(prev["p"], lv["down"]) - lv["p"].unsqueeze(1)
             grouped = torch.cat([rel, gather(x, lv["down"])], -1) if x.shape[1] else rel
-            x = sa(grouped).max(1).values
+            x = sa(grouped, lv.get("down_mask")).max(1).values
             feats.append(x)
         n_sa = len(self.sa)
         for i, fp in enumerate(self.fp):

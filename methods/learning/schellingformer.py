@@ -25,7 +25,7 @@ from typing import Sequence
 import torch
 from torch import nn
 
-from methods.learning.layers import BN, mlp
+from methods.learning.layers import BN, MaskedSequential, mlp
 from methods.learning.ops import gather, interpolate, segment_expand, segment_mean
 
 
@@ -39,24 +39,24 @@ class LaplacianVectorAttention(nn.Module):
         self.q = nn.Linear(channels, channels)
         self.k = nn.Linear(channels, channels)
         self.v = nn.Linear(channels, channels)
-        self.pos = nn.Sequential(nn.Linear(3, 3), BN(3), nn.ReLU(inplace=True), nn.Linear(3, channels))
-        self.w_pre = nn.Sequential(BN(channels), nn.ReLU(inplace=True))
-        self.w_mlp = nn.Sequential(nn.Linear(channels + int(laplacian), mid), BN(mid), nn.ReLU(inplace=True),
-                                   nn.Linear(mid, mid))
+        self.pos = MaskedSequential(nn.Linear(3, 3), BN(3), nn.ReLU(inplace=True), nn.Linear(3, channels))
+        self.w_pre = MaskedSequential(BN(channels), nn.ReLU(inplace=True))
+        self.w_mlp = MaskedSequential(nn.Linear(channels + int(laplacian), mid), BN(mid), nn.ReLU(inplace=True),
+                                      nn.Linear(mid, mid))
 
     def forward(self, p: torch.Tensor, x: torch.Tensor, nbr: torch.Tensor, lap: torch.Tensor | None,
                 mask: torch.Tensor | None = None) -> torch.Tensor:
         """p (n, 3), x (n, C), nbr (n, k) indices, lap (n, k) L~, mask (n, k) bool real neighbours -> (n, C)."""
         n, k = nbr.shape
         q, key, v = self.q(x), self.k(x), self.v(x)
-        pos = self.pos(p.unsqueeze(1) - gather(p, nbr))  # pos(p_i - p_j), (n, k, C)
+        pos = self.pos(p.unsqueeze(1) - gather(p, nbr), mask)  # pos(p_i - p_j), (n, k, C)
         z = q.unsqueeze(1) - gather(key, nbr) + pos
-        h = self.w_pre(z)
+        h = self.w_pre(z, mask)
         if self.laplacian:
             if lap is None:
                 raise ValueError("laplacian attention needs the plan's L~ weights")
             h = torch.cat([h, lap.unsqueeze(-1).to(h.dtype)], -1)
-        logits = self.w_mlp(h)
+        logits = self.w_mlp(h, mask)
         if mask is not None:  # padding columns of a level with fewer than k points take no weight
             logits = logits.masked_fill(~mask.unsqueeze(-1), float("-inf"))
         alpha = torch.softmax(logits, dim=1)  # over neighbours j, per channel group
@@ -87,11 +87,11 @@ class TransitionDown(nn.Module):
         self.stride = stride
         self.mlp = mlp([c_in + (3 if stride > 1 else 0), c_out])
 
-    def forward(self, p_prev, x_prev, p_new, down):
+    def forward(self, p_prev, x_prev, p_new, down, down_mask=None):
         if self.stride == 1:
             return self.mlp(x_prev)
         grouped = torch.cat([gather(p_prev, down) - p_new.unsqueeze(1), gather(x_prev, down)], -1)
-        return self.mlp(grouped).max(1).values
+        return self.mlp(grouped, down_mask).max(1).values
 
 
 class TransitionUp(nn.Module):
@@ -150,7 +150,7 @@ class SchellingFormerNet(nn.Module):
             if level == 0:
                 x = self.down[0](None, x, None, None)
             else:
-                x = self.down[level](levels[level - 1]["p"], x, lv["p"], lv["down"])
+                x = self.down[level](levels[level - 1]["p"], x, lv["p"], lv["down"], lv.get("down_mask"))
             for block in self.enc[level]:
                 x = block(lv["p"], x, lv["nbr"], lv.get("lap"), lv.get("mask"))
             skips.append(x)
