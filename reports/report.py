@@ -178,8 +178,10 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
 
     paired = paired_table(data)
     if paired is not None:
-        intro = ["SchellingFormer's F1 minus each other method's, per test mesh; the interval is a 95% paired "
-                 "bootstrap CI over test meshes, each method's seeds averaged per mesh first.", ""]
+        intro = ["Per test mesh, a reference's F1 minus a method's, like for like: the SchellingFormer on each "
+                 "training loss against the other networks on the same loss (architecture), each network's "
+                 "region-loss model against its BCE model (loss), and against the classical methods; the interval "
+                 "is a 95% paired bootstrap CI over test meshes, each method's seeds averaged per mesh first.", ""]
         lines += _table_section("Paired differences", paired, out, intro, parts=parts)
 
     t2 = table2(data)

@@ -1,9 +1,11 @@
 """Tables of a run's own statistics, beside the paper-style ones of `reports.tables`:
 
-- Paired differences: SchellingFormer's per-mesh F1 minus every other method's, with a 95%
-  paired bootstrap CI over test meshes (`reports.significance`); Table 1 marks (`PAIRED_MARK`)
-  the F1 of each method whose difference excludes zero. Absent when SchellingFormer is not in
-  the run.
+- Paired differences: per like-for-like pair of `reports.significance.grouped_differences`
+  (the SchellingFormer on a loss minus another network on the same loss, a network's
+  region-loss model minus its BCE model, each SchellingFormer minus the classical methods, ...),
+  the difference of per-mesh F1 with a 95% paired bootstrap CI over test meshes, rows in group
+  order; Table 1 marks (`PAIRED_MARK`) the F1 of each method whose difference against the
+  SchellingFormer on its own loss excludes zero. Absent when the run has no such pair.
 - Training budget: per learned unit, the optimizer steps done, the best step and its validation
   F1, and why training stopped (run.json ``units[<unit>]["training"]``); absent when no unit
   records it.
@@ -20,42 +22,58 @@ from reports.tables import DIGITS, RunData
 # ---------------------------------------------------------------- paired differences
 
 
-def _reference_label(reference: str) -> str:
-    return "SchellingFormer" if reference == sig.REFERENCE else reference
-
-
-PAIRED_INTRO = ("ΔF1: mean over test meshes of SchellingFormer's per-mesh F1 minus the method's, with a 95% paired "
+PAIRED_INTRO = ("ΔF1: mean over test meshes of the reference's per-mesh F1 minus the method's, with a 95% paired "
                 "bootstrap CI over test meshes (each method's per-mesh F1 averaged over its seeds first, then paired "
                 "by mesh over the meshes both methods have).")
+DELTA_HEADER = "ΔF1 (reference − method)"
+GROUP_NOTES = {
+    sig.ARCHITECTURE_GROUPS["region"]: f"{sig.REFERENCE} minus another network trained with the same region loss "
+                                       "(the architecture question)",
+    sig.ARCHITECTURE_GROUPS["bce"]: f"{sig.REFERENCE_BCE} minus another network trained with the same per-point "
+                                    "BCE (the architecture question)",
+    sig.GROUP_LOSS: "a network's region-loss model minus its BCE model (does the region loss help that network)",
+    sig.GROUP_CLASSICAL: "a SchellingFormer minus a classical method",
+    sig.GROUP_VARIANT: "a SchellingFormer variant against the SchellingFormer on its loss",
+    sig.GROUP_ACROSS: "no SchellingFormer on the method's loss in this run: against the one on the other loss, "
+                      "so network and loss both differ",
+    sig.GROUP_OTHER: "a method outside the registry (e.g. imported predictions) against the region-loss "
+                     "SchellingFormer (the BCE one without it)",
+}
+
+
+def group_note(groups) -> str:
+    """What each of `groups` compares, in GROUPS order."""
+    groups = set(groups)
+    present = [g for g in sig.GROUPS if g in groups]
+    return "Groups: " + "; ".join(f"{g}: {GROUP_NOTES[g]}" for g in present) + "."
 
 
 def paired_table(data: RunData) -> Table | None:
-    """SchellingFormer minus each other method (ΔF1, CI, excludes 0); None without SchellingFormer."""
+    """Each like-for-like pair (group, reference, method, ΔF1 with CI, excludes 0); None without pairs."""
     pairs = data.paired()
     if not pairs:
         return None
-    ref = _reference_label(pairs[0].reference)
-    delta = f"ΔF1 ({ref} − method)"
-    columns = ["method", delta, "excludes 0", "meshes", "seeds", "sd over seeds"]
+    columns = ["group", "reference", "method", DELTA_HEADER, "excludes 0", "meshes", "seeds", "sd over seeds"]
     rows, records = [], []
     d = DIGITS["f1"]
     for p in pairs:
         ci = (f"{fmt(p.mean_diff, d, signed=True)} [{fmt(p.ci_low, d, signed=True)}, "
               f"{fmt(p.ci_high, d, signed=True)}]")
-        rows.append([Cell(p.method), Cell(ci, bold=p.excludes_zero), Cell("yes" if p.excludes_zero else "no"),
-                     Cell(str(p.n_meshes)), Cell(f"{p.n_seeds_ref} / {p.n_seeds_other}"),
-                     Cell(fmt(p.seed_sd, d, missing=DASH))])
-        records.append({"reference": p.reference, "method": p.method, "mean_diff": p.mean_diff,
+        rows.append([Cell(p.group), Cell(p.reference), Cell(p.method), Cell(ci, bold=p.excludes_zero),
+                     Cell("yes" if p.excludes_zero else "no"), Cell(str(p.n_meshes)),
+                     Cell(f"{p.n_seeds_ref} / {p.n_seeds_other}"), Cell(fmt(p.seed_sd, d, missing=DASH))])
+        records.append({"group": p.group, "reference": p.reference, "method": p.method, "mean_diff": p.mean_diff,
                         "ci_low": p.ci_low, "ci_high": p.ci_high, "excludes_zero": p.excludes_zero,
                         "n_meshes": p.n_meshes, "n_seeds_ref": p.n_seeds_ref, "n_seeds_other": p.n_seeds_other,
                         "seed_diffs": " ".join(repr(v) for v in p.seed_diffs) or NA, "seed_sd": p.seed_sd})
     boot = data.bootstrap
     notes = [PAIRED_INTRO + f" Bootstrap: {boot['n_resamples']} resamples, seed {boot['seed']}; bold: the CI "
              "excludes zero.",
-             f"seeds: {ref}'s / the method's; sd over seeds: sd (ddof=1) of the per-seed mean differences (seed k "
-             "paired with seed k when both have several seeds, otherwise each seed against the other's single "
-             f"seed); {DASH}: one seed each."]
-    return Table(name="paired_differences", title=f"Paired differences: {ref} F1 minus each method on {data.dataset}",
+             group_note(p.group for p in pairs),
+             f"seeds: the reference's / the method's; sd over seeds: sd (ddof=1) of the per-seed mean differences "
+             "(seed k paired with seed k when both have several seeds, otherwise each seed against the other's "
+             f"single seed); {DASH}: one seed each."]
+    return Table(name="paired_differences", title=f"Paired differences of per-mesh F1 on {data.dataset}",
                  columns=columns, rows=rows, records=records, notes=notes)
 
 

@@ -1,4 +1,4 @@
-"""Paired differences of per-mesh F1 between a reference method and every other method.
+"""Paired differences of per-mesh F1: a reference minus each method, in like-for-like groups by loss.
 
 For a reference method (default ``schellingformer``) and each other method of a run, on the
 clean test rows (``split == "test"``, ``perturbation == "none"``, ``metric == "f1"``):
@@ -18,19 +18,55 @@ the two has several seeds, each of its seeds is paired with the other's single s
 seed each there is no spread (``seed_diffs`` empty, ``seed_sd`` None).
 
 Methods that share no test mesh with the reference are left out. Ablation variants
-(``schellingformer[...]``) are included when the run holds them. Pure functions, no disk.
+(``schellingformer[...]``) are included when the run holds them.
+
+Like-for-like comparisons (`grouped_differences`, the report's headline): each pair of a run
+gets a group from the methods' training loss and network (`methods.registry`: ``loss``,
+``architecture``; a variant ``name[...]`` has its base's, unless it sets ``loss=...``). The
+references are the SchellingFormer on each loss: ``schellingformer`` (region loss) and
+``schellingformer-bce`` (BCE); a plain variant such as ``schellingformer[loss=bce]`` stands in
+for a registered name the run lacks. Groups, in this order:
+
+- "architecture, region loss": ``schellingformer`` minus each other network on the region loss
+  (pointnet2-sphm, dgcnn-sphm);
+- "architecture, BCE loss": ``schellingformer-bce`` minus each other network on BCE (pointnet2,
+  dgcnn);
+- "loss, same network": per network with both losses in the run, its region-loss model minus
+  its BCE model (schellingformer − schellingformer-bce, pointnet2-sphm − pointnet2,
+  dgcnn-sphm − dgcnn), SchellingFormer first, then the run's order;
+- "against classical": each reference (region first) minus each classical method;
+- "SchellingFormer variant": a SchellingFormer variant (ablation) against the reference on its loss;
+- "across losses": a learned method without a SchellingFormer on its loss in the run, against
+  the one on the other loss (network and loss both differ);
+- "other method": a method outside the registry (e.g. imported predictions) against the region
+  reference (the BCE one without it).
+
+`like_for_like` picks per method the pair that Table 1's mark refers to. Pure functions, no disk.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
 
+from methods.registry import REGISTRY, UnknownMethodError, parse_method_ref
 from metrics.aggregate import bootstrap_mean_ci
 
 REFERENCE = "schellingformer"
+REFERENCE_BCE = "schellingformer-bce"
+REFERENCE_ARCHITECTURE = "schellingformer"
 METRIC = "f1"
+
+LOSSES = ("region", "bce")  # the losses with a SchellingFormer reference, headline order
+ARCHITECTURE_GROUPS = {"region": "architecture, region loss", "bce": "architecture, BCE loss"}
+GROUP_LOSS = "loss, same network"
+GROUP_CLASSICAL = "against classical"
+GROUP_VARIANT = "SchellingFormer variant"
+GROUP_ACROSS = "across losses"
+GROUP_OTHER = "other method"
+GROUPS = (*ARCHITECTURE_GROUPS.values(), GROUP_LOSS, GROUP_CLASSICAL, GROUP_VARIANT, GROUP_ACROSS, GROUP_OTHER)
 
 
 @dataclass(frozen=True)
@@ -48,6 +84,7 @@ class PairedDifference:
     n_seeds_other: int
     seed_diffs: list[float] = field(default_factory=list)  # per paired seed: mean difference over meshes
     seed_sd: float | None = None  # sd (ddof=1) of seed_diffs; None with fewer than 2
+    group: str | None = None  # one of GROUPS (`grouped_differences`); None from `paired_differences`
 
 
 def clean_test_rows(results: pd.DataFrame, *, metric: str = METRIC) -> pd.DataFrame:
@@ -138,6 +175,140 @@ def paired_differences(results: pd.DataFrame, *, reference: str = REFERENCE, met
                                  n_resamples=n_resamples, seed=seed)
         if pair is not None:
             out.append(pair)
+    return out
+
+
+# ---------------------------------------------------------------- like-for-like groups
+
+
+@dataclass(frozen=True)
+class TrainingKind:
+    """What the grouping needs to know of a method name (`training_kind`)."""
+
+    registered: bool  # its base name is in methods.registry
+    learned: bool
+    loss: str | None  # "region" | "bce" | a variant's loss=...; None for classical and unregistered methods
+    architecture: str | None
+    plain: bool  # no variant option other than loss=...
+
+
+def training_kind(method: str) -> TrainingKind:
+    """Registry loss and network of `method`, a variant taking its base's unless it sets loss=..."""
+    try:
+        base, options = parse_method_ref(method)
+    except UnknownMethodError:
+        base, options = method, {}
+    spec = REGISTRY.get(base)
+    if spec is None:
+        return TrainingKind(registered=False, learned=False, loss=None, architecture=None, plain=not options)
+    loss = str(options["loss"]) if spec.learned and "loss" in options else spec.loss
+    return TrainingKind(registered=True, learned=spec.learned, loss=loss, architecture=spec.architecture,
+                        plain=not set(options) - {"loss"})
+
+
+class Comparison(NamedTuple):
+    group: str
+    reference: str
+    method: str
+
+
+def _plain_model(methods: list[str], kinds: dict[str, TrainingKind], architecture: str, loss: str) -> str | None:
+    """The run's plain model of `architecture` on `loss`: a registered name before a bracketed variant."""
+    found = [m for m in methods if kinds[m].plain and kinds[m].architecture == architecture and kinds[m].loss == loss]
+    found.sort(key=lambda m: "[" in m)
+    return found[0] if found else None
+
+
+def references(methods: list[str]) -> dict[str, str]:
+    """{loss: the SchellingFormer trained on it} among `methods`, losses in LOSSES order."""
+    kinds = {m: training_kind(m) for m in methods}
+    found = {loss: _plain_model(methods, kinds, REFERENCE_ARCHITECTURE, loss) for loss in LOSSES}
+    return {loss: m for loss, m in found.items() if m is not None}
+
+
+def _loss_pairs(methods: list[str], kinds: dict[str, TrainingKind]) -> list[Comparison]:
+    """Per network with a plain model on both losses: region-loss model minus BCE model."""
+    networks = list(dict.fromkeys([REFERENCE_ARCHITECTURE] + [kinds[m].architecture for m in methods
+                                                              if kinds[m].learned]))
+    out = []
+    for network in networks:
+        region, bce = (_plain_model(methods, kinds, network, loss) for loss in ("region", "bce"))
+        if region and bce:
+            out.append(Comparison(GROUP_LOSS, region, bce))
+    return out
+
+
+def comparison_plan(methods: list[str]) -> list[Comparison]:
+    """Every (group, reference, method) of a run with `methods` (see the module docstring), by group.
+
+    Args:
+        methods: the run's method names, in display order (the order within each group).
+    Returns:
+        The comparisons, GROUPS order, stable within a group.
+    """
+    methods = list(dict.fromkeys(methods))
+    kinds = {m: training_kind(m) for m in methods}
+    refs = references(methods)
+    primary = next(iter(refs.values()), None)
+    classical = [m for m in methods if kinds[m].registered and not kinds[m].learned]
+    plan = [Comparison(GROUP_CLASSICAL, ref, m) for ref in refs.values() for m in classical]
+    for m in methods:
+        kind = kinds[m]
+        if m in refs.values() or m in classical:
+            continue
+        if not kind.registered:
+            group, ref = GROUP_OTHER, primary
+        elif kind.loss in refs:
+            group = GROUP_VARIANT if kind.architecture == REFERENCE_ARCHITECTURE else ARCHITECTURE_GROUPS[kind.loss]
+            ref = refs[kind.loss]
+        else:
+            group, ref = GROUP_ACROSS, primary
+        if ref is not None:
+            plan.append(Comparison(group, ref, m))
+    plan += _loss_pairs(methods, kinds)
+    return sorted(plan, key=lambda c: GROUPS.index(c.group))
+
+
+def grouped_differences(results: pd.DataFrame, *, methods: list[str] | None = None, n_resamples: int = 2000,
+                        seed: int = 0, metric: str = METRIC) -> list[PairedDifference]:
+    """`paired_difference` of every comparison of `comparison_plan`, each with its group.
+
+    Args:
+        results: long-format results (see `clean_test_rows`).
+        methods: the methods in display order (default: the results' order); methods without
+            clean rows are left out before planning.
+        n_resamples, seed: bootstrap resamples and resampling seed (the run's eval config).
+        metric: the per-mesh metric compared.
+    Returns:
+        One PairedDifference per comparison whose two methods share a mesh, GROUPS order.
+    """
+    rows = clean_test_rows(results, metric=metric)
+    by_method = dict(tuple(rows.groupby("method", sort=False)))
+    order = methods if methods is not None else list(dict.fromkeys(rows["method"]))
+    out = []
+    for group, ref, method in comparison_plan([m for m in order if m in by_method]):
+        pair = paired_difference(by_method[ref], by_method[method], reference=ref, method=method,
+                                 n_resamples=n_resamples, seed=seed)
+        if pair is not None:
+            out.append(replace(pair, group=group))
+    return out
+
+
+def like_for_like(pairs: list[PairedDifference]) -> dict[str, PairedDifference]:
+    """{method: its pair against the SchellingFormer on its own loss} from `grouped_differences`.
+
+    A classical or unregistered method gets its pair against the region-loss SchellingFormer (the
+    BCE one when the run has none); pairs of "loss, same network" and "across losses" never count,
+    so a reference and a method without a SchellingFormer on its loss have no entry.
+    """
+    out: dict[str, PairedDifference] = {}
+    for pair in pairs:
+        if pair.group in (GROUP_LOSS, GROUP_ACROSS):
+            continue
+        current = out.get(pair.method)
+        if current is None or (training_kind(pair.reference).loss == "region"
+                               and training_kind(current.reference).loss != "region"):
+            out[pair.method] = pair
     return out
 
 

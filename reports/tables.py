@@ -11,7 +11,8 @@ Tables (each as Markdown, LaTeX booktabs tabular and CSV, see `Table`):
   the paper reports on; otherwise the reported columns are labelled as coming from other data.
 - Table 2: the SchellingFormer ablation (`ABLATION_GRID`, method names from
   `ablation_variant_name`).
-- Table 3: the suite's CNN-style backbone (`dgcnn-sphm`) vs SchellingFormer.
+- Table 3: the suite's CNN-style backbone (`dgcnn-sphm`) vs SchellingFormer: same loss, budget
+  and extraction, different inputs (`TABLE3_CNN_NOTE`).
 - Per-category F1: rows category, columns method.
 The paired-difference and training-budget tables are `reports.run_tables`.
 With several seeds, per-metric "sd over seeds" columns (std, ddof=1, of the per-seed means over
@@ -97,10 +98,11 @@ class RunData:
         return {"n_resamples": int(ev.get("bootstrap_resamples", 2000)), "seed": int(ev.get("bootstrap_seed", 0))}
 
     def paired(self) -> list[sig.PairedDifference]:
-        """SchellingFormer minus every other method (display order), computed once; [] without it."""
+        """The like-for-like paired differences (`sig.grouped_differences`, display order within a
+        group), computed once; [] without a SchellingFormer or a network trained on both losses."""
         if self._paired is None:
-            self._paired = sig.paired_differences(self.results, reference=sig.REFERENCE,
-                                                  methods=method_display_order(self), **self.bootstrap)
+            self._paired = sig.grouped_differences(self.results, methods=method_display_order(self),
+                                                   **self.bootstrap)
         return self._paired
 
     @property
@@ -297,8 +299,10 @@ def table1_rows(data: RunData) -> list[tuple[str, str | None, rep.ReportedRow | 
 
 
 PAIRED_MARK = "†"
-PAIRED_NOTE = (f"{PAIRED_MARK} the paired 95% CI of SchellingFormer's F1 minus this method's excludes zero "
-               "(see the paired differences table).")
+PAIRED_NOTE = (f"{PAIRED_MARK} the paired 95% CI of the F1 of the SchellingFormer trained on the same loss minus "
+               f"this method's excludes zero: {sig.REFERENCE} for region-loss and classical rows, "
+               f"{sig.REFERENCE_BCE} for BCE rows; a row without a SchellingFormer on its loss in this run, "
+               "and the SchellingFormers themselves, are not marked (see the paired differences table).")
 
 
 def table1(data: RunData) -> Table:
@@ -332,14 +336,16 @@ def _mark_bounds(data: RunData, table: Table) -> None:
 
 
 def _mark_paired(data: RunData, table: Table) -> None:
-    """Append PAIRED_MARK to the F1 cell of rows whose paired difference excludes zero (in place)."""
-    pairs = {p.method: p for p in data.paired()}
+    """Append PAIRED_MARK to the F1 cell of rows whose like-for-like difference (`sig.like_for_like`)
+    excludes zero (in place)."""
+    pairs = sig.like_for_like(data.paired())
     if not pairs:
         return
     col = table.columns.index(f"{LABELS['f1']} {arrow('f1')}")
     marked = False
     for row, record in zip(table.rows, table.records):
         pair = pairs.get(record["method"])
+        record["f1_paired_reference"] = pair.reference if pair else None
         record["f1_paired_excludes_zero"] = pair.excludes_zero if pair else None
         if pair and pair.excludes_zero:
             row[col].text = f"{row[col].text} {PAIRED_MARK}"
@@ -388,6 +394,11 @@ def table2(data: RunData) -> Table:
 # ---------------------------------------------------------------- Table 3
 
 TABLE3_CNN = "dgcnn-sphm"
+TABLE3_CNN_NOTE = (f"CNN row: the suite's {TABLE3_CNN} (DGCNN backbone in the SPHM heat-map framework), trained "
+                   "with the same region-aware loss, training budget and shared extraction as SchellingFormer but on "
+                   "other inputs: per vertex, normalised xyz and the unit vertex normal, where SchellingFormer takes "
+                   "face tokens (normalised centroid xyz, Gaussian curvature and GaussDiff). The row compares "
+                   "backbone plus input, not the backbone alone.")
 
 
 def table3(data: RunData) -> Table:
@@ -396,9 +407,7 @@ def table3(data: RunData) -> Table:
         m = row.suite_method
         present = bool(m) and data.has(m)
         spec.append((f"{row.label} ({m})", m, row, "" if present else "not in this run"))
-    notes = [f"CNN row: the suite's {TABLE3_CNN} (DGCNN backbone in the SPHM heat-map framework), trained with the "
-             "same features, region-aware loss and shared extraction as SchellingFormer.",
-             rep.TABLE3_NOTE]
+    notes = [TABLE3_CNN_NOTE, rep.TABLE3_NOTE]
     if not data.has(TABLE3_CNN):
         notes.append(f"This run holds no CNN row ({TABLE3_CNN} was not run).")
     if not data.has("schellingformer"):

@@ -16,6 +16,7 @@ from reports import golden as gold
 from reports import reported as rep
 from reports import tables as tb
 from reports import run_tables as rt
+from reports import significance as sig
 from reports.cli_commands import add_report_parsers
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -239,14 +240,17 @@ def test_paired_table_and_table1_marks(run_dir, workdir):
     assert record["f1_paired_excludes_zero"] is True
     # the paired table
     pt = rt.paired_table(data)
-    assert pt.columns == ["method", "ΔF1 (SchellingFormer − method)", "excludes 0", "meshes", "seeds",
-                          "sd over seeds"]
-    rows = dict(zip(pt.row_labels(), pt.rows))
-    assert rows["worse"][1].text == "+0.200 [+0.200, +0.200]" and rows["worse"][2].text == "yes"
-    assert rows["twin"][1].text == "+0.000 [+0.000, +0.000]" and rows["twin"][2].text == "no"
-    assert rows["twin"][3].text == str(pairs["twin"].n_meshes)
-    assert rows["twin"][4].text == "1 / 1" and rows["twin"][5].text == tb.DASH
+    assert pt.columns == ["group", "reference", "method", "ΔF1 (reference − method)", "excludes 0", "meshes",
+                          "seeds", "sd over seeds"]
+    rows = {row[2].text: row for row in pt.rows}
+    assert [c.text for c in pt.column("group")] == ["against classical"] * 2 + ["other method"] * 2
+    assert {c.text for c in pt.column("reference")} == {"schellingformer"}
+    assert rows["worse"][3].text == "+0.200 [+0.200, +0.200]" and rows["worse"][4].text == "yes"
+    assert rows["twin"][3].text == "+0.000 [+0.000, +0.000]" and rows["twin"][4].text == "no"
+    assert rows["twin"][5].text == str(pairs["twin"].n_meshes)
+    assert rows["twin"][6].text == "1 / 1" and rows["twin"][7].text == tb.DASH
     assert "95% paired bootstrap CI" in pt.notes[0]
+    assert pt.records[0]["group"] == "against classical" and pt.records[0]["reference"] == "schellingformer"
     assert not has_nan(all_text(pt)) and not has_nan(all_text(t1))
     # the same Table 1 without the reference: no marks, no note, no paired table
     plain = tb.load_run(run_dir)
@@ -254,6 +258,73 @@ def test_paired_table_and_table1_marks(run_dir, workdir):
     t1_plain = tb.table1(plain)
     assert not any(tb.PAIRED_MARK in c.text for row in t1_plain.rows for c in row)
     assert tb.PAIRED_NOTE not in t1_plain.notes
+
+
+def _loss_run(run_dir: Path, dst: Path) -> Path:
+    """A copy with every learned method of Table 1 as curvature's F1 shifted by a constant (LOSS_SHIFTS)."""
+    fake = copy_run(run_dir, dst)
+    res = pd.read_csv(fake / "results.csv", dtype={"mesh_id": str})
+    base = res[res["method"] == "curvature"]
+    parts = [res]
+    for method, shift in LOSS_SHIFTS.items():
+        part = base.assign(method=method)
+        part.loc[part["metric"] == "f1", "value"] += shift
+        parts.append(part)
+    pd.concat(parts).to_csv(fake / "results.csv", index=False)
+    return fake
+
+
+# schellingformer-bce and pointnet2 tie: schellingformer − pointnet2 (+0.3) excludes zero, the like-for-like
+# schellingformer-bce − pointnet2 (0) does not; dgcnn-sphm ties with schellingformer, dgcnn is 0.2 below
+# schellingformer-bce, pointnet2-sphm 0.2 below schellingformer.
+LOSS_SHIFTS = {"schellingformer": 0.0, "schellingformer-bce": -0.3, "pointnet2": -0.3, "dgcnn": -0.5,
+               "pointnet2-sphm": -0.2, "dgcnn-sphm": 0.0}
+
+
+def test_table1_marks_refer_to_the_schellingformer_on_the_same_loss(run_dir, workdir):
+    data = tb.load_run(_loss_run(run_dir, workdir / "fake_losses"))
+    chosen = {m: p.reference for m, p in sig.like_for_like(data.paired()).items()}
+    assert chosen == {"pointnet2": "schellingformer-bce", "dgcnn": "schellingformer-bce",
+                      "pointnet2-sphm": "schellingformer", "dgcnn-sphm": "schellingformer",
+                      "random": "schellingformer", "curvature": "schellingformer"}
+    t1 = tb.table1(data)
+    marked = {r["method"] for r, cell in zip(t1.records, t1.column("F1 ↑")) if cell.text.endswith(tb.PAIRED_MARK)}
+    assert {"pointnet2-sphm", "dgcnn"} <= marked
+    assert not marked & {"pointnet2", "dgcnn-sphm", "curvature", "schellingformer", "schellingformer-bce"}
+    records = {r["method"]: r for r in t1.records}
+    assert records["pointnet2"]["f1_paired_reference"] == "schellingformer-bce"
+    assert records["pointnet2"]["f1_paired_excludes_zero"] is False
+    assert records["schellingformer-bce"]["f1_paired_reference"] is None
+    assert tb.PAIRED_NOTE in t1.notes and "schellingformer-bce for BCE rows" in tb.PAIRED_NOTE
+    # the paired table: group column, rows in group order, the loss question answered per network
+    pt = rt.paired_table(data)
+    got = [(row[0].text, row[1].text, row[2].text, row[3].text) for row in pt.rows]
+    assert got[:7] == [
+        ("architecture, region loss", "schellingformer", "pointnet2-sphm", "+0.200 [+0.200, +0.200]"),
+        ("architecture, region loss", "schellingformer", "dgcnn-sphm", "+0.000 [+0.000, +0.000]"),
+        ("architecture, BCE loss", "schellingformer-bce", "pointnet2", "+0.000 [+0.000, +0.000]"),
+        ("architecture, BCE loss", "schellingformer-bce", "dgcnn", "+0.200 [+0.200, +0.200]"),
+        ("loss, same network", "schellingformer", "schellingformer-bce", "+0.300 [+0.300, +0.300]"),
+        ("loss, same network", "pointnet2-sphm", "pointnet2", "+0.100 [+0.100, +0.100]"),
+        ("loss, same network", "dgcnn-sphm", "dgcnn", "+0.500 [+0.500, +0.500]")]
+    assert [g for g, *_ in got[7:]] == ["against classical"] * 4
+    assert [(r, m) for _, r, m, _ in got[7:]] == [("schellingformer", "random"), ("schellingformer", "curvature"),
+                                                  ("schellingformer-bce", "random"),
+                                                  ("schellingformer-bce", "curvature")]
+    assert [r["group"] for r in pt.records] == [g for g, *_ in got]
+    assert "architecture, BCE loss: schellingformer-bce minus" in pt.notes[1]
+    assert "across losses" not in pt.notes[1]
+    assert "| group | reference | method |" in pt.to_markdown()
+    assert "group,reference,method,mean_diff" in pt.to_csv()
+    assert not has_nan(all_text(pt)) and not has_nan(all_text(t1))
+
+
+def test_table3_note_states_the_different_inputs(run_dir):
+    notes = " ".join(tb.table3(tb.load_run(run_dir)).notes)
+    assert "same features" not in notes
+    for needle in ("same region-aware loss, training budget and shared extraction", "unit vertex normal",
+                   "face tokens", "Gaussian curvature and GaussDiff", "backbone plus input, not the backbone alone"):
+        assert needle in notes, needle
 
 
 def test_paired_table_seed_spread(run_dir, workdir):
@@ -269,8 +340,8 @@ def test_paired_table_seed_spread(run_dir, workdir):
     assert (cur.n_seeds_ref, cur.n_seeds_other) == (2, 1)
     assert cur.seed_diffs == pytest.approx([0.0, 0.1]) and cur.mean_diff == pytest.approx(0.05)
     pt = rt.paired_table(data)
-    row = dict(zip(pt.row_labels(), pt.rows))["curvature"]
-    assert row[4].text == "2 / 1" and row[5].text == f"{np.std([0.0, 0.1], ddof=1):.3f}"
+    row = next(row for row in pt.rows if row[2].text == "curvature")
+    assert row[6].text == "2 / 1" and row[7].text == f"{np.std([0.0, 0.1], ddof=1):.3f}"
 
 
 def test_training_budget_table(run_dir, workdir):
@@ -478,7 +549,7 @@ def test_report_with_paired_training_and_learning_curves(run_dir, workdir):
     for png in ("loss_curves.png", "learning_curves.png"):
         assert (out / png).read_bytes()[:8] == PNG_MAGIC
     for needle in ("## Paired differences", "95% paired bootstrap CI over test meshes", "seeds averaged per mesh",
-                   "ΔF1 (SchellingFormer − method)", "## Training budget", "| curvature | 0 | 400 | 350 | 0.500 | "
+                   rt.DELTA_HEADER, "| against classical | schellingformer | random |", "## Training budget", "| curvature | 0 | 400 | 350 | 0.500 | "
                    "budget |", "![learning curves](learning_curves.png)", "Validation F1", tb.PAIRED_NOTE):
         assert needle in text, needle
     # learning curves come right after the loss curves

@@ -1,6 +1,8 @@
 """Paired differences of per-mesh F1 (reports.significance) on hand-made results tables."""
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -133,3 +135,110 @@ def test_reference_absent_and_unpaired_methods():
     table = sig.as_frame(pairs)
     assert list(table.columns) == list(sig.PairedDifference.__dataclass_fields__)
     assert table["mean_diff"].tolist() == pytest.approx([0.25, 0.0])
+
+
+# ---------------------------------------------------------------- like-for-like groups
+
+SF_BCE = "schellingformer-bce"
+OFFSETS = {REF: 0.0, SF_BCE: -0.1, "pointnet2": -0.25, "pointnet2-sphm": -0.05, "dgcnn": -0.2,
+           "dgcnn-sphm": -0.15, "random": -0.4, "msg": -0.3}  # per-mesh F1 = BASE + offset, every mesh
+
+
+def offset_results(offsets: dict[str, float], seeds: int = 2) -> pd.DataFrame:
+    """Each method at BASE + its offset on every mesh and seed: every paired difference is a constant."""
+    return frame(*[rows(m, {k: v + off for k, v in BASE.items()}, seed=s) for m, off in offsets.items()
+                   for s in range(seeds)])
+
+
+def triples(pairs: list[sig.PairedDifference]) -> list[tuple[str, str, str]]:
+    return [(p.group, p.reference, p.method) for p in pairs]
+
+
+def test_pairs_are_grouped_by_training_loss():
+    pairs = sig.grouped_differences(offset_results(OFFSETS), n_resamples=200)
+    assert triples(pairs) == [
+        ("architecture, region loss", REF, "pointnet2-sphm"), ("architecture, region loss", REF, "dgcnn-sphm"),
+        ("architecture, BCE loss", SF_BCE, "pointnet2"), ("architecture, BCE loss", SF_BCE, "dgcnn"),
+        ("loss, same network", REF, SF_BCE), ("loss, same network", "pointnet2-sphm", "pointnet2"),
+        ("loss, same network", "dgcnn-sphm", "dgcnn"),
+        ("against classical", REF, "random"), ("against classical", REF, "msg"),
+        ("against classical", SF_BCE, "random"), ("against classical", SF_BCE, "msg")]
+    for p in pairs:
+        expected = OFFSETS[p.reference] - OFFSETS[p.method]
+        assert p.mean_diff == pytest.approx(expected), (p.reference, p.method)
+        assert (p.ci_low, p.ci_high) == pytest.approx((expected, expected))  # constant difference
+        assert p.excludes_zero and p.n_meshes == len(BASE) and (p.n_seeds_ref, p.n_seeds_other) == (2, 2)
+        assert p.seed_diffs == pytest.approx([expected, expected]) and p.seed_sd == pytest.approx(0.0)
+    got = {(p.reference, p.method): p.mean_diff for p in pairs}
+    assert got[(SF_BCE, "pointnet2")] == pytest.approx(0.15) and got[(REF, "dgcnn-sphm")] == pytest.approx(0.15)
+    assert got[("pointnet2-sphm", "pointnet2")] == pytest.approx(0.2) and got[(REF, SF_BCE)] == pytest.approx(0.1)
+    # the display order decides the order within a group, never the group order
+    order = ["msg", "random", "dgcnn", "dgcnn-sphm", "pointnet2", "pointnet2-sphm", SF_BCE, REF]
+    reordered = triples(sig.grouped_differences(offset_results(OFFSETS), methods=order, n_resamples=200))
+    assert reordered[:2] == [("architecture, region loss", REF, "dgcnn-sphm"),
+                             ("architecture, region loss", REF, "pointnet2-sphm")]
+    assert reordered[4:7] == [("loss, same network", REF, SF_BCE), ("loss, same network", "dgcnn-sphm", "dgcnn"),
+                              ("loss, same network", "pointnet2-sphm", "pointnet2")]
+
+
+def test_grouped_pair_has_the_single_pair_statistics():
+    ref = [{"a": 0.8, "b": 0.6, "c": 0.4}, {"a": 0.7, "b": 0.7, "c": 0.1}]
+    other = [{"a": 0.5, "b": 0.5, "c": 0.3}, {"a": 0.6, "b": 0.2, "c": 0.35}]
+    results = frame(*[rows(SF_BCE, v, seed=k) for k, v in enumerate(ref)],
+                    *[rows("dgcnn", v, seed=k) for k, v in enumerate(other)])
+    (grouped,) = sig.grouped_differences(results, n_resamples=300, seed=5)
+    (single,) = sig.paired_differences(results, reference=SF_BCE, n_resamples=300, seed=5)
+    assert grouped.group == "architecture, BCE loss" and single.group is None
+    assert asdict(grouped) == {**asdict(single), "group": "architecture, BCE loss"}
+
+
+def test_runs_without_the_bce_schellingformer_have_fewer_rows():
+    offsets = {m: v for m, v in OFFSETS.items() if m != SF_BCE}
+    pairs = sig.grouped_differences(offset_results(offsets, seeds=1), n_resamples=200)
+    assert triples(pairs) == [
+        ("architecture, region loss", REF, "pointnet2-sphm"), ("architecture, region loss", REF, "dgcnn-sphm"),
+        ("loss, same network", "pointnet2-sphm", "pointnet2"), ("loss, same network", "dgcnn-sphm", "dgcnn"),
+        ("against classical", REF, "random"), ("against classical", REF, "msg"),
+        ("across losses", REF, "pointnet2"), ("across losses", REF, "dgcnn")]
+    assert pairs[-1].mean_diff == pytest.approx(0.2)
+    marked = sig.like_for_like(pairs)
+    assert "pointnet2" not in marked and "dgcnn" not in marked  # no SchellingFormer on BCE to compare with
+    assert {m: p.reference for m, p in marked.items()} == {"pointnet2-sphm": REF, "dgcnn-sphm": REF,
+                                                           "random": REF, "msg": REF}
+    # only the BCE SchellingFormer: it is the reference of the classical rows too
+    only_bce = sig.grouped_differences(offset_results({SF_BCE: 0.0, "dgcnn": -0.1, "random": -0.3}, seeds=1))
+    assert triples(only_bce) == [("architecture, BCE loss", SF_BCE, "dgcnn"), ("against classical", SF_BCE, "random")]
+    assert sig.grouped_differences(frame(rows("random", BASE), rows("msg", BASE))) == []
+
+
+def test_like_for_like_is_the_schellingformer_on_the_same_loss():
+    pairs = sig.grouped_differences(offset_results(OFFSETS), n_resamples=200)
+    chosen = sig.like_for_like(pairs)
+    assert {m: p.reference for m, p in chosen.items()} == {
+        "pointnet2-sphm": REF, "dgcnn-sphm": REF, "pointnet2": SF_BCE, "dgcnn": SF_BCE, "random": REF, "msg": REF}
+    assert chosen["pointnet2"].mean_diff == pytest.approx(0.15)  # not schellingformer − pointnet2 = 0.25
+    assert REF not in chosen and SF_BCE not in chosen
+
+
+def test_variants_take_their_base_loss_unless_they_set_one():
+    ablation = "schellingformer[features=xyz,laplacian=off]"
+    assert sig.training_kind(ablation) == sig.TrainingKind(registered=True, learned=True, loss="region",
+                                                           architecture="schellingformer", plain=False)
+    assert sig.training_kind("schellingformer[loss=bce]").loss == "bce"
+    assert sig.training_kind("schellingformer[loss=bce]").plain
+    assert sig.training_kind("dgcnn").loss == "bce" and sig.training_kind("pointnet2-sphm").loss == "region"
+    assert sig.training_kind("msg") == sig.TrainingKind(registered=True, learned=False, loss=None, architecture=None,
+                                                        plain=True)
+    assert not sig.training_kind("imported").registered and not sig.training_kind("bad[x]").registered
+    # a plain loss=bce variant stands in for schellingformer-bce; an ablation is compared on its own loss
+    plan = sig.comparison_plan([REF, "schellingformer[loss=bce]", ablation, "dgcnn", "dgcnn-sphm", "imported"])
+    assert plan == [
+        sig.Comparison("architecture, region loss", REF, "dgcnn-sphm"),
+        sig.Comparison("architecture, BCE loss", "schellingformer[loss=bce]", "dgcnn"),
+        sig.Comparison("loss, same network", REF, "schellingformer[loss=bce]"),
+        sig.Comparison("loss, same network", "dgcnn-sphm", "dgcnn"),
+        sig.Comparison("SchellingFormer variant", REF, ablation),
+        sig.Comparison("other method", REF, "imported")]
+    with_registered = sig.comparison_plan([REF, "schellingformer[loss=bce]", SF_BCE])
+    assert with_registered == [sig.Comparison("loss, same network", REF, SF_BCE),
+                               sig.Comparison("SchellingFormer variant", SF_BCE, "schellingformer[loss=bce]")]
