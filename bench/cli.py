@@ -65,7 +65,12 @@ def build_config(args):
     options = _parse_options(args.option)
     for ref, method_opts in options.items():
         check_method_options(ref, method_opts)
-    return RunConfig(methods=methods, dataset=canonical_dataset(args.dataset),
+    calibration = None
+    if getattr(args, "calibration", None):
+        from bench.calibrate import load_calibration
+
+        calibration = load_calibration(args.calibration, args.profile)
+    return RunConfig(methods=methods, dataset=canonical_dataset(args.dataset), calibration=calibration,
                      data_root=str(Path(args.data_root).resolve()) if args.data_root else None,
                      n_shapes=args.n_shapes, data_seed=args.data_seed, split_seed=args.split_seed,
                      tuning_fraction=args.tuning_fraction, seeds=tuple(args.seed), profile=args.profile, device=args.device, limit=args.limit,
@@ -125,6 +130,29 @@ def cmd_train(args) -> int:
         config = replace(config, methods=tuple(m for m in config.methods if get_spec(m).learned))
     cache, jobs = _cache_and_jobs(args)
     train_units(config, args.out, jobs=jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
+    return 0
+
+
+def cmd_calibrate(args) -> int:
+    from dataclasses import replace
+
+    from bench.calibrate import calibrate, learned_methods, markdown_table
+    from methods.registry import get_spec
+
+    if args.calibration:
+        raise SystemExit("bench: error: --calibration: bench calibrate makes a calibration, it takes none")
+    config = build_config(args)
+    config = replace(config, methods=tuple(learned_methods()) if args.methods.strip() == "all" else config.methods)
+    for name in config.methods:
+        if not get_spec(name).learned:
+            raise SystemExit(f"bench: error: --methods: {name!r} is not a learned method (bench ls)")
+    cache, jobs = _cache_and_jobs(args)
+    with _executor(args, jobs):
+        record = calibrate(config, args.out, steps=args.steps, jobs=jobs, cache=cache,
+                           log=lambda m: print(m, file=sys.stderr))
+    print(markdown_table(record))
+    print(f"\nchosen: {json.dumps(record['chosen'])}\ncalibration: {Path(args.out) / 'calibration.json'} "
+          f"(bench run --calibration FILE applies it)")
     return 0
 
 
@@ -290,6 +318,9 @@ def add_run_options(run: argparse.ArgumentParser, *, executor: bool = True) -> N
                      help="tune on the (t, d) grid as given (default: an axis whose edge is chosen grows outward "
                           "by x1.5 steps up to t 50%%, d 0.5, and is tuned again)")
     run.add_argument("--option", action="append", help="METHOD.KEY=VALUE method option (repeatable)")
+    run.add_argument("--calibration", default=None,
+                     help="calibration.json of bench calibrate: its loss options for every learned method of "
+                          "each loss (default: the built-in ones, chosen on the synthetic default)")
     run.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
     run.add_argument("--no-cache", action="store_true")
     if executor:
@@ -335,6 +366,14 @@ def make_parser() -> argparse.ArgumentParser:
                                                          "'all' for the learned methods of 'all'")
     add_run_options(train, executor=False)
     train.set_defaults(func=cmd_train)
+
+    calib = sub.add_parser("calibrate", help="choose the learned methods' loss options (scale, pos_weight, BCE "
+                                             "dilation) per loss on the tuning split, the same short budget "
+                                             "for every network (resumable)")
+    calib.add_argument("--methods", default="all", help="learned methods, comma-separated, or 'all' (its learned ones)")
+    calib.add_argument("--steps", type=V.positive_int, default=300, help="optimizer steps per network and cell")
+    add_run_options(calib)
+    calib.set_defaults(func=cmd_calibrate, out="runs/calibrate")
 
     robust = sub.add_parser("robustness", help="score a finished run's units on perturbed copies of its test "
                                                "meshes (no refitting, no retuning; resumable)")

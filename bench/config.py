@@ -28,6 +28,9 @@ class RunConfig:
     device: str = "auto"
     limit: int | None = None  # at most this many meshes per split (category-balanced), for smoke runs
     method_options: dict = field(default_factory=dict)  # {method: {option: value}}
+    # `bench calibrate`'s choice in use ({"file", "sha256", "dataset", "steps", "chosen": {loss: options}}),
+    # None: the built-in `methods.learning.config.CALIBRATED`
+    calibration: dict | None = None
     eval: EvalParams = field(default_factory=EvalParams)
 
     def as_dict(self) -> dict:
@@ -60,6 +63,8 @@ class RunConfig:
         data = self.as_dict()
         data.pop("methods")
         data.pop("seeds")
+        if data.get("calibration"):  # the same file moved elsewhere is the same calibration
+            data["calibration"] = {k: v for k, v in data["calibration"].items() if k != "file"}
         return data
 
 

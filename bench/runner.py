@@ -129,8 +129,12 @@ def prepare_data(config: RunConfig, cache: GeometryCache | None = None, jobs: in
 
 
 def method_options(config: RunConfig, name: str, seed: int) -> dict:
-    options = {"seed": seed, **config.method_options.get(name, {})}
-    if get_spec(name).learned:
+    """A unit's options: its seed, the calibrated options of its loss (`bench.calibrate`, when
+    the run has a calibration file), then its --option values."""
+    spec = get_spec(name)
+    calibrated = (config.calibration or {}).get("chosen", {}).get(spec.loss, {}) if spec.learned else {}
+    options = {"seed": seed, **calibrated, **config.method_options.get(name, {})}
+    if spec.learned:
         options.setdefault("profile", config.profile)
         options.setdefault("device", config.device)
     return options
@@ -211,7 +215,7 @@ def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: s
     if summary:
         training = {k: summary.get(k) for k in ("steps", "max_steps", "best_step", "best_metric", "stop_reason",
                                                 "lr_drops", "n_train", "n_val", "first_losses",
-                                                "first_grad_norms")}
+                                                "first_grad_norms", "in_region_share")}
         training["best_val_f1"] = training.pop("best_metric")
         work["training"] = training
     return work
