@@ -98,17 +98,51 @@ def training_table(data: RunData) -> Table | None:
             continue
         best_f1 = training.get("best_val_f1")
         best_f1 = float(best_f1) if isinstance(best_f1, (int, float)) else None
+        config = rec.get("method_config") or {}
+        share = (training.get("in_region_share") or {}).get("mean")
         rows.append([Cell(str(rec.get("method", unit))), Cell(str(rec.get("seed", NA))),
                      Cell(_count(training.get("steps"))), Cell(_count(training.get("best_step"))),
                      Cell(fmt(best_f1, DIGITS["f1"])),
-                     Cell(str(training.get("stop_reason") or NA))])
+                     Cell(str(training.get("stop_reason") or NA)), Cell(loss_options_text(config)),
+                     Cell(f"{100 * share:.1f}%" if isinstance(share, (int, float)) else NA)])
         records.append({"unit": unit, "method": rec.get("method"), "seed": rec.get("seed"),
-                        **{k: training.get(k) for k in TRAINING_KEYS}})
+                        **{k: training.get(k) for k in TRAINING_KEYS},
+                        "loss_options": loss_options(config), "in_region_share": share})
     if not rows:
         return None
     notes = ["steps: optimizer steps done; best step: the step of the selected checkpoint (best validation F1); "
              "stop reason: plateau (validation F1 stopped improving after the last learning-rate drop) or budget "
-             "(the step budget, the same for every method, was spent)."]
+             "(the step budget, the same for every method, was spent).",
+             "loss options: the training loss and its options as the unit used them (gradient clip, reduction and "
+             "scale; tau moved to the map width (tau ref) for the region loss; pos_weight and GT dilation for BCE); "
+             "in region: mean share of the sampled training points the region loss weights as salient "
+             "(T > tau). " + calibration_note(data.info.get("config", {}).get("calibration"))]
     return Table(name="training_budget", title=f"Training budget on {data.dataset}",
-                 columns=["method", "seed", "steps", "best step", "best val F1", "stop reason"], rows=rows,
-                 records=records, notes=notes)
+                 columns=["method", "seed", "steps", "best step", "best val F1", "stop reason", "loss options",
+                          "in region"], rows=rows, records=records, notes=notes)
+
+
+LOSS_OPTION_KEYS = {"region": ("grad_clip", "loss_reduction", "loss_scale", "tau", "tau_reference_sigma"),
+                    "bce": ("grad_clip", "loss_reduction", "loss_scale", "pos_weight", "bce_dilate")}
+
+
+def loss_options(method_config: dict) -> dict:
+    """{option: value} of a learned unit's loss (empty for an older record without them)."""
+    keys = LOSS_OPTION_KEYS.get(method_config.get("loss"), ())
+    return {k: method_config[k] for k in keys if k in method_config}
+
+
+def loss_options_text(method_config: dict) -> str:
+    options = loss_options(method_config)
+    if not options:
+        return NA
+    return f"{method_config.get('loss')}: " + ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                                                         for k, v in options.items())
+
+
+def calibration_note(calibration: dict | None) -> str:
+    """Where the loss options came from: a `bench calibrate` file (named, with its digest) or the built-in ones."""
+    if not calibration:
+        return "Loss options: the built-in calibration, made on the synthetic default (docs/calibration.md)."
+    return (f"Loss options: bench calibrate on {calibration.get('dataset')} ({calibration.get('steps')} steps per "
+            f"cell), {calibration.get('file')} (sha256 {str(calibration.get('sha256'))[:12]}).")

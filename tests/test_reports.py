@@ -352,10 +352,21 @@ def test_training_budget_table(run_dir, workdir):
     info["units"]["curvature__seed0"]["training"] = {"steps": 1200, "best_step": 900, "best_val_f1": 0.4567,
                                                      "stop_reason": "plateau", "lr_drops": 2, "max_steps": 5000}
     (fake / "run.json").write_text(json.dumps(info))
+    info["units"]["random__seed0"]["training"] = {"steps": 300, "in_region_share": {"mean": 0.0362}}
+    info["units"]["random__seed0"]["method_config"] = {"loss": "region", "grad_clip": 2.0, "loss_reduction": "mean",
+                                                       "loss_scale": 10.0, "tau": 0.015, "tau_reference_sigma": 0.01,
+                                                       "pos_weight": 10.0}
+    (fake / "run.json").write_text(json.dumps(info))
     t = rt.training_table(tb.load_run(fake))
-    assert t.columns == ["method", "seed", "steps", "best step", "best val F1", "stop reason"]
-    assert [[c.text for c in row] for row in t.rows] == [["curvature", "0", "1200", "900", "0.457", "plateau"]]
-    assert t.records[0]["max_steps"] == 5000 and t.records[0]["lr_drops"] == 2
+    assert t.columns == ["method", "seed", "steps", "best step", "best val F1", "stop reason", "loss options",
+                         "in region"]
+    rows = {row[0].text: [c.text for c in row] for row in t.rows}
+    assert rows["curvature"][:6] == ["curvature", "0", "1200", "900", "0.457", "plateau"]
+    assert rows["random"][6:] == ["region: grad_clip 2, loss_reduction mean, loss_scale 10, tau 0.015, "
+                                  "tau_reference_sigma 0.01", "3.6%"]  # pos_weight is not a region option
+    record = {r["method"]: r for r in t.records}["curvature"]
+    assert record["max_steps"] == 5000 and record["lr_drops"] == 2
+    assert "built-in calibration" in t.notes[-1]
     assert not has_nan(all_text(t))
 
 
