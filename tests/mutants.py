@@ -22,6 +22,7 @@ T_METRICS = "tests/test_metrics.py"
 T_HAND = "tests/test_protocol_by_hand.py"
 T_GEOMETRY = "tests/test_geometry.py"
 T_LEARNING = "tests/test_learning.py"
+T_PROTOCOL = "tests/test_training_protocol.py"
 
 
 @dataclass(frozen=True)
@@ -125,6 +126,22 @@ MUTANTS: tuple[Mutant, ...] = (
                                               f"{T_LEARNING}::test_region_aware_loss_matches_hand_computation")),
     Mutant("methods/learning/losses.py", "pos_weight=torch.tensor(float(pos_weight), dtype=logits.dtype)",
            "pos_weight=None", "BCE positive weight ignored", (f"{T_HAND}::test_bce_loss_by_hand",)),
+    Mutant("methods/learning/losses.py", "return float(tau) ** ((float(reference_sigma) / float(map_sigma)) ** 2)",
+           "return float(tau) ** ((float(map_sigma) / float(reference_sigma)) ** 2)",
+           "region threshold moved the wrong way",
+           (f"{T_PROTOCOL}::test_region_threshold_marks_the_region_of_the_paper_maps",
+            f"{T_PROTOCOL}::test_region_loss_uses_each_meshes_threshold")),
+    # methods/learning: the shared training protocol
+    Mutant("methods/learning/layers.py", "        if mask is not None and self.training and not bool(mask.all()):",
+           "        if False:", "BatchNorm statistics over padded neighbours",
+           (f"{T_PROTOCOL}::test_batch_statistics_count_only_real_neighbours",
+            f"{T_PROTOCOL}::test_masked_batch_norm_normalises_with_the_real_rows")),
+    Mutant("methods/learning/network.py", "    values = (kept[item[\"up_idx\"]] * item[\"up_w\"]).sum(1)",
+           "    values = kept[item[\"nn_full\"]]", "predictions copied from the nearest sample",
+           (f"{T_PROTOCOL}::test_predictions_reach_every_vertex_by_three_nn_interpolation",)),
+    Mutant("methods/learning/loop.py", "            best_state = copy.deepcopy(scored.state_dict())",
+           "            best_state = copy.deepcopy(net.state_dict())", "the kept model is not the scored one",
+           (f"{T_PROTOCOL}::test_the_scored_checkpoint_is_the_deployed_model",)),
     # geometry/geodesic.py
     Mutant("geometry/geodesic.py", "    dist = np.where(dist > 0, dist, np.inf)\n", "", "unreached vertices reported at 0",
            (f"{T_GEOMETRY}::test_truncated_exact_geodesics_report_vertices_cut_off_in_the_patch_as_unreached",
