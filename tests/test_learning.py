@@ -544,7 +544,10 @@ def test_paper_profile_is_the_paper_recipe():
     assert sum(p.numel() for p in build_model(cfg).parameters()) == 7_766_277
     quick = resolve_config("schellingformer", "region", "quick")
     assert all(b >= 2 for b in quick.blocks)  # attention at every encoder stage
-    assert (quick.loss_reduction, quick.loss_scale) == ("mean", CALIBRATED["region"]["loss_scale"])
+    assert {k: getattr(quick, k) for k in CALIBRATED["region"]} == CALIBRATED["region"]
+    bce = resolve_config("dgcnn", "bce", "quick")
+    assert {k: getattr(bce, k) for k in CALIBRATED["bce"]} == CALIBRATED["bce"]
+    assert resolve_config("dgcnn", "bce", "quick", pos_weight=7.0).pos_weight == 7.0  # options win
     every = {resolve_config(m, loss, p).grad_clip for m in MODELS for loss in LOSSES for p in PROFILES}
     assert every == {2.0}  # one gradient clip for every network, loss and profile
 

@@ -50,7 +50,8 @@ One training protocol for every network [suite choices, every profile]:
 - SchellingFormer at half the paper's width (`width` 0.5: planes 16-32-64-128-256) with
   attention at EVERY stage (blocks 2-2-2-2-2: one attention block after each transition, as
   the paper's network has): 1,223,145 parameters against the paper's 7,766,277.
-- Both losses reduced per mesh by a mean, times the calibrated `loss_scale` (`CALIBRATED`).
+- The losses reduced per mesh as calibrated (`CALIBRATED`): the region loss as the paper's
+  per-mesh sum, BCE as a mean x 10.
 - No early stop: every unit spends the whole budget (the checkpoint is still chosen on
   validation). With the last lr drop at step 1,200 and validations every 100 steps, a
   patience of 3 can never be reached before step 1,500, so the former `early_stop` flag of
@@ -155,12 +156,16 @@ class LearnConfig:
 
 
 # [suite choice] The loss options per loss chosen by `bench calibrate` on the synthetic
-# default's tuning split (quick profile, the grid and budget of `bench.calibrate`; the table is
-# in docs/calibration.md). Applied to every network of that loss where a profile reduces by
-# the mean, under any option the user gives.
+# default's tuning split (quick profile, 300 steps per network and cell, seed 0; every cell in
+# docs/calibration.md). Applied to every network of that loss where a profile reduces by the
+# mean, under any option the user gives. Region loss: the per-mesh sum (Eq. 11 as written; with
+# the shared clip every step is clipped) beat the mean x 1, x 10, x 100 (mean tuning F1 over
+# the three networks 0.567 against 0.441, 0.520, 0.543), and tau moved to the map width beat
+# tau as is (0.567 against 0.529). BCE: mean x 10 (0.596 against 0.582 and 0.592),
+# pos_weight 3 (0.601 against 0.596 and 0.584), GT dilated by one ring (0.601 against 0.592).
 CALIBRATED: dict[str, dict[str, Any]] = {
-    "region": {"loss_scale": 10.0},
-    "bce": {"loss_scale": 1.0, "pos_weight": 10.0, "bce_dilate": 1},
+    "region": {"loss_reduction": "sum", "loss_scale": 1.0, "tau_reference_sigma": 0.01},
+    "bce": {"loss_scale": 10.0, "pos_weight": 3.0, "bce_dilate": 1},
 }
 
 RUNTIME_FIELDS = {"epochs", "progress", "device", "num_threads"}

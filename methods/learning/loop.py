@@ -215,8 +215,8 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
         if not np.isfinite(train_loss):
             raise FloatingPointError(
                 f"{name}: training loss diverged before step {end} (lr {lr:g}, loss_reduction {cfg.loss_reduction}, "
-                f"loss_scale {cfg.loss_scale:g}, grad_clip {cfg.grad_clip}); lower the lr or clip the gradient "
-                f"(--option {name}.grad_clip=2)")
+                f"loss_scale {cfg.loss_scale:g}, grad_clip {cfg.grad_clip}); lower the lr (--option {name}.lr=...) "
+                f"or the gradient clip (--option {name}.grad_clip=...)")
         state.step = end
         scored = net
         if cfg.bn_recalibrate:
