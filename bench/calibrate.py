@@ -119,6 +119,7 @@ def calibrate(config: RunConfig, out: str | Path, *, steps: int = DEFAULT_STEPS,
     from bench.runner import prepare_data
 
     grid = CALIBRATION_GRID if grid is None else grid
+    started = provenance()
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     data = prepare_data(config, cache=cache, jobs=jobs)
@@ -152,7 +153,7 @@ def calibrate(config: RunConfig, out: str | Path, *, steps: int = DEFAULT_STEPS,
     record = {"dataset": config.dataset, "profile": config.profile, "steps": steps, "seed": CALIBRATION_SEED,
               "methods": groups, "grid": {k: [[o, list(v)] for o, v in stages] for k, stages in grid.items()},
               "split": data.split_record, "config": config.as_dict(), "cells": cells, "chosen": chosen,
-              "provenance": provenance()}
+              "provenance": {**started, "finished_utc": provenance()["started_utc"]}}
     atomic_write_json(root / "calibration.json", record)
     return record
 
