@@ -1,7 +1,7 @@
 """The `paper` profile trains: every learned method at the paper's settings (16,384 sampled
 points, the per-mesh summed region loss, lr 0.05, SGD) on two meshes above 16k faces, with the
 gradient clip every network shares. Without it the summed loss diverged within three steps
-(SchellingFormer: gradient norm 1.2e5 at the first step). Six steps per method, one per round.
+(SchellingFormer: gradient norm 1.2e5 at the first step). Six steps per method, one per round."""
 from __future__ import annotations
 
 import math
