@@ -32,9 +32,7 @@ One training protocol for every network [suite choices, every profile]:
   for any implementation, and every method sees the same number of training meshes, about
   21 epochs of the 288 synthetic training meshes), the paper's multistep schedule laid over
   that budget (lr x0.1 at steps 900 and 1,200), validation every `eval_every` = 100 steps,
-  the checkpoint chosen on validation F1, and `early_stop`: a method whose validation F1 has
-  not improved by `plateau_delta` for `patience` = 3 validations after the last drop stops
-  there (`stop_reason` "plateau", else "budget"). Measured against the alternative of a
+  the checkpoint chosen on validation F1 (no early stop, see below). Measured against the alternative of a
   plateau-driven schedule (`lr_schedule="plateau"`, lr x0.1 after 3 flat validations):
   SchellingFormer's validation F1 on the synthetic tuning split was still rising at lr 0.05
   after 1,300 steps (0.510 at step 100, 0.575 at 800, 0.617 at 1,200), so under a cap it
