@@ -25,7 +25,6 @@ from typing import Sequence
 
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
 
 from geometry.affinity import AffinityParams
 from geometry.mesh import Mesh
