@@ -39,13 +39,14 @@ def cmd_ls(args) -> int:
     from methods.registry import REGISTRY
     from shapes.catalog import DATASETS
 
+    width = max(len(name) for name in [*REGISTRY, *DATASETS]) + 1
     print("methods:")
     for spec in REGISTRY.values():
         tags = ("learned" if spec.learned else "classical") + ("" if spec.in_all else ", not in 'all'")
-        print(f"  {spec.name:<18} {spec.description} [{tags}]")
+        print(f"  {spec.name:<{width}} {spec.description} [{tags}]")
     print("datasets:")
     for spec in DATASETS.values():
-        print(f"  {spec.name:<18} {spec.description}")
+        print(f"  {spec.name:<{width}} {spec.description}")
     return 0
 
 
