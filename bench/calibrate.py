@@ -22,7 +22,8 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -50,12 +51,11 @@ def cell_options(option: str, value: Any) -> dict:
     return {option: value}
 
 
-RUNTIME_FIELDS = ("progress", "device", "num_threads")
-
-
 def config_key(method_config: dict) -> str:
     """A file name for one training: the digest of the method's resolved config (runtime
     fields left out), so that equal options reached by two stages are trained once."""
+    from methods.learning.config import RUNTIME_FIELDS
+
     kept = {k: v for k, v in method_config.items() if k not in RUNTIME_FIELDS}
     return hashlib.sha256(json.dumps(kept, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -153,7 +153,7 @@ def calibrate(config: RunConfig, out: str | Path, *, steps: int = DEFAULT_STEPS,
     record = {"dataset": config.dataset, "profile": config.profile, "steps": steps, "seed": CALIBRATION_SEED,
               "methods": groups, "grid": {k: [[o, list(v)] for o, v in stages] for k, stages in grid.items()},
               "split": data.split_record, "config": config.as_dict(), "cells": cells, "chosen": chosen,
-              "provenance": {**started, "finished_utc": provenance()["started_utc"]}}
+              "provenance": {**started, "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}}
     atomic_write_json(root / "calibration.json", record)
     return record
 
@@ -172,16 +172,6 @@ def load_calibration(path: str | Path, profile: str) -> dict:
                          f"{profile!r}")
     return {"file": str(path.resolve()), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
             "dataset": record.get("dataset"), "steps": record.get("steps"), "chosen": record["chosen"]}
-
-
-def apply_calibration(config: RunConfig, calibration: dict) -> RunConfig:
-    """`config` with each learned method's calibrated loss options under its own --option ones."""
-    options = {name: dict(values) for name, values in config.method_options.items()}
-    for name in config.methods:
-        spec = get_spec(name)
-        if spec.learned and spec.loss in calibration["chosen"]:
-            options[name] = {**calibration["chosen"][spec.loss], **options.get(name, {})}
-    return replace(config, method_options=options)
 
 
 def learned_methods() -> list[str]:

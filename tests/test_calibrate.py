@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("torch")
 
-from bench.calibrate import apply_calibration, calibrate, cell_score, load_calibration  # noqa: E402
+from bench.calibrate import calibrate, cell_score, load_calibration  # noqa: E402
 from bench.cli import main  # noqa: E402
 from bench.config import RunConfig  # noqa: E402
 from bench.runner import method_options  # noqa: E402
@@ -54,13 +54,14 @@ def test_a_rerun_trains_nothing_again(calibrated):
 def test_run_applies_the_calibration_under_explicit_options(calibrated):
     out, _, record = calibrated
     calibration = load_calibration(out / "calibration.json", "tiny")
-    config = apply_calibration(RunConfig(methods=("schellingformer", "pointnet2", "random"), profile="tiny",
-                                         method_options={"pointnet2": {"pos_weight": 7.0}}), calibration)
-    assert config.method_options["schellingformer"] == record["chosen"]["region"]
-    assert config.method_options["pointnet2"] == {**record["chosen"]["bce"], "pos_weight": 7.0}
-    assert "random" not in config.method_options
-    run_config = RunConfig(methods=("pointnet2",), profile="tiny", calibration=calibration)
-    assert method_options(run_config, "pointnet2", 0)["bce_dilate"] == record["chosen"]["bce"]["bce_dilate"]
+    config = RunConfig(methods=("schellingformer", "pointnet2", "random"), profile="tiny", calibration=calibration,
+                       method_options={"pointnet2": {"pos_weight": 7.0}})
+    run_fields = {"seed", "profile", "device"}
+    unit = {name: {k: v for k, v in method_options(config, name, 0).items() if k not in run_fields}
+            for name in config.methods}
+    assert unit["schellingformer"] == record["chosen"]["region"]
+    assert unit["pointnet2"] == {**record["chosen"]["bce"], "pos_weight": 7.0}
+    assert unit["random"] == {}
     with pytest.raises(ValueError, match="made for profile 'tiny', this run uses 'quick'"):
         load_calibration(out / "calibration.json", "quick")
 
