@@ -208,10 +208,12 @@ def cmd_evaluate(args) -> int:
     from bench.external import PredictionError, evaluate_predictions
     from bench.summary import clean_rows, load_results, markdown_summary, summarise
 
-    record = Path(args.out) / "run.json"
+    from bench.store import RunStore
+
+    store = RunStore(args.out)
     config = None
-    if record.exists():
-        existing = json.loads(record.read_text()).get("config", {}).get("dataset")
+    if store.has_record():
+        existing = store.read_record().get("config", {}).get("dataset")
         if args.dataset is not None and build_config(args).dataset != existing:
             raise PredictionError(f"{args.out} holds a run on {existing}, not {args.dataset}: drop --dataset or "
                                   f"choose another --out")

@@ -29,7 +29,8 @@ import numpy as np
 from bench.config import RunConfig
 from bench.evaluate import EvalParams, MeshEvaluator, point_records, unit_rows
 from bench.runner import PreparedData, evaluate_units, prepare_data, write_run_json
-from bench.store import RunStore, atomic_write_json, read_json
+from bench.provenance import command_entry, provenance
+from bench.store import RunStore, read_json
 from bench.workers import parallel_map
 from shapes.sample import Sample
 
@@ -149,12 +150,12 @@ def score_points_task(args):
 def _target(out: Path, config: RunConfig | None):
     """(store, config, previous run.json or None): an existing folder's config wins."""
     store = RunStore(out)
-    path = store.root / "run.json"
-    if path.exists():
-        info = read_json(path, fix="rerun the bench run command that made this folder")
+    if store.has_record():
+        info = store.read_record()
         return store, RunConfig.from_dict(info["config"]), info
     if config is None:
-        raise PredictionError(f"{path}: missing; give --dataset (and its options) to start a new run folder")
+        raise PredictionError(f"{store.record_path}: missing; give --dataset (and its options) to start a new run "
+                              f"folder")
     return store, config, None
 
 
@@ -193,17 +194,18 @@ def evaluate_predictions(folder: str | Path, *, name: str, kind: str, out: str |
     order = (info or {}).get("unit_order", [])
     order = [*order, unit] if unit not in order else order
     if info is None:
-        from bench.provenance import provenance
-
         write_run_json(store, config, data, {"provenance": provenance(), "jobs": jobs}, order, "finished")
     else:
-        fresh = read_json(store.root / "run.json")
-        fresh["unit_order"] = order
         record = read_json(store.unit_json(unit))
-        fresh.setdefault("units", {})[unit] = {k: record[k] for k in ("method", "seed", "extraction", "times",
-                                                                       "method_config", "geodesic_backends_used")
-                                               if k in record}
-        atomic_write_json(store.root / "run.json", fresh)
+
+        def add_unit(fresh: dict) -> None:
+            fresh["unit_order"] = order
+            fresh.setdefault("units", {})[unit] = {k: record[k] for k in ("method", "seed", "extraction", "times",
+                                                                           "method_config", "geodesic_backends_used")
+                                                   if k in record}
+        store.update_record(add_unit)
+    store.append_history(command_entry("evaluate", name=name, predictions_kind=kind, predictions=str(folder.resolve()),
+                                       sha256=digest, units_computed=[unit]))
     log(f"{unit}: scored {len(data.test)} test meshes from {folder}")
     return store.rebuild_results(order)
 
@@ -232,7 +234,7 @@ def export_meshes(run_dir: str | Path, *, to: str | Path, cache=None) -> int:
     import trimesh
 
     store = RunStore(run_dir)
-    info = read_json(store.root / "run.json", fix="rerun the bench run command that made this folder")
+    info = store.read_record()
     data = prepare_data(RunConfig.from_dict(info["config"]), cache=cache)
     target = Path(to)
     target.mkdir(parents=True, exist_ok=True)
@@ -246,7 +248,7 @@ def export_unit(run_dir: str | Path, *, method: str, seed: int = 0, to: str | Pa
     """Write a unit's stored saliency of the tuning and test meshes (or its test points) as a
     predictions folder; returns the number of files."""
     store = RunStore(run_dir)
-    info = read_json(store.root / "run.json", fix="rerun the bench run command that made this folder")
+    info = store.read_record()
     unit = store.unit_name(method, seed)
     if not store.is_done(unit):
         raise PredictionError(f"{store.root}: no finished unit {unit}")

@@ -20,9 +20,9 @@ from bench.config import RunConfig
 from bench.evaluate import point_records, unit_rows
 from bench.external import score_points_task
 from bench.mesh_major import UnitRef, scores_per_unit
-from bench.provenance import git_state
+from bench.provenance import command_entry, git_state
 from bench.runner import prepare_data
-from bench.store import RunFolderError, RunStore, atomic_write_json, read_json
+from bench.store import RunStore
 from bench.workers import parallel_map
 
 
@@ -31,10 +31,7 @@ def rescore_run(run_dir: str | Path, *, jobs: int = 1, cache: GeometryCache | No
     """Rescore every finished clean unit of `run_dir`; returns (results.csv, rescored units,
     units left as they were, each with the reason)."""
     store = RunStore(run_dir)
-    record_path = store.root / "run.json"
-    if not record_path.exists():
-        raise RunFolderError(f"{record_path}: missing; bench rescore needs a folder written by bench run")
-    info = read_json(record_path, fix="rerun the bench run command that made this folder")
+    info = store.read_record(fix="bench rescore needs a folder written by bench run")
     config = RunConfig.from_dict(info["config"])
     order = info.get("unit_order", [])
     records = store.unit_records()
@@ -73,9 +70,8 @@ def rescore_run(run_dir: str | Path, *, jobs: int = 1, cache: GeometryCache | No
             "rows_before": before, "rows_after": len(rows)}]
         store.finish_unit(unit, rows, record)
         log(f"{unit}: rescored, {before} -> {len(rows)} rows")
-    fresh = read_json(record_path)
-    fresh["rescores"] = [*fresh.get("rescores", []), {
+    store.update_record(lambda fresh: fresh.setdefault("rescores", []).append({
         "utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "git": commit,
-        "units": from_maps + from_points, "kept": kept, "seconds": time.perf_counter() - start}]
-    atomic_write_json(record_path, fresh)
+        "units": from_maps + from_points, "kept": kept, "seconds": time.perf_counter() - start}))
+    store.append_history(command_entry("rescore", units_computed=from_maps + from_points, kept=kept))
     return store.rebuild_results(order), from_maps + from_points, kept

@@ -25,7 +25,8 @@ from bench.config import RunConfig
 from bench.evaluate import point_records, unit_rows
 from bench.mesh_major import UnitRef, scores_per_unit
 from bench.runner import PreparedData, predict_all, prepare_data
-from bench.store import RunStore, atomic_write_json, read_json
+from bench.provenance import command_entry
+from bench.store import RunStore
 from bench.workers import parallel_imap, parallel_map
 from methods.registry import create_method, get_spec, method_class
 from shapes.perturb import SEPARATOR, Perturbation, PerturbedSample, perturb_sample
@@ -97,10 +98,9 @@ def run_robustness(run_dir: str | Path, perturbations: list[Perturbation], *, se
                    cache: GeometryCache | None = None, log=print) -> Path:
     """Score every finished unit of `run_dir` under each perturbation (resumable); returns results.csv."""
     store = RunStore(run_dir)
-    record_path = store.root / "run.json"
-    if not record_path.exists():
-        raise RobustnessError(f"{record_path}: missing; run bench run --out {store.root} first")
-    info = read_json(record_path, fix="rerun the bench run command that made this folder")
+    if not store.has_record():
+        raise RobustnessError(f"{store.record_path}: missing; run bench run --out {store.root} first")
+    info = store.read_record()
     config = RunConfig.from_dict(info["config"])
     previous_seed = info.get("robustness", {}).get("seed")
     if previous_seed is not None and previous_seed != seed:
@@ -145,6 +145,8 @@ def run_robustness(run_dir: str | Path, perturbations: list[Perturbation], *, se
     stage["score"] = time.perf_counter() - start
     path = store.rebuild_results(info.get("unit_order", []))
     _write_section(store, perturbations, seed, sets, stage)
+    store.append_history(command_entry("robustness", perturbations=[p.label for p in perturbations], seed=seed,
+                                       units_computed=sorted({robust_unit_name(r["unit"], p) for r, p in todo})))
     return path
 
 
@@ -178,12 +180,11 @@ def transfer_summary(perturbed: list[PerturbedSample]) -> dict:
 
 
 def _write_section(store: RunStore, perturbations, seed: int, sets, stage: dict) -> None:
-    fresh = read_json(store.root / "run.json")
-    section = fresh.get("robustness", {})
-    section["seed"] = seed
-    section.setdefault("perturbations", {})
-    for p in perturbations:
-        section["perturbations"][p.label] = transfer_summary(sets[p])
-    section["stage_seconds"] = stage
-    fresh["robustness"] = section
-    atomic_write_json(store.root / "run.json", fresh)
+    def add_section(fresh: dict) -> None:
+        section = fresh.setdefault("robustness", {})
+        section["seed"] = seed
+        section.setdefault("perturbations", {})
+        for p in perturbations:
+            section["perturbations"][p.label] = transfer_summary(sets[p])
+        section["stage_seconds"] = stage
+    store.update_record(add_section)

@@ -27,8 +27,8 @@ from bench.config import RunConfig, flatten_dict
 from bench.evaluate import EvalParams, point_records, unit_rows
 from bench.mesh_major import UnitRef, evaluator_for, grids_per_unit, scores_per_unit
 from bench.progress import progress
-from bench.provenance import provenance
-from bench.store import RunStore, atomic_write_json, read_json
+from bench.provenance import command_entry, provenance
+from bench.store import RunStore
 from bench.workers import parallel_imap, parallel_map
 from methods.registry import create_method, get_spec
 from metrics.tuning import MAX_EXTENSIONS, choose_extraction, extended_axes, on_hard_bound
@@ -326,7 +326,7 @@ def write_run_json(store: RunStore, config: RunConfig, data: PreparedData, meta:
     units = {u: {k: records[u][k] for k in ("method", "seed", "extraction", "times", "method_config",
                                             "geodesic_backends_used", "training") if k in records[u]}
              for u in unit_order if u in records}
-    atomic_write_json(store.root / "run.json", {
+    store.write_record({
         "status": status, "config": config.as_dict(), "split": data.split_record, "units": units,
         "unit_order": unit_order, **meta})
 
@@ -348,10 +348,9 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
     """Run (or resume) every unit of the config into `out`; returns the results.csv path."""
     store = RunStore(out)
     store.root.mkdir(parents=True, exist_ok=True)
-    record_path = store.root / "run.json"
-    previous = read_json(record_path, fix="move it away to rebuild it from units/ (the configuration "
-                                          "check against the finished units is then skipped)"
-                         ) if record_path.exists() else None
+    previous = store.read_record(fix="move it away to rebuild it from units/ (the configuration "
+                                     "check against the finished units is then skipped)"
+                                 ) if store.has_record() else None
     check_resumable(store, config, previous)
     meta = {"provenance": provenance(), "jobs": jobs}
     unit_order = [store.unit_name(m, s) for m in config.methods for s in config.seeds]
@@ -372,6 +371,9 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
                 log(f"{store.unit_name(name, seed)}: already finished, kept")
             else:
                 pending.append((name, seed))
+    store.append_history(command_entry("run", dataset=config.dataset, methods=list(config.methods),
+                                       seeds=list(config.seeds),
+                                       units_computed=[store.unit_name(n, s) for n, s in pending]))
     # classical units first, evaluated and finished before any training starts, so that a
     # long training never holds back (or risks) their results; then the learned ones
     failures = []

@@ -2,6 +2,8 @@
 
 Layout of RUN_DIR:
 - ``run.json``: config, provenance, and one entry per finished unit (chosen t and d, times);
+  its ``history`` lists every command that wrote to the folder (``RunStore.append_history``),
+  and its append-only sections (``APPEND_ONLY``) survive a later command's rewrite;
 - ``results.csv``: long format, one row per mesh per metric (columns `RESULT_COLUMNS`);
 - ``units/<unit>.csv`` and ``units/<unit>.json``: the rows and record of each finished unit
   (method x seed), written atomically when the unit ends: they are the source of truth,
@@ -12,6 +14,8 @@ Layout of RUN_DIR:
 - ``saliency/<method>/seed<k>/<mesh_id>.npy``: each predicted saliency map (float32),
   reused on resume and by the reports;
 - ``models/<method>/seed<k>/``: checkpoints and training logs of learned methods.
+- ``summary.json``: per method mean, CI, n, seeds and chosen (t, d), and the paired differences,
+  rebuilt from results.csv by each `bench run` (`reports.run_summary`).
 """
 from __future__ import annotations
 
@@ -103,9 +107,57 @@ def rows_to_csv(rows: list[dict]) -> str:
     return buffer.getvalue()
 
 
+# run.json sections that one command adds and a later command must not drop
+APPEND_ONLY = ("history", "rescores", "robustness")
+RERUN_FIX = "rerun the bench run command that made this folder"
+
+
 class RunStore:
+    """The one owner of a run folder's paths and of its record, run.json (module docstring)."""
+
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
+
+    @property
+    def record_path(self) -> Path:
+        return self.root / "run.json"
+
+    def has_record(self) -> bool:
+        return self.record_path.exists()
+
+    def read_record(self, *, fix: str = RERUN_FIX) -> dict:
+        """run.json; RunFolderError naming it when it is missing or damaged."""
+        if not self.record_path.exists():
+            raise RunFolderError(f"{self.record_path}: missing; {fix}")
+        return read_json(self.record_path, fix=fix)
+
+    def write_record(self, record: dict) -> None:
+        """Replace run.json by `record`, keeping the folder's append-only sections (``APPEND_ONLY``)
+        that `record` does not carry, so no later command erases what an earlier one recorded."""
+        previous = {}
+        if self.record_path.exists():
+            try:
+                previous = json.loads(self.record_path.read_text())
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                previous = {}
+        kept = {k: previous[k] for k in APPEND_ONLY if k in previous and k not in record}
+        atomic_write_json(self.record_path, {**record, **kept})
+
+    def update_record(self, change) -> dict:
+        """Apply `change` (a function that edits the record dict in place) to run.json; returns it."""
+        record = self.read_record()
+        change(record)
+        atomic_write_json(self.record_path, record)
+        return record
+
+    def append_history(self, entry: dict) -> None:
+        """Add one command's entry (``bench.provenance.command_entry``) to run.json's history; a
+        folder without run.json yet keeps it for the record its command writes first."""
+        if self.record_path.exists():
+            self.update_record(lambda record: record.setdefault("history", []).append(entry))
+        else:
+            self.root.mkdir(parents=True, exist_ok=True)
+            atomic_write_json(self.record_path, {"status": "starting", "history": [entry]})
 
     @staticmethod
     def unit_name(method: str, seed: int) -> str:
@@ -173,9 +225,17 @@ class RunStore:
         for i, unit in enumerate(name for u in clean for name in [u, *self.perturbed_units(u)]):
             lines = self.unit_csv(unit).read_text().splitlines(keepends=True)
             parts.extend(lines if i == 0 else lines[1:])
-        target = self.root / "results.csv"
+        target = self.results_path
         atomic_write_text(target, "".join(parts) if parts else ",".join(RESULT_COLUMNS) + "\n")
         return target
+
+    @property
+    def results_path(self) -> Path:
+        return self.root / "results.csv"
+
+    @property
+    def summary_path(self) -> Path:
+        return self.root / "summary.json"
 
     def saliency_path(self, method: str, seed: int, mesh_id: str) -> Path:
         return self.root / "saliency" / method / f"seed{seed}" / f"{mesh_id}.npy"

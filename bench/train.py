@@ -16,9 +16,9 @@ import time
 from pathlib import Path
 
 from bench.config import RunConfig
-from bench.provenance import provenance
+from bench.provenance import command_entry, provenance
 from bench.runner import TunedF1Score, check_resumable, method_options, prepare_data, write_run_json
-from bench.store import RunStore, read_json
+from bench.store import RunStore
 from methods.registry import create_method, get_spec
 
 
@@ -32,10 +32,9 @@ def train_units(config: RunConfig, out: str | Path, *, jobs: int = 1, cache=None
         if not get_spec(name).learned:
             raise ValueError(f"bench train: {name!r} is not a learned method (bench ls); bench run handles it")
     store = RunStore(out)
-    record_path = store.root / "run.json"
     if world.is_main:
         store.root.mkdir(parents=True, exist_ok=True)
-        previous = read_json(record_path) if record_path.exists() else None
+        previous = store.read_record() if store.has_record() else None
         check_resumable(store, config, previous)
     distributed.barrier()
     data = None
@@ -44,7 +43,7 @@ def train_units(config: RunConfig, out: str | Path, *, jobs: int = 1, cache=None
     distributed.barrier()
     if data is None:
         data = prepare_data(config, cache=cache, jobs=1)
-    if world.is_main and not record_path.exists():
+    if world.is_main and not store.has_record():
         write_run_json(store, config, data, {"provenance": provenance(), "jobs": jobs}, [], "training")
     say(f"{config.dataset}: {len(data.fit)} train + {len(data.tune)} tuning meshes, {world.size} process(es) "
         f"-> {store.root}")
@@ -62,4 +61,7 @@ def train_units(config: RunConfig, out: str | Path, *, jobs: int = 1, cache=None
                 f"F1 {summary.get('best_metric')} at step {summary.get('best_step')}, {summary['fit_s']:.1f} s on "
                 f"{world.size} process(es); checkpoint {store.model_dir(name, seed) / 'best.pt'}")
             summaries.append(summary)
+    if world.is_main:
+        store.append_history(command_entry("train", methods=list(config.methods), seeds=list(config.seeds),
+                                           world_size=world.size, trained=[s["unit"] for s in summaries]))
     return summaries

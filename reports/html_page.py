@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from reports.html_payload import (DISPLAY_FACES, mesh_records, per_mesh_scores, shown_seeds, table_payload)
+from reports.run_history import history, seeds_shown, seeds_text
 from reports.table_model import Table
 
 ASSETS = Path(__file__).resolve().parent / "html_assets"
@@ -66,8 +67,10 @@ def provenance_payload(data) -> dict:
               ("resumed from", prov.get("resumed_from") or "–"), ("status", info.get("status", "n/a")),
               ("python / platform", f"{prov.get('python', 'n/a')} / {prov.get('platform', 'n/a')}"),
               ("dataset", str(data.dataset)), ("profile (learned)", str(cfg.get("profile", "n/a"))),
-              ("method seeds", ", ".join(str(s) for s in cfg.get("seeds", [])) or "n/a"),
+              ("method seeds (of the rows shown)", seeds_text(seeds_shown(data.results, data.methods))),
               ("versions", ", ".join(f"{k} {v or 'not installed'}" for k, v in packages.items()) or "n/a")]
+    fields += [(f"command {i} ({c.kind}, {c.utc})", f"{c.command} [commit {c.commit}; computed: {c.wrote}]")
+               for i, c in enumerate(history(info), 1)]
     units = []
     for unit in info.get("unit_order", list(info.get("units", {}))):
         record = info.get("units", {}).get(unit)

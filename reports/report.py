@@ -10,6 +10,7 @@ from pathlib import Path
 from reports import figures
 from reports.protocol_tables import (iou_vs_threshold, keypointnet_map_table, protocols_table, repeatability_curves,
                                      repeatability_table)
+from reports.run_history import history, seeds_shown, seeds_text
 from reports.run_tables import paired_table, training_table
 from reports.tables import (NA, TABLE3_CNN, Table, has_ablation_variants, load_run, per_category, table1, table2,
                             table3)
@@ -29,11 +30,13 @@ def _provenance_section(data) -> list[str]:
     git = prov.get("git", {})
     split = info.get("split", {})
     ev = cfg.get("eval", {})
+    commands = history(info)
     lines = ["## Provenance", "",
              "| field | value |", "|:---|:---|",
              f"| commit | `{git.get('commit') or NA}` |",
              f"| dirty working tree | {git.get('dirty') if git.get('dirty') is not None else NA} |",
-             f"| command | `{prov.get('command') or NA}` |",
+             f"| command (this record's first) | `{prov.get('command') or NA}` |",
+             f"| commands that wrote the folder | {len(commands)} (History below) |",
              f"| started (UTC) | {prov.get('started_utc') or NA} |",
              f"| resumed from | {prov.get('resumed_from') or '–'} |",
              f"| status | {info.get('status', NA)} |",
@@ -47,12 +50,21 @@ def _provenance_section(data) -> list[str]:
              + f" / {split.get('n_test', NA)} test "
              f"(split seed {split.get('seed', cfg.get('split_seed', NA))}"
              + (f", limit {cfg['limit']} per category" if cfg.get("limit") else "") + ") |",
-             f"| method seeds | {', '.join(str(s) for s in cfg.get('seeds', [])) or NA} |",
+             f"| method seeds (of the rows shown) | {seeds_text(seeds_shown(data.results, data.methods))} |",
              f"| profile (learned) | {cfg.get('profile', NA)} |",
              f"| metric | r = {ev.get('tolerance', NA)}, normalise by {ev.get('normalize', NA)}, geodesics "
              f"{ev.get('geodesic', NA)}; t grid {ev.get('top_percents', NA)} %, d grid {ev.get('separations', NA)}"
              f"; bootstrap {ev.get('bootstrap_resamples', NA)} resamples, seed {ev.get('bootstrap_seed', NA)} |",
              ""]
+    lines += ["### History", "", "Every command that wrote to this folder, oldest first; the configuration above is "
+              "the last `bench run`'s (a later `run` may add methods or seeds, never change the split or metric).", "",
+              "| # | command | kind | UTC | commit | computed |", "|---:|:---|:---|:---|:---|:---|"]
+    for i, c in enumerate(commands, 1):
+        lines.append(f"| {i} | `{c.command}` | {c.kind} | {c.utc} | `{c.commit}` | {c.wrote} |")
+    if commands and not commands[0].recorded:
+        lines.append("")
+        lines.append("This folder was written before commands were recorded: only its first `bench run` is known.")
+    lines.append("")
     packages = prov.get("packages", {})
     if packages:
         lines += ["Package versions: " + ", ".join(f"{k} {v if v else 'not installed'}"
