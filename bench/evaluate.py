@@ -25,7 +25,7 @@ TRUNCATION_MARGIN = 1.25  # exact solves reach 25% past the largest threshold th
 
 @dataclass(frozen=True)
 class EvalParams:
-    """Everything that defines the metric (PROTOCOL sections 3-4), recorded with each run."""
+    """Everything that defines the metric (docs/protocol.md sections 3-4), recorded with each run."""
 
     tolerance: float = 0.05
     normalize: str = "sqrt_area"

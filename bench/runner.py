@@ -1,6 +1,6 @@
 """`bench run`: the grid of units (method x seed) over one dataset, resumable.
 
-Data flow (ARCHITECTURE.md): dataset -> split (train / test) -> the tuning split carved from
+Data flow (docs/architecture.md): dataset -> split (train / test) -> the tuning split carved from
 train once per run -> method.fit(train minus tuning) -> method.predict(mesh) -> stored
 saliency of the tuning and test meshes -> (t, d) tuned on the tuning split by grid search
 -> extraction and metrics on test -> long results table + run.json.

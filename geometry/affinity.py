@@ -1,6 +1,6 @@
 """kNN Gaussian affinity on face centroids: the Laplacian prior of SchellingFormer.
 
-PROTOCOL section 6: L_ij = exp(-||p_i - p_j||^2 / sigma^2 + eps), L_ii = 1,
+The paper's prior (docs/protocol.md section 6): L_ij = exp(-||p_i - p_j||^2 / sigma^2 + eps), L_ii = 1,
 L~_ij = L_ij / (sum_{k != i} L_ik + delta) for j != i. The paper gives neither sigma,
 eps nor delta. [suite choices, recorded in `AffinityParams`]: sigma = mean distance to the
 k nearest neighbours over the point set; eps enters the denominator (sigma^2 + eps) to guard

@@ -1,4 +1,4 @@
-"""Discrete Gaussian curvature features (SchellingFormer input tokens, PROTOCOL section 6)."""
+"""Discrete Gaussian curvature features (SchellingFormer input tokens, docs/protocol.md section 6)."""
 from __future__ import annotations
 
 import numpy as np
@@ -53,7 +53,7 @@ def face_gaussian(vertex_curvature: np.ndarray, faces: np.ndarray) -> np.ndarray
 
 
 def gauss_diff(face_curvature: np.ndarray, patch: np.ndarray) -> np.ndarray:
-    """Gdiff_i = |G_face_i - mean of G_face over the 9-face patch| (PROTOCOL section 6).
+    """Gdiff_i = |G_face_i - mean of G_face over the 9-face patch| (docs/protocol.md section 6).
 
     Args:
         face_curvature: (F,) G_face.
@@ -69,7 +69,7 @@ def gauss_diff(face_curvature: np.ndarray, patch: np.ndarray) -> np.ndarray:
 
 
 def face_features(vertices: np.ndarray, faces: np.ndarray, adjacency: np.ndarray, *, boundary: str = "deficit"):
-    """The per-face token features [G_face, Gdiff] of SchellingFormer (PROTOCOL section 6), with
+    """The per-face token features [G_face, Gdiff] of SchellingFormer (docs/protocol.md section 6), with
     the boundary rule of `angle_deficit`.
 
     Returns:

@@ -1,6 +1,6 @@
 """Geodesic distances on triangle meshes, prefactored once per mesh.
 
-Backends (PROTOCOL section 4):
+Backends (docs/protocol.md section 4):
 - ``heat``: the heat method (Crane et al. 2013) via potpourri3d, with its robust mode
   (intrinsic Delaunay triangulation and mollification, Sharp and Crane 2020) on by default:
   the plain heat method is badly wrong on sliver triangles, the robust one less so.
@@ -44,7 +44,7 @@ from geometry.topology import connected_components
 
 BACKENDS = ("heat", "steiner", "exact")
 # Allowed shortfall below the Euclidean bound, relative to the largest distance. The heat
-# method's ordinary error on real meshes reaches 1-7% of the largest distance (PROTOCOL
+# method's ordinary error on real meshes reaches 1-7% of the largest distance (docs/protocol.md
 # section 4) and is mostly far from the source; the failure it guards against is larger
 # (16% on the UV-capped capsule).
 GUARD_TOLERANCE = 0.05

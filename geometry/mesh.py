@@ -117,13 +117,13 @@ class Mesh:
 
     @cached_property
     def vertex_gaussian_curvature(self) -> np.ndarray:
-        """(V,) angle deficit 2*pi - sum of incident angles (PROTOCOL section 6)."""
+        """(V,) angle deficit 2*pi - sum of incident angles (docs/protocol.md section 6)."""
         from geometry.curvature import angle_deficit
 
         return angle_deficit(self.vertices, self.faces)
 
     def faces_to_vertices(self, face_values: np.ndarray) -> np.ndarray:
-        """(F,) per-face values -> (V,) mean over each vertex's one-ring faces (PROTOCOL section 3)."""
+        """(F,) per-face values -> (V,) mean over each vertex's one-ring faces (docs/protocol.md section 3)."""
         from geometry.topology import face_to_vertex_mean
 
         return face_to_vertex_mean(self.vertex_faces, face_values)

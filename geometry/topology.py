@@ -46,7 +46,7 @@ def vertex_face_incidence(faces: np.ndarray, n_vertices: int) -> sp.csr_matrix:
 
 
 def face_to_vertex_mean(incidence: sp.csr_matrix, face_values: np.ndarray) -> np.ndarray:
-    """Mean of per-face values over each vertex's one-ring faces (PROTOCOL section 3, step 1).
+    """Mean of per-face values over each vertex's one-ring faces (docs/protocol.md section 3, step 1).
 
     Args:
         incidence: (V, F) from `vertex_face_incidence`.
@@ -61,7 +61,7 @@ def face_to_vertex_mean(incidence: sp.csr_matrix, face_values: np.ndarray) -> np
 
 
 def nine_face_patch(adjacency: np.ndarray) -> np.ndarray:
-    """The 9-face patch of every face (SchellingFormer, Figure 3; PROTOCOL section 6).
+    """The 9-face patch of every face (SchellingFormer, Figure 3; docs/protocol.md section 6).
 
     The patch is the 3 edge-adjacent faces (1-ring) and, for each of them, its 2 other
     edge-adjacent faces (2-ring): 3 + 6 = 9 faces, the centre face itself excluded.

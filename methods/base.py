@@ -1,7 +1,7 @@
 """The `Method` protocol every saliency method implements.
 
 A method maps a mesh to one saliency value per vertex; the shared extraction of
-`metrics.extraction` turns that into points, identically for every method (PROTOCOL
+`metrics.extraction` turns that into points, identically for every method (docs/protocol.md
 section 1). Learned methods are fitted on the training split first; the harness hands them
 the tuning split as `validation` and a `val_score` callable (saliency maps of the validation
 meshes, in order -> the tuned F1 the benchmark reports on them, higher is better) to select

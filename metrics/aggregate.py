@@ -1,4 +1,4 @@
-"""Macro averages over meshes with bootstrap confidence intervals (PROTOCOL section 4)."""
+"""Macro averages over meshes with bootstrap confidence intervals (docs/protocol.md section 4)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,4 +1,4 @@
-"""Per-mesh detection scores: TP/FP/FN, TPR, FDR, F1, MDE (PROTOCOL section 4)."""
+"""Per-mesh detection scores: TP/FP/FN, TPR, FDR, F1, MDE (docs/protocol.md section 4)."""
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass

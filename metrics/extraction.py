@@ -1,4 +1,4 @@
-"""The shared extraction step: saliency -> Schelling points (PROTOCOL section 3).
+"""The shared extraction step: saliency -> Schelling points (docs/protocol.md section 3).
 
 1. (face -> vertex saliency is the method's job, via `Mesh.faces_to_vertices`)
 2. min-max normalise over the mesh;

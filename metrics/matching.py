@@ -1,4 +1,4 @@
-"""One-to-one matching of predicted and ground-truth points (PROTOCOL section 4)."""
+"""One-to-one matching of predicted and ground-truth points (docs/protocol.md section 4)."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Grid search of the extraction parameters (t, d) on the tuning split (PROTOCOL section 3)."""
+"""Grid search of the extraction parameters (t, d) on the tuning split (docs/protocol.md section 3)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,7 +1,7 @@
 """Numbers reported in the seed paper, as data (never as our results).
 
-Source: SchellingFormer (AAAI 2026), Tables 1-3, as transcribed in
-``shared/design/PROTOCOL.md`` section 8. Table 1 is on the Chen et al. 2012 Schelling data
+Source: SchellingFormer (AAAI 2026), Tables 1-3, as restated in
+``docs/protocol.md`` section 8. Table 1 is on the Chen et al. 2012 Schelling data
 (SHREC 2007 watertight meshes, 340 train / 60 test). "-" in the paper (MSG and SP report F1
 only) is ``None`` here.
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 METRICS = ("f1", "tpr", "fdr", "mde")
 REPORTED_DATASET = "schelling2012"  # the data the paper's numbers come from
-SOURCE = "SchellingFormer (AAAI 2026), Tables 1-3 (transcribed in PROTOCOL.md section 8)"
+SOURCE = "SchellingFormer (AAAI 2026), Tables 1-3 (restated in docs/protocol.md section 8)"
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ TABLE3: tuple[ReportedRow, ...] = (
 )
 TABLE3_NOTE = ("The paper's text calls the CNN row DS-Net and quotes DS-Net's 0.4872 / 0.4176 / 0.3709 / "
                "0.0201, but its Table 3 CNN row equals MMA-POINet's Table 1 row (0.5258 / 0.4487 / 0.3633 / "
-               "0.0203): the paper is inconsistent (PROTOCOL.md section 8). The reported column shows the "
+               "0.0203): the paper is inconsistent (docs/protocol.md section 8). The reported column shows the "
                "table's numbers.")
 
 SUITE_TO_TABLE1 = {row.suite_method: row for row in TABLE1 if row.suite_method}

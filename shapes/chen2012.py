@@ -1,4 +1,4 @@
-"""Chen et al. 2012 Schelling points data (PROTOCOL section 5).
+"""Chen et al. 2012 Schelling points data (docs/protocol.md section 5).
 
 Layout (as read by public code): ``SchellingData/{Meshes or Meshes_ply}/<id>.{off,ply}``,
 ``Distributions/<id>.val`` (one float per file vertex), ``Points/<id>.pid`` (0-based vertex

@@ -1,4 +1,4 @@
-"""Ground-truth heat maps built from points (PROTOCOL section 2).
+"""Ground-truth heat maps built from points (docs/protocol.md section 2).
 
 Default [suite choice]: T(v) = max_k exp(-d_g(v, g_k)^2 / (2 sigma^2)) with sigma =
 0.03 * sqrt(area). The option ``style="chen"`` follows one public re-implementation of

@@ -1,4 +1,4 @@
-"""SHREC 2007 watertight meshes with the BIM correspondence feature points (PROTOCOL section 5).
+"""SHREC 2007 watertight meshes with the BIM correspondence feature points (docs/protocol.md section 5).
 
 Layout: ``Meshes/<id>.off``; ``Corrs/<id>.vts`` with one feature point per line,
 ``vertex_id x y z`` (0-based ids); ``Corrs/c<k>.info`` and ``Corrs/<k>.sym.info`` (names and

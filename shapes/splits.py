@@ -1,4 +1,4 @@
-"""Seeded, category-stratified train/test splits (PROTOCOL section 5)."""
+"""Seeded, category-stratified train/test splits (docs/protocol.md section 5)."""
 from __future__ import annotations
 
 from collections import defaultdict

@@ -129,7 +129,7 @@ def test_level_plan_shapes_and_collate():
 
 def test_laplacian_affinity_matches_protocol_formula():
     """L_ij = exp(-|p_i - p_j|^2 / sigma^2), L~_ij = L_ij / (sum_{k != i} L_ik + delta),
-    sigma = mean kNN distance, L~_ii = 1 (PROTOCOL section 6; eps in the denominator)."""
+    sigma = mean kNN distance, L~_ii = 1 (docs/protocol.md section 6; eps in the denominator)."""
     pts = np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 3.5], [1.2, 0.9, 0.4]], dtype=np.float64)
     k = 3
     plan = ops.build_level_plan(pts, strides=(1,), nsample=(k,), laplacian=True)

@@ -1,6 +1,6 @@
 """The configuration of every learned method: one dataclass, named profiles as overrides.
 
-Recipe (PROTOCOL section 6, the Point Transformer recipe SchellingFormer follows): SGD with
+Recipe (docs/protocol.md section 6, the Point Transformer recipe SchellingFormer follows): SGD with
 momentum 0.9, weight decay 1e-4, lr 0.05, lr x0.1 at 60% and 80% of training
 (`lr_schedule="multistep"`, milestones int(0.6 E) and int(0.8 E) epochs, as Point
 Transformer's MultiStepLR), 80 epochs. The base config IS the `paper` profile; `quick`

@@ -1,4 +1,4 @@
-"""DGCNN, segmentation style, as a per-point regressor (Wang et al. 2019; PROTOCOL section 7).
+"""DGCNN, segmentation style, as a per-point regressor (Wang et al. 2019; docs/protocol.md section 7).
 
 Three EdgeConv layers on cat(x_j - x_i, x_i) with k = 20 (widths [64,64], [64,64], [64] as in
 the reference semseg), an embedding Linear(192, emb) + per-mesh global max, and a head

@@ -1,4 +1,4 @@
-"""Input tokens and training targets of the learned methods (PROTOCOL sections 2 and 6).
+"""Input tokens and training targets of the learned methods (docs/protocol.md sections 2 and 6).
 
 [suite choices, recorded in the config]
 - Coordinates are normalised per mesh: centred on the bounding-box centre and scaled so that
@@ -8,7 +8,7 @@
   g -> sign(g) * log1p(|g| / s) with s = mean |g| over the mesh (a per-mesh, resolution-free
   scale; for a closed genus-0 mesh sum G = 4*pi so s > 0); ``"clip"`` clips to the 1st-99th
   percentiles and divides by the largest absolute percentile; ``"none"`` keeps raw values.
-- The face target is the mean of the face's three vertex heat-map values (PROTOCOL section 2).
+- The face target is the mean of the face's three vertex heat-map values (docs/protocol.md section 2).
 - Binary targets (plain PointNet++ / DGCNN) are 1 at GT vertices, dilated by `dilate` rings.
 """
 from __future__ import annotations

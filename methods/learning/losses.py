@@ -1,4 +1,4 @@
-"""Training losses (PROTOCOL sections 6 and 7).
+"""Training losses (docs/protocol.md sections 6 and 7).
 
 - `region_aware_loss`: L = (1 - lambda) * sum_{T_i > tau} (H_i - T_i)^2
   + lambda * sum_{T_i <= tau} (H_i - T_i)^2, tau = 0.015, lambda = 0.1.

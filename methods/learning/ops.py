@@ -1,4 +1,4 @@
-"""Point operations without dense N x N tensors (PROTOCOL sections 7 and 9).
+"""Point operations without dense N x N tensors (docs/protocol.md sections 7 and 9).
 
 - kNN: scipy cKDTree on CPU numpy (about 10x faster than cdist+topk at 10k points), returned
   as torch indices; `knn_chunked` is the torch fallback, computing distances one block of
@@ -128,7 +128,7 @@ def knn_exhaustive(points: torch.Tensor, k: int) -> torch.Tensor:
 def farthest_point_sample(points, m: int, start: int = 0) -> torch.Tensor:
     """Farthest point sampling: m indices into points, the first one `start`.
 
-    A plain loop (PROTOCOL section 7), in float64: over numpy coordinate columns on the CPU
+    A plain loop (docs/protocol.md section 7), in float64: over numpy coordinate columns on the CPU
     (about 2x faster than the same torch loop, whose (N, 3) row sums are slow), over torch
     tensors for a tensor on an accelerator. Ties go to the smallest index (argmax), so the
     result is deterministic given `start`.

@@ -1,4 +1,4 @@
-"""PointNet++ SSG, segmentation style, as a per-point regressor (Qi et al. 2017; PROTOCOL section 7).
+"""PointNet++ SSG, segmentation style, as a per-point regressor (Qi et al. 2017; docs/protocol.md section 7).
 
 Set abstraction: FPS to n/stride centroids, ball query (radius r, nsample neighbours) on the
 previous level, shared MLP on cat(p_j - p_c, x_j), max-pool. Feature propagation: 3-NN

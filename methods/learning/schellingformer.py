@@ -1,5 +1,5 @@
 """SchellingFormer: a Point Transformer U-Net over face tokens with Laplacian matrix-guided
-vector attention (PROTOCOL section 6).
+vector attention (docs/protocol.md section 6).
 
 Layer by layer, following the Point Transformer segmentation network (Zhao et al. 2021):
 - every attention layer: q, k, v linear projections; z_ij = q_i - k_j + pos(p_i - p_j) with
