@@ -547,5 +547,13 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-if __name__ == "__main__":
+def entry() -> None:
+    """The console command: warnings as one line each (`bench.warning_lines`), then `main`."""
+    from bench import warning_lines
+
+    warning_lines.install()
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()
