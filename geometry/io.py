@@ -7,8 +7,12 @@ Repairs (each reported in a warning with a count):
 - duplicate faces (the same three vertices, in any order or orientation) are dropped, the
   first kept (a doubled face would double its area and its curvature);
 - vertices no face uses are dropped.
+- a mesh whose largest extent lies outside [2^-20, 2^20] is scaled by a power of two to an extent
+  in [1, 2) (``SCALE_EXPONENT_RANGE``): exact, and every score of the protocol is scale-invariant,
+  while float32 maps and curvature densities would under- or overflow at such scales.
 Errors (`MeshLoadError`, naming the file): missing or unreadable file, a folder, a point cloud
-(vertices but no faces), a truncated binary STL, bytes that are not the format, NaN, infinite or
+(vertices but no faces), a truncated binary STL, an OFF or ASCII PLY file holding fewer elements than
+its header declares, bytes that are not the format, NaN, infinite or
 overflowing (> 1e150) coordinates, face indices out of range. File names need not be UTF-8.
 
 `load_mesh_with_map` also returns the map from the file's vertex indices to the mesh's, so
@@ -22,11 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
+from geometry.declared_counts import missing_elements
 from geometry.mesh import Mesh
 
 SUPPORTED_SUFFIXES = (".obj", ".off", ".ply", ".stl")
 MERGE_TOLERANCE = 1e-9  # relative to the bounding-box diagonal
 MAX_COORDINATE = 1e150  # beyond this, squared lengths (areas, distances) overflow float64
+# [suite choice] a mesh whose largest extent lies outside [2^-20, 2^20] is scaled by a power of two
+# to an extent in [1, 2): exact in floating point, and the protocol is scale-invariant (tolerances
+# are fractions of sqrt(area)), but float32 maps and curvature densities under- or overflow there
+SCALE_EXPONENT_RANGE = (-20, 20)
 
 
 class MeshLoadError(ValueError):
@@ -90,6 +99,9 @@ def _read_raw(path: Path) -> tuple[np.ndarray, np.ndarray]:
         raise MeshLoadError(f"{path}: file is empty")
     if path.suffix.lower() not in SUPPORTED_SUFFIXES:
         raise MeshLoadError(f"{path}: unsupported format {path.suffix!r}; use one of {SUPPORTED_SUFFIXES}")
+    cut_short = missing_elements(path)
+    if cut_short:
+        raise MeshLoadError(f"{path}: {cut_short}")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # overflow in trimesh on absurd coordinates
@@ -105,6 +117,19 @@ def _read_raw(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if len(vertices) == 0 or faces.size == 0:
         raise MeshLoadError(f"{path}: {_why_empty(path)}")
     return vertices, faces.reshape(-1, 3)
+
+
+def rescale_exponent(vertices: np.ndarray) -> int:
+    """k such that vertices (V, 3) * 2^k has its largest extent in [1, 2), or 0 when the extent is
+    already within 2^SCALE_EXPONENT_RANGE (or zero)."""
+    low, high = vertices.min(axis=0), vertices.max(axis=0)
+    extent = float(np.max(high / 2.0 - low / 2.0)) * 2.0 if np.isfinite(high / 2 - low / 2).all() else np.inf
+    if not 0.0 < extent < np.inf:
+        return 0
+    _, e = np.frexp(extent)  # extent = m * 2^e with m in [0.5, 1)
+    if SCALE_EXPONENT_RANGE[0] < e - 1 < SCALE_EXPONENT_RANGE[1]:
+        return 0
+    return int(1 - e)
 
 
 def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh"
@@ -130,6 +155,9 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh
     if bad.any():
         raise MeshLoadError(f"{source}: {int(bad.sum())} vertices have NaN or infinite coordinates "
                             f"(first: vertex {int(np.argmax(bad))})")
+    exponent = rescale_exponent(vertices)
+    if exponent:
+        vertices = np.ldexp(vertices, exponent)
     largest = float(np.abs(vertices).max())
     if largest > MAX_COORDINATE:
         raise MeshLoadError(f"{source}: coordinates too large (largest |x| = {largest:.3g} > {MAX_COORDINATE:g}): "
@@ -143,7 +171,8 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh
         row = int(np.argmax(out_of_range.any(axis=1)))
         raise MeshLoadError(f"{source}: face {row} has vertex index {faces[row].tolist()} out of range "
                             f"[0, {len(vertices) - 1}]")
-    repairs = {"merged_vertices": 0, "degenerate_faces": 0, "duplicate_faces": 0, "unreferenced_vertices": 0}
+    repairs = {"merged_vertices": 0, "degenerate_faces": 0, "duplicate_faces": 0, "unreferenced_vertices": 0,
+               "scaled_by_power_of_two": exponent}
 
     diag = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) or 1.0
     keys = np.round((vertices - vertices.min(axis=0)) / (diag * MERGE_TOLERANCE)).astype(np.int64)
@@ -186,7 +215,9 @@ def load_mesh_with_map(path: str | Path) -> LoadedMesh:
     vertices, faces, vertex_map, repairs = clean_arrays(vertices, faces, source=str(path))
     applied = {k: v for k, v in repairs.items() if v}
     if applied:
-        text = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in applied.items())
+        text = ", ".join(f"coordinates scaled by 2^{v} (extent outside 2^{SCALE_EXPONENT_RANGE[0]}.."
+                         f"2^{SCALE_EXPONENT_RANGE[1]}; the protocol is scale-invariant)" if k == "scaled_by_power_of_two"
+                         else f"{v} {k.replace('_', ' ')}" for k, v in applied.items())
         warnings.warn(f"{path}: repaired on load: {text}", MeshRepairWarning, stacklevel=2)
     return LoadedMesh(mesh=Mesh(vertices, faces, name=path.stem), vertex_map=vertex_map, repairs=repairs)
 

@@ -155,8 +155,8 @@ def test_bad_files_name_the_problem(kind, message, tmp_path):
         path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in sphere.vertices))
     elif kind == "point_cloud":
         trimesh.PointCloud(sphere.vertices).export(path)
-    elif kind == "huge":
-        write_obj(path, sphere.vertices * 1e300, sphere.faces)
+    elif kind == "huge":  # far from the origin for its size: scaling cannot help, squared lengths overflow
+        write_obj(path, sphere.vertices + 1e160, sphere.faces)
     else:
         os.mkdir(path)
     with warnings.catch_warnings():
@@ -177,3 +177,74 @@ def test_valid_files_that_look_odd_are_read(tmp_path):
     with open(odd_name, "wb") as handle:
         handle.write(sphere.export(file_type="obj").encode())
     assert load_mesh(os.fsdecode(odd_name)).n_faces == len(sphere.faces)
+
+
+def _cut(text: str, drop: int) -> str:
+    return "\n".join(text.splitlines()[:-drop]) + "\n"
+
+
+@pytest.mark.parametrize("suffix", ["off", "ply"])
+def test_a_header_promising_more_elements_than_the_file_holds_is_refused(suffix, tmp_path):
+    sphere = _sphere()
+    whole = tmp_path / f"whole.{suffix}"
+    if suffix == "off":
+        write_off(whole, sphere.vertices, sphere.faces)
+    else:
+        whole.write_bytes(sphere.export(file_type="ply", encoding="ascii"))
+    assert load_mesh(whole).n_faces == len(sphere.faces)  # the whole file is read as it is
+    for drop, what in ((3, "faces"), (len(sphere.faces) + 5, "vertices")):
+        short = tmp_path / f"short_{what}.{suffix}"
+        short.write_text(_cut(whole.read_text(), drop))
+        with pytest.raises(MeshLoadError, match="cut short") as err:
+            load_mesh(short)
+        assert str(short) in str(err.value) and len(str(err.value).splitlines()) == 1
+
+
+def test_binary_ply_and_odd_off_headers_are_read():
+    """Headers the count check cannot read with certainty are left to the reader, never refused."""
+    import tempfile
+    from pathlib import Path
+
+    sphere = _sphere()
+    with tempfile.TemporaryDirectory() as folder:
+        binary = Path(folder) / "b.ply"
+        binary.write_bytes(sphere.export(file_type="ply"))
+        assert load_mesh(binary).n_faces == len(sphere.faces)
+        commented = Path(folder) / "c.off"
+        write_off(commented, sphere.vertices, sphere.faces)
+        lines = commented.read_text().splitlines()
+        commented.write_text("\n".join([lines[0], "# made by hand", f"{lines[1]}", *lines[2:]]) + "\n")
+        assert load_mesh(commented).n_faces == len(sphere.faces)
+        one_line = Path(folder) / "o.off"
+        one_line.write_text("\n".join([f"OFF {lines[1]}", *lines[2:]]) + "\n")
+        assert load_mesh(one_line).n_faces == len(sphere.faces)
+
+
+@pytest.mark.parametrize("scale", [1e30, 2.0 ** -100, 1e-12, 3e8])
+def test_the_answer_does_not_depend_on_the_units(scale, tmp_path):
+    """A mesh in metres, light years or Planck lengths gives the same curvature map and points."""
+    from geometry.geodesic import GeodesicSolver
+    from methods.curvature_saliency import CurvatureSaliency
+    from metrics.extraction import extract_points, normalise_saliency
+    from tests.conftest import spiky_sphere
+
+    mesh, _, _ = spiky_sphere(subdivisions=3)
+    reference = load_mesh(write_obj(tmp_path / "unit.obj", mesh.vertices, mesh.faces))
+    with pytest.warns(MeshRepairWarning, match="scaled by 2\\^") if not 2.0 ** -20 < scale < 2.0 ** 20 \
+            else warnings.catch_warnings():
+        scaled = load_mesh_with_map(write_obj(tmp_path / "scaled.obj", mesh.vertices * scale, mesh.faces))
+    exponent = scaled.repairs["scaled_by_power_of_two"]
+    assert (exponent == 0) == (2.0 ** -20 < scale < 2.0 ** 20)
+    assert 1.0 <= np.ptp(scaled.mesh.vertices, axis=0).max() < 2.0 or exponent == 0
+
+    def answer(m):
+        saliency = normalise_saliency(CurvatureSaliency().predict(m))
+        solver = GeodesicSolver(m)
+        points = extract_points(saliency=saliency, distance_from=lambda v, within: solver.from_source(v) / np.sqrt(m.area),
+                                top_percent=5.0, min_separation=0.2)
+        return saliency, points
+
+    ref_map, ref_points = answer(reference)
+    map_, points = answer(scaled.mesh)
+    np.testing.assert_allclose(map_, ref_map, atol=1e-9)
+    np.testing.assert_array_equal(points, ref_points)
