@@ -630,3 +630,23 @@ def test_heat_source_points_ignores_a_shipped_map_and_moves_tau_to_the_suite_map
                                                                       points_cfg.tau_reference_sigma)
     with pytest.raises(ValueError, match="heat_source"):
         resolve_config("schellingformer", "region", "quick", heat_source="clicks")
+
+
+def test_tensorboard_curves_match_the_training_log_and_resume_without_doubling(samples, tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    create_method("dgcnn-sphm", profile="tiny", epochs=2, tensorboard=True).fit(samples, seed=0, workdir=tmp_path)
+    # a resume with more epochs (tensorboard is a runtime option: the workdir stays compatible)
+    create_method("dgcnn-sphm", profile="tiny", epochs=4, tensorboard=True).fit(samples, seed=0, workdir=tmp_path)
+    with open(tmp_path / "train_log.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    events = EventAccumulator(str(tmp_path / "tensorboard"))
+    events.Reload()
+    logged = events.Tags()["scalars"]
+    for key in ("train_loss", "val_loss", "val_f1", "lr"):
+        if all(r[key] in ("", "nan") for r in rows):  # no validation set here: nothing to draw
+            assert f"dgcnn-sphm/{key}" not in logged
+            continue
+        scalars = events.Scalars(f"dgcnn-sphm/{key}")
+        assert [s.step for s in scalars] == [int(r["step"]) for r in rows] == [2, 4, 6, 8]
+        np.testing.assert_allclose([s.value for s in scalars], [float(r[key]) for r in rows], rtol=1e-6)

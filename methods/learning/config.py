@@ -157,6 +157,7 @@ class LearnConfig:
     aug_jitter_clip: float = 0.02
     # --- runtime (not part of the result)
     progress: bool = True
+    tensorboard: bool = False  # also write each validation round as TensorBoard scalars (workdir/tensorboard/)
     num_threads: int | None = None  # torch intra-op threads during fit / predict (None: torch's default)
 
     def to_dict(self) -> dict[str, Any]:
@@ -176,7 +177,7 @@ CALIBRATED: dict[str, dict[str, Any]] = {
     "bce": {"loss_scale": 10.0, "pos_weight": 3.0, "bce_dilate": 1},
 }
 
-RUNTIME_FIELDS = {"epochs", "progress", "device", "num_threads"}
+RUNTIME_FIELDS = {"epochs", "progress", "device", "num_threads", "tensorboard"}
 
 PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     "paper": {"common": {}},  # the base config

@@ -42,6 +42,7 @@ from methods.learning.config import LearnConfig, pick_device, show_progress, tor
 from methods.learning.data import draw_augmentations, in_region_share, make_batch, prepare_samples, to_device
 from methods.learning.network import build_model, compute_loss, predict_prepared
 from methods.learning.schedule import FIRST_LOSS_STEPS, LoopState, Schedule
+from methods.learning.tensorboard_log import TensorBoardLog
 
 # (V_i,) saliency per validation mesh, in order -> higher is better; optionally decomposable
 # (see `_validation_f1`)
@@ -176,6 +177,8 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     selecting_on_f1 = val_score is not None and bool(val_items)
     bar = tqdm(total=schedule.total_steps, initial=state.step, desc=f"{name} train",
                disable=not show_progress(cfg) or not world.is_main, leave=False)
+    curves = (TensorBoardLog(workdir / "tensorboard", name=name, resume_step=state.step)
+              if cfg.tensorboard and workdir is not None and world.is_main and state.stop_reason is None else None)
     while state.stop_reason is None:
         t_round = time.perf_counter()
         end = min(state.step + schedule.eval_every, schedule.total_steps)
@@ -237,10 +240,14 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
                "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round}
         if workdir is not None and world.is_main:
             append_log(workdir / "train_log.csv", row)
+            if curves is not None:
+                curves.round(row)
             atomic_save({"config": cfg.to_dict(), "model": net.state_dict(), "optimizer": optimizer.state_dict(),
                          "state": state.to_dict(), "data": digest}, workdir / "last.pt")
         summary.setdefault("rounds", []).append(row)
     bar.close()
+    if curves is not None:
+        curves.close()
     net.load_state_dict(best_state)
     distributed.barrier()  # best.pt is complete before any rank goes on to use it
     summary.update(_budget(state, schedule))
