@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from bench import cli_validation as V
+from bench.api import DEFAULT_MIN_SEPARATION, DEFAULT_TOP_PERCENT
 from methods.registry import LEARNING_PROFILES
 
 DEFAULT_OUT = "runs/latest"
@@ -244,74 +245,29 @@ def cmd_export(args) -> int:
 
 
 def cmd_predict(args) -> int:
-    import numpy as np
+    from bench.api import predict
 
-    from bench.config import RunConfig
-    from bench.evaluate import EvalParams, MeshEvaluator
-    from geometry.io import file_vertex_ids, load_mesh_with_map
-    from methods.registry import create_method, method_class
-    from metrics.extraction import extract_points
-    from shapes.sample import Sample
-
-    loaded = load_mesh_with_map(args.mesh)
-    mesh = loaded.mesh
-    in_file = file_vertex_ids(loaded)  # (V,) the file's id of each mesh vertex: what the user sees
-    params = EvalParams()
-    if args.run:
-        run_dir = Path(args.run)
-        record_path = run_dir / "run.json"
-        if not record_path.exists():
-            raise SystemExit(f"bench: {record_path}: no run record")
-        record = json.loads(record_path.read_text())
-        params = RunConfig.from_dict(record["config"]).eval  # the run's geodesics and normalisation
-        unit = record.get("units", {}).get(f"{args.method}__seed{args.seed}")
-        if unit is None:
-            raise SystemExit(f"bench: {run_dir} has no finished unit {args.method}__seed{args.seed}")
-        args.top_percent = unit["extraction"]["top_percent"]
-        args.min_separation = unit["extraction"]["min_separation"]
-        checkpoint = run_dir / "models" / args.method / f"seed{args.seed}" / "best.pt"
-        if args.checkpoint is None and checkpoint.exists():
-            args.checkpoint = str(checkpoint)
-    if args.checkpoint:
-        cls = method_class(args.method)
-        if not hasattr(cls, "load"):
-            raise SystemExit(f"bench: method {args.method!r} takes no checkpoint")
-        if not Path(args.checkpoint).is_file():
-            raise SystemExit(f"bench: error: --checkpoint {args.checkpoint}: no such file")
-        try:
-            method = cls.load(args.checkpoint, device=args.device) if "device" in cls.load.__code__.co_varnames \
-                else cls.load(args.checkpoint)
-        except Exception as exc:  # torch.load and load_state_dict fail in many ways on a bad file
-            raise SystemExit(f"bench: error: --checkpoint {args.checkpoint}: not a readable {args.method} "
-                             f"checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})") from None
-    else:
-        method = create_method(args.method, seed=args.seed)
-        if method.needs_training:
-            raise SystemExit(f"bench: method {args.method!r} is learned: pass --checkpoint FILE "
-                             f"(runs store them under RUN_DIR/models/{args.method}/seed<k>/best.pt)")
-    # As a run scores it: the map in its stored float32 form, the run's geodesics and normaliser.
-    saliency = np.asarray(method.predict(mesh), dtype=np.float32).astype(np.float64)
-    evaluator = MeshEvaluator(Sample(mesh_id=mesh.name or "mesh", category="mesh", mesh=mesh, gt_points=[]), params)
-    points = extract_points(saliency=saliency, distance_from=evaluator.distance_from,
-                            top_percent=args.top_percent, min_separation=args.min_separation)
-    repairs = {k: int(v) for k, v in loaded.repairs.items() if v}
-    result = {"mesh": str(args.mesh), "method": args.method, "n_vertices": int(len(loaded.vertex_map)),
-              "n_vertices_after_repair": mesh.n_vertices, "repairs": repairs,
+    prediction = predict(args.method, args.mesh, seed=args.seed, run=args.run, checkpoint=args.checkpoint,
+                         top_percent=args.top_percent, min_separation=args.min_separation, device=args.device)
+    p = prediction
+    result = {"mesh": str(args.mesh), "method": args.method, "n_vertices": int(len(p.saliency)),
+              "n_vertices_after_repair": p.mesh.n_vertices, "repairs": p.repairs,
               "vertex_ids": "the file's (0-based, in file order)",
-              "top_percent": args.top_percent, "min_separation": args.min_separation,
-              "geodesic": evaluator.solver.backend_used, "normalize": params.normalize,
-              "points": [{"vertex": int(in_file[v]), "xyz": [float(c) for c in mesh.vertices[v]],
-                          "saliency": float(saliency[v])} for v in points]}
+              "top_percent": p.top_percent, "min_separation": p.min_separation,
+              "geodesic": p.geodesic, "normalize": p.normalize,
+              "points": [{"vertex": int(v), "xyz": [float(c) for c in xyz], "saliency": float(p.saliency[v])}
+                         for v, xyz in zip(p.points, p.xyz)]}
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        print(f"{args.mesh}: {len(points)} Schelling points by {args.method} "
-              f"(t={args.top_percent:g}%, d={args.min_separation:g} sqrt(area)); vertex ids of the file"
-              + (f" (repaired on load: {', '.join(f'{v} {k}' for k, v in repairs.items())})" if repairs else ""))
+        unit = "sqrt(area)" if p.normalize == "sqrt_area" else p.normalize
+        print(f"{args.mesh}: {len(p.points)} Schelling points by {args.method} "
+              f"(t={p.top_percent:g}%, d={p.min_separation:g} {unit}); vertex ids of the file"
+              + (f" (repaired on load: {', '.join(f'{v} {k}' for k, v in p.repairs.items())})" if p.repairs else ""))
         print(f"{'vertex':>8}  {'x':>10} {'y':>10} {'z':>10}")
-        for p in result["points"]:
-            x, y, z = p["xyz"]
-            print(f"{p['vertex']:>8}  {x:>10.4f} {y:>10.4f} {z:>10.4f}")
+        for point in result["points"]:
+            x, y, z = point["xyz"]
+            print(f"{point['vertex']:>8}  {x:>10.4f} {y:>10.4f} {z:>10.4f}")
     return 0
 
 
@@ -505,8 +461,12 @@ def make_parser() -> argparse.ArgumentParser:
     pred.add_argument("--seed", type=V.nonnegative_int, default=0)
     pred.add_argument("--device", default="auto")
     pred.add_argument("--run", default=None, help="run folder: use its tuned t and d (and checkpoint) for --method")
-    pred.add_argument("--top-percent", type=V.percent, default=2.0)
-    pred.add_argument("--min-separation", type=V.nonnegative, default=0.1, help="times sqrt(area)")
+    pred.add_argument("--top-percent", type=V.percent, default=None,
+                      help="t: percent of vertices kept as candidates (default: the run's tuned t with --run, "
+                           f"else {DEFAULT_TOP_PERCENT:g})")
+    pred.add_argument("--min-separation", type=V.nonnegative, default=None,
+                      help="d: minimum geodesic distance between points, times the normaliser (default: the run's "
+                           f"tuned d with --run, else {DEFAULT_MIN_SEPARATION:g} x sqrt(area))")
     pred.add_argument("--json", action="store_true")
     pred.set_defaults(func=cmd_predict)
     return parser

@@ -287,10 +287,10 @@ def test_unwritable_out_and_bad_checkpoints_are_one_line(tmp_path, capsys):
     garbage = tmp_path / "garbage.pt"
     garbage.write_bytes(b"\x80\x04not a checkpoint at all" * 20)
     for checkpoint, message in ((tmp_path / "none.pt", "no such file"), (garbage, "not a readable schellingformer")):
-        with pytest.raises(SystemExit) as exit_info:
-            main(["predict", str(mesh), "--method", "schellingformer", "--checkpoint", str(checkpoint)])
-        text = str(exit_info.value.code)
-        assert message in text and str(checkpoint) in text and len(text.splitlines()) == 1
+        assert main(["predict", str(mesh), "--method", "schellingformer", "--checkpoint", str(checkpoint)]) == 2
+        text = capsys.readouterr().err.strip()
+        assert text.startswith("bench: error: ") and message in text and str(checkpoint) in text, text
+        assert len(text.splitlines()) == 1
 
 
 @pytest.mark.slow
