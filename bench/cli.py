@@ -112,7 +112,8 @@ def _executor(args, jobs: int):
 
 def cmd_run(args) -> int:
     from bench.runner import run
-    from bench.summary import clean_rows, load_results, markdown_summary, summarise
+    from bench.store import RunStore
+    from reports.run_summary import run_summary, summary_markdown, summary_record, write_summary
 
     config = build_config(args)
     perturbations = getattr(args, "perturb", None)
@@ -124,18 +125,14 @@ def cmd_run(args) -> int:
 
             results = run_robustness(args.out, perturbations, seed=args.perturb_seed, jobs=jobs, cache=cache,
                                      log=lambda m: print(m, file=sys.stderr))
-    table = clean_rows(load_results(results))
-    summary = summarise(table, methods_order=list(config.methods))
-    if getattr(args, "format", "text") == "json":  # bench ablation shares this command without the option
-        print(json.dumps({"dataset": config.dataset, "split": "test", "results": str(results),
-                          "run_record": str(Path(args.out) / "run.json"),
-                          "methods": [{k: (None if isinstance(v, float) and v != v else v) for k, v in row.items()}
-                                      for row in summary.to_dict(orient="records")]}, indent=1,
-                         default=lambda v: v.item() if hasattr(v, "item") else str(v)))  # numpy scalars
+    summary = run_summary(args.out)
+    summary_file = write_summary(summary)
+    if getattr(args, "format", "markdown") == "json":  # bench ablation shares this command without the option
+        print(json.dumps(summary_record(summary), indent=1, allow_nan=False))
         return 0
-    print(f"\n## {config.dataset} test split: {Path(args.out)}\n")
-    print(markdown_summary(summary))
-    print(f"\nper-mesh rows: {results}\nrun record: {Path(args.out) / 'run.json'}")
+    print(f"\n## {summary.data.dataset} test split: {Path(args.out)}\n")
+    print(summary_markdown(summary))
+    print(f"\nper-mesh rows: {results}\nsummary: {summary_file}\nrun record: {RunStore(args.out).record_path}")
     return 0
 
 
@@ -194,11 +191,13 @@ def cmd_robustness(args) -> int:
 
 def cmd_rescore(args) -> int:
     from bench.rescore import rescore_run
+    from reports.run_summary import run_summary, write_summary
 
     cache, jobs = _cache_and_jobs(args)
     with _executor(args, jobs):
         results, done, kept = rescore_run(args.run_dir, jobs=jobs, cache=cache,
                                           log=lambda m: print(m, file=sys.stderr))
+    write_summary(run_summary(args.run_dir))  # summary.json follows the rescored rows
     print(f"rescored {len(done)} unit(s) from stored maps and points: {results}")
     for line in kept:
         print(f"kept as it was: {line}")
@@ -207,9 +206,8 @@ def cmd_rescore(args) -> int:
 
 def cmd_evaluate(args) -> int:
     from bench.external import PredictionError, evaluate_predictions
-    from bench.summary import clean_rows, load_results, markdown_summary, summarise
-
     from bench.store import RunStore
+    from reports.run_summary import run_summary, summary_markdown, write_summary
 
     store = RunStore(args.out)
     config = None
@@ -226,8 +224,9 @@ def cmd_evaluate(args) -> int:
     with _executor(args, jobs):
         results = evaluate_predictions(args.predictions, name=args.name, kind=args.kind, out=args.out,
                                        config=config, jobs=jobs, cache=cache, log=lambda m: print(m, file=sys.stderr))
-    table = clean_rows(load_results(results))
-    print(markdown_summary(summarise(table, methods_order=list(dict.fromkeys(table["method"])))))
+    summary = run_summary(args.out)
+    write_summary(summary)  # summary.json follows the rows it summarises
+    print(summary_markdown(summary))
     return 0
 
 
@@ -344,6 +343,12 @@ def add_perturb_options(parser: argparse.ArgumentParser, *, default: str | None)
     parser.add_argument("--perturb-seed", type=V.nonnegative_int, default=0, help="seed of the random perturbations")
 
 
+def add_format_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """--format markdown|json: what the command prints on stdout (logs and progress go to stderr)."""
+    parser.add_argument("--format", choices=("markdown", "json"), default="markdown",
+                        help=f"{what} (default: %(default)s)")
+
+
 def _version() -> str:
     from importlib import metadata
 
@@ -359,8 +364,8 @@ def make_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     ls = sub.add_parser("ls", help="list methods and datasets")
-    ls.add_argument("--format", choices=("text", "json"), default="text",
-                    help="text for people, json for programs (default: %(default)s)")
+    add_format_option(ls, "the listing: one line per method and dataset, or JSON for programs (every registry "
+                          "field)")
     ls.set_defaults(func=cmd_ls)
 
     run = sub.add_parser("run", help="run methods on a dataset and print the results table")
@@ -368,9 +373,9 @@ def make_parser() -> argparse.ArgumentParser:
                      "variants as name[key=value,...]")
     add_run_options(run)
     add_perturb_options(run, default=None)
-    run.add_argument("--format", choices=("text", "json"), default="text",
-                     help="the summary printed at the end: a Markdown table, or JSON for programs (per method: "
-                          "mean, CI and n of each metric, seeds; default: %(default)s)")
+    add_format_option(run, "the summary printed at the end: Markdown tables, or the JSON of RUN_DIR/summary.json "
+                           "(per method: mean, CI and n of each metric, seeds, chosen t and d; the paired "
+                           "differences)")
     run.set_defaults(func=cmd_run)
 
     train = sub.add_parser("train", help="train learned units into a run folder, data-parallel under torchrun "

@@ -15,7 +15,7 @@ Layout of RUN_DIR:
   reused on resume and by the reports;
 - ``models/<method>/seed<k>/``: checkpoints and training logs of learned methods.
 - ``summary.json``: per method mean, CI, n, seeds and chosen (t, d), and the paired differences,
-  rebuilt from results.csv by each `bench run` (`reports.run_summary`).
+  rebuilt from results.csv by each `bench run`, `bench evaluate` and `bench rescore` (`reports.run_summary`).
 """
 from __future__ import annotations
 

@@ -7,6 +7,7 @@ golden file.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -37,10 +38,13 @@ def cmd_report(args) -> int:
     start = time.perf_counter()
     path = write_report(args.run_dir, cache_dir=args.cache_dir, html=not args.no_html,
                         display_faces=args.display_faces)
-    print(f"report: {path} ({time.perf_counter() - start:.1f} s)")
-    if args.no_html:
+    page = None if args.no_html else path.parent / "index.html"
+    if args.format == "json":
+        print(json.dumps(report_record(args.run_dir, path, page), indent=1, allow_nan=False))
         return 0
-    page = path.parent / "index.html"
+    print(f"report: {path} ({time.perf_counter() - start:.1f} s)")
+    if page is None:
+        return 0
     print(f"page: {page} ({page.stat().st_size / 1e6:.2f} MB, plotly.js beside it)")
     if args.open:
         import webbrowser
@@ -48,6 +52,16 @@ def cmd_report(args) -> int:
         if not webbrowser.open(page.resolve().as_uri()):
             print(f"bench report: no browser found here; open {page} in one", file=sys.stderr)
     return 0
+
+
+def report_record(run_dir, report: Path, page: Path | None) -> dict:
+    """What `bench report --format json` prints: the files written (report.md, the page, each table's
+    CSV) and the run's summary (`reports.run_summary.summary_record`, the JSON of summary.json)."""
+    from reports.run_summary import run_summary, summary_record
+
+    tables = {p.stem: str(p) for p in sorted(report.parent.glob("*.csv"))}
+    return {"report": str(report), "page": str(page) if page else None, "tables": tables,
+            **summary_record(run_summary(run_dir))}
 
 
 def cmd_check(args) -> int:
@@ -97,9 +111,13 @@ def cmd_check(args) -> int:
 
 def add_report_parsers(subparsers) -> None:
     """Add the `report` and `check` subcommands to a `bench` subparsers object."""
+    from bench.cli import add_format_option
+
     report = subparsers.add_parser("report", help="write RUN_DIR/report/: tables, figures, report.md and the "
                                                   "browsable index.html")
     report.add_argument("run_dir", metavar="RUN_DIR")
+    add_format_option(report, "what is printed once the report is written: its paths, or JSON for programs (the "
+                              "paths, each table's CSV and the run's summary as summary.json holds it)")
     report.add_argument("--cache-dir", default=None,
                         help="geometry cache for rebuilding the meshes of the saliency figure and the mesh browser")
     report.add_argument("--no-html", action="store_true", help="skip index.html (Markdown, LaTeX, CSV and PNG only)")

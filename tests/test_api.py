@@ -14,7 +14,6 @@ import trimesh
 from bench import MethodLoadError, load_run, paired_difference, predict, score
 from bench.cli import main
 from geometry.mesh import Mesh
-from reports.significance import grouped_differences
 from tests.conftest import REPO, TINY, noisy_ellipsoid
 
 METHODS = "random,curvature,centroid"
@@ -177,9 +176,10 @@ def test_paired_difference_is_the_reports_and_the_hand_computed_one(small_run):
     f1 = rows[rows["metric"] == "f1"].pivot_table(index="mesh_id", columns="method", values="value")
     assert pair.mean_diff == pytest.approx((f1["curvature"] - f1["centroid"]).mean(), abs=1e-12)
     assert pair.n_meshes == len(f1) and pair.ci_low <= pair.mean_diff <= pair.ci_high
-    report_pairs = grouped_differences(load_run(small_run).results, n_resamples=2000, seed=0)
-    stored = next(p for p in report_pairs if (p.reference, p.method) == ("curvature", "centroid"))
-    assert (stored.mean_diff, stored.ci_low, stored.ci_high) == (pair.mean_diff, pair.ci_low, pair.ci_high)
+    summary = json.loads((small_run / "summary.json").read_text())
+    stored = next(p for p in summary["paired_differences"]
+                  if (p["reference"], p["method"]) == ("curvature", "centroid"))
+    assert (stored["mean_diff"], stored["ci_low"], stored["ci_high"]) == (pair.mean_diff, pair.ci_low, pair.ci_high)
     reverse = paired_difference(load_run(small_run), "centroid", "curvature")
     assert reverse.mean_diff == pytest.approx(-pair.mean_diff, abs=1e-12)
     tpr = paired_difference(small_run, "curvature", "random", metric="tpr")

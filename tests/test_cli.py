@@ -502,5 +502,5 @@ def test_ls_and_run_print_json_for_programs(tmp_path, capsys):
     assert [m["method"] for m in summary["methods"]] == ["random", "curvature"]
     rows = pd.read_csv(tmp_path / "run" / "results.csv")
     f1 = rows[(rows["method"] == "curvature") & (rows["metric"] == "f1")]["value"].mean()
-    curvature = summary["methods"][1]
-    assert curvature["f1"] == pytest.approx(f1, abs=1e-12) and curvature["f1_low"] <= f1 <= curvature["f1_high"]
+    curvature = summary["methods"][1]["metrics"]["f1"]
+    assert curvature["mean"] == pytest.approx(f1, abs=1e-12) and curvature["ci_low"] <= f1 <= curvature["ci_high"]
