@@ -212,3 +212,18 @@ def test_importing_bench_loads_neither_torch_nor_pandas():
     code = "import sys, bench; print(sorted(m for m in ('torch', 'pandas', 'trimesh') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO).stdout
     assert out.strip() == "[]"
+
+
+def test_a_learned_method_predicts_from_the_run_that_trained_it(tmp_path):
+    pytest.importorskip("torch")
+    out = tmp_path / "learned"
+    assert main(["run", "--methods", "pointnet2", *TINY, "--profile", "tiny", "--jobs", "1", "--out", str(out),
+                 "--cache-dir", str(tmp_path / "cache")]) == 0
+    run = load_run(out)
+    unit = json.loads((out / "units" / "pointnet2__seed0.json").read_text())
+    sample = run.test_samples(cache_dir=tmp_path / "cache")[0]
+    prediction = predict("pointnet2", sample, run=run, device="cpu")  # its best.pt, tuned (t, d), metric
+    np.testing.assert_array_equal(prediction.saliency, run.saliency("pointnet2", sample.mesh_id))
+    assert prediction.points.tolist() == unit["predicted_points"][sample.mesh_id]
+    with pytest.raises(MethodLoadError, match="is learned"):
+        predict("pointnet2", sample)  # no run, no checkpoint
