@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover - types only
 
     from bench.evaluate import EvalParams
     from geometry.mesh import Mesh
-    from reports.significance import PairedDifference
+    from metrics.paired import PairedDifference
     from shapes.sample import Sample
 
 # The extraction `bench predict` uses without a run: keep the top 2% of vertices as candidates,
@@ -440,13 +440,13 @@ def paired_difference(run: Run | str | Path, reference: str, method: str, *, met
         reference, method: two methods of the run.
         metric: a per-mesh metric of results.csv ("f1", "tpr", "fdr", "mde", ...).
     Returns:
-        `reports.significance.PairedDifference`: mean_diff, ci_low, ci_high, excludes_zero,
+        `metrics.paired.PairedDifference`: mean_diff, ci_low, ci_high, excludes_zero,
         n_meshes, seeds of each and the per-seed differences.
     Raises:
         ValueError: a method without clean test rows of `metric`, or no mesh in common.
     """
-    from reports.significance import clean_test_rows
-    from reports.significance import paired_difference as paired_rows
+    from metrics.paired import clean_test_rows
+    from metrics.paired import paired_difference as paired_rows
 
     run = _as_run(run)
     rows = clean_test_rows(run.results, metric=metric)

@@ -30,7 +30,7 @@ from typing import Any
 from bench.config import RunConfig
 from bench.provenance import provenance
 from bench.store import atomic_write_json, read_json
-from bench.workers import parallel_imap
+from bench.executors import parallel_imap
 from methods.registry import get_spec, method_names
 
 # [suite choice] stages per loss: (option, values tried). "sum" as a scale is the paper's

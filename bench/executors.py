@@ -1,7 +1,7 @@
 """Where `bench` maps its work: the executor seam.
 
 Every parallel map of the harness (shape generation, classical maps, trainings of learned
-units, mesh-major evaluation, perturbations) goes through `bench.workers.parallel_imap`, which
+units, mesh-major evaluation, perturbations) goes through `parallel_imap` (here), which
 hands it to the active executor. Methods, metrics and reports never know which one runs them.
 
 - `LocalExecutor` (default, `--executor local`): a process pool on this machine, `--jobs`
@@ -167,7 +167,7 @@ def active():
 
 @contextmanager
 def using(executor):
-    """Make `executor` the one every `bench.workers.parallel_imap` goes through."""
+    """Make `executor` the one every `parallel_imap` goes through."""
     _ACTIVE.append(executor)
     try:
         yield executor
@@ -181,3 +181,16 @@ def make_executor(name: str, *, address: str | None = None, jobs: int = 1, gpus_
     if name == "ray":
         return RayExecutor(address, num_cpus=jobs, gpus_per_unit=gpus_per_unit)
     raise ExecutorError(f"--executor must be local or ray, got {name!r}")
+
+
+def parallel_imap(fn, items: Sequence, *, jobs: int, desc: str, chunksize: int | None = None,
+                  resources: dict | None = None):
+    """Lazy `map` with a progress bar on the active executor (`bench.executors`; the local
+    process pool unless a command chose Ray), order kept. `resources` (e.g. {"num_gpus": 1})
+    is what each task needs where the executor schedules by resource."""
+    return active().imap(fn, items, jobs=jobs, desc=desc, chunksize=chunksize, resources=resources)
+
+
+def parallel_map(fn, items: Sequence, *, jobs: int, desc: str, resources: dict | None = None) -> list:
+    """`parallel_imap` collected into a list."""
+    return list(parallel_imap(fn, items, jobs=jobs, desc=desc, resources=resources))

@@ -31,7 +31,7 @@ from bench.evaluate import EvalParams, MeshEvaluator, point_records, unit_rows
 from bench.runner import PreparedData, evaluate_units, prepare_data, write_run_json
 from bench.provenance import command_entry, provenance
 from bench.store import RunStore, read_json
-from bench.workers import parallel_map
+from bench.executors import parallel_map
 from shapes.sample import Sample
 
 KINDS = ("saliency", "points")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from bench.evaluate import EvalParams, MeshEvaluator, MeshResult
 from bench.store import RunStore
-from bench.workers import parallel_map
+from bench.executors import parallel_map
 from shapes.sample import Sample
 
 # [suite choice] memory for the evaluators kept between validation rounds of a training

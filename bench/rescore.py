@@ -23,7 +23,7 @@ from bench.mesh_major import UnitRef, scores_per_unit
 from bench.provenance import command_entry, git_state
 from bench.runner import prepare_data
 from bench.store import RunStore
-from bench.workers import parallel_map
+from bench.executors import parallel_map
 
 
 def rescore_run(run_dir: str | Path, *, jobs: int = 1, cache: GeometryCache | None = None,

@@ -27,7 +27,7 @@ from bench.mesh_major import UnitRef, scores_per_unit
 from bench.runner import PreparedData, predict_all, prepare_data
 from bench.provenance import command_entry
 from bench.store import RunStore
-from bench.workers import parallel_imap, parallel_map
+from bench.executors import parallel_imap, parallel_map
 from methods.registry import create_method, get_spec, method_class
 from shapes.perturb import SEPARATOR, Perturbation, PerturbedSample, perturb_sample
 

@@ -47,16 +47,6 @@ def init_worker(parent: int) -> None:
     _exit_with_parent(parent)
 
 
-def parallel_imap(fn, items: Sequence, *, jobs: int, desc: str, chunksize: int | None = None,
-                  resources: dict | None = None):
-    """Lazy `map` with a progress bar on the active executor (`bench.executors`; the local
-    process pool unless a command chose Ray), order kept. `resources` (e.g. {"num_gpus": 1})
-    is what each task needs where the executor schedules by resource."""
-    from bench.executors import active
-
-    return active().imap(fn, items, jobs=jobs, desc=desc, chunksize=chunksize, resources=resources)
-
-
 def local_imap(fn, items: Sequence, *, jobs: int, desc: str, chunksize: int | None = None):
     """Lazy `map` with a progress bar, over `jobs` local processes when jobs > 1 (order kept)."""
     if jobs <= 1 or len(items) < 2:
@@ -65,8 +55,3 @@ def local_imap(fn, items: Sequence, *, jobs: int, desc: str, chunksize: int | No
     chunksize = chunksize or max(1, len(items) // (4 * jobs))
     with ProcessPoolExecutor(max_workers=jobs, initializer=init_worker, initargs=(os.getpid(),)) as pool:
         yield from progress(pool.map(fn, items, chunksize=chunksize), total=len(items), desc=desc)
-
-
-def parallel_map(fn, items: Sequence, *, jobs: int, desc: str, resources: dict | None = None) -> list:
-    """`parallel_imap` collected into a list."""
-    return list(parallel_imap(fn, items, jobs=jobs, desc=desc, resources=resources))
