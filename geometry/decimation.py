@@ -25,6 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
+from geometry.measure import bbox_diagonal
 from geometry.mesh import Mesh
 
 
@@ -62,7 +63,7 @@ def principal_box_diagonal(vertices: np.ndarray) -> float:
     """
     centre, axes = principal_frame(vertices)
     local = (np.asarray(vertices, dtype=np.float64) - centre) @ axes
-    return float(np.linalg.norm(local.max(axis=0) - local.min(axis=0)))
+    return bbox_diagonal(local)
 
 
 def _target_faces(mesh: Mesh, target_vertices: int) -> int:

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from geometry.declared_counts import missing_elements
+from geometry.measure import bbox_diagonal, face_cross
 from geometry.mesh import Mesh
 
 SUPPORTED_SUFFIXES = (".obj", ".off", ".ply", ".stl")
@@ -174,7 +175,7 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh
     repairs = {"merged_vertices": 0, "degenerate_faces": 0, "duplicate_faces": 0, "unreferenced_vertices": 0,
                "scaled_by_power_of_two": exponent}
 
-    diag = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) or 1.0
+    diag = bbox_diagonal(vertices) or 1.0
     keys = np.round((vertices - vertices.min(axis=0)) / (diag * MERGE_TOLERANCE)).astype(np.int64)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
@@ -187,8 +188,7 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh
     merged_vertices = vertices[np.sort(first)]
     faces = merge_map[faces]
 
-    tri = merged_vertices[faces]
-    doubled_area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    doubled_area = np.linalg.norm(face_cross(merged_vertices, faces), axis=1)
     degenerate = ((faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
                   | (doubled_area <= 1e-14 * diag * diag))
     repairs["degenerate_faces"] = int(degenerate.sum())

@@ -4,6 +4,27 @@ from __future__ import annotations
 import numpy as np
 
 
+def face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F, 3) (v1 - v0) x (v2 - v0) of each triangle: the normal scaled by twice the area.
+
+    Args:
+        vertices: (V, 3) float64.
+        faces: (F, 3) int64.
+    """
+    return np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+
+
+def unit_rows(vectors: np.ndarray) -> np.ndarray:
+    """(N, 3) -> (N, 3) each row divided by its length; a zero row stays zero."""
+    length = np.linalg.norm(vectors, axis=1, keepdims=True)
+    return np.divide(vectors, length, out=np.zeros_like(vectors, dtype=np.float64), where=length > 0)
+
+
+def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F, 3) unit triangle normals (right-hand rule), zero for a degenerate face."""
+    return unit_rows(face_cross(vertices, faces))
+
+
 def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Triangle areas.
 
@@ -13,8 +34,20 @@ def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     Returns:
         (F,) float64 areas.
     """
-    tri = vertices[faces]
-    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    return 0.5 * np.linalg.norm(face_cross(vertices, faces), axis=1)
+
+
+def bbox_diagonal(points: np.ndarray) -> float:
+    """Length of the axis-aligned bounding-box diagonal of points (N, 3)."""
+    return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+
+
+def unique_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The undirected edges of a triangle mesh: (E, 2) int64 sorted vertex pairs, in lexicographic
+    order, and (3F,) the edge of each face corner's outgoing half-edge (corner i -> i + 1)."""
+    half = np.stack([faces, np.roll(faces, -1, axis=1)], axis=-1).reshape(-1, 2)
+    edges, inverse = np.unique(np.sort(half, axis=1), axis=0, return_inverse=True)
+    return edges.astype(np.int64), inverse.reshape(-1)
 
 
 def smallest_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

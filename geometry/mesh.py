@@ -12,6 +12,17 @@ from functools import cached_property
 
 import numpy as np
 
+from geometry import measure
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    """A cached derived array, made read-only so that no caller can change what the cache holds."""
+    array = np.asarray(array)
+    if array.flags.writeable and not array.flags.owndata and array.base is not None:
+        array = array.copy()  # a view of someone else's memory: own it before freezing
+    array.setflags(write=False)
+    return array
+
 
 def _frozen(array: np.ndarray, dtype) -> np.ndarray:
     out = np.ascontiguousarray(array, dtype=dtype).copy()
@@ -71,10 +82,23 @@ class Mesh:
 
     @cached_property
     def face_areas(self) -> np.ndarray:
-        """(F,) triangle areas."""
-        from geometry.measure import face_areas
+        """(F,) triangle areas, read-only."""
+        return _read_only(measure.face_areas(self.vertices, self.faces))
 
-        return face_areas(self.vertices, self.faces)
+    @cached_property
+    def face_normals(self) -> np.ndarray:
+        """(F, 3) unit triangle normals (zero for a degenerate face), read-only."""
+        return _read_only(measure.face_normals(self.vertices, self.faces))
+
+    @cached_property
+    def edges(self) -> np.ndarray:
+        """(E, 2) int64 undirected edges as sorted vertex pairs, lexicographic order, read-only."""
+        return _read_only(measure.unique_edges(self.faces)[0])
+
+    @cached_property
+    def edge_lengths(self) -> np.ndarray:
+        """(E,) length of each of `edges`, read-only."""
+        return _read_only(np.linalg.norm(self.vertices[self.edges[:, 1]] - self.vertices[self.edges[:, 0]], axis=1))
 
     @cached_property
     def area(self) -> float:
@@ -83,44 +107,45 @@ class Mesh:
 
     @cached_property
     def face_centroids(self) -> np.ndarray:
-        """(F, 3) triangle centroids."""
-        return self.vertices[self.faces].mean(axis=1)
+        """(F, 3) triangle centroids, read-only."""
+        return _read_only(self.vertices[self.faces].mean(axis=1))
 
     @cached_property
     def bbox_diagonal(self) -> float:
         """Length of the axis-aligned bounding-box diagonal."""
-        return float(np.linalg.norm(self.vertices.max(axis=0) - self.vertices.min(axis=0)))
+        return measure.bbox_diagonal(self.vertices)
 
     @cached_property
     def face_adjacency(self) -> np.ndarray:
-        """(F, 3) edge-adjacent face of each face edge, -1 on a boundary (see `geometry.topology`)."""
+        """(F, 3) edge-adjacent face of each face edge, -1 on a boundary (see `geometry.topology`), read-only."""
         from geometry.topology import face_adjacency
 
-        return face_adjacency(self.faces)
+        return _read_only(face_adjacency(self.faces))
 
     @cached_property
     def vertex_faces(self):
-        """One-ring faces of every vertex as a CSR (V, F) incidence matrix with unit entries."""
+        """One-ring faces of every vertex as a CSR (V, F) incidence matrix with unit entries (its
+        arrays read-only)."""
         from geometry.topology import vertex_face_incidence
 
-        return vertex_face_incidence(self.faces, self.n_vertices)
+        incidence = vertex_face_incidence(self.faces, self.n_vertices)
+        for array in (incidence.data, incidence.indices, incidence.indptr):
+            array.setflags(write=False)
+        return incidence
 
     @cached_property
     def vertex_normals(self) -> np.ndarray:
-        """(V, 3) area-weighted unit vertex normals (zero vector for an isolated vertex)."""
-        v, f = self.vertices, self.faces
-        face_normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 * area
-        normals = np.asarray(self.vertex_faces @ face_normals)
+        """(V, 3) area-weighted unit vertex normals (zero vector for an isolated vertex), read-only."""
+        normals = np.asarray(self.vertex_faces @ measure.face_cross(self.vertices, self.faces))  # length = 2 * area
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-        normals.setflags(write=False)
-        return normals
+        return _read_only(normals)
 
     @cached_property
     def vertex_gaussian_curvature(self) -> np.ndarray:
-        """(V,) angle deficit 2*pi - sum of incident angles (docs/protocol.md section 6)."""
+        """(V,) angle deficit 2*pi - sum of incident angles (docs/protocol.md section 6), read-only."""
         from geometry.curvature import angle_deficit
 
-        return angle_deficit(self.vertices, self.faces)
+        return _read_only(angle_deficit(self.vertices, self.faces))
 
     def faces_to_vertices(self, face_values: np.ndarray) -> np.ndarray:
         """(F,) per-face values -> (V,) mean over each vertex's one-ring faces (docs/protocol.md section 3)."""

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from geometry.decimation import simplify
+from geometry.measure import face_cross, face_normals, unique_edges
 from geometry.mesh import Mesh
 
 
@@ -47,10 +48,8 @@ def unique_edges_with_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     Edges with more than two faces (non-manifold) report their first two.
     """
-    half = np.stack([faces, np.roll(faces, -1, axis=1)], axis=-1).reshape(-1, 2)
     face_of_half = np.repeat(np.arange(len(faces)), 3)
-    edges, inverse = np.unique(np.sort(half, axis=1), axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    edges, inverse = unique_edges(faces)
     order = np.argsort(inverse, kind="stable")
     sorted_edge = inverse[order]
     first = np.searchsorted(sorted_edge, np.arange(len(edges)))
@@ -74,10 +73,10 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
     noise perturbations (tests/golden) were generated with.
     """
     v, f = mesh.vertices, mesh.faces
-    face_normals = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length = 2 x area
+    doubled = face_cross(v, f)  # the face normals scaled by 2 x area
     normals = np.zeros_like(v)
     for corner in range(3):
-        np.add.at(normals, f[:, corner], face_normals)
+        np.add.at(normals, f[:, corner], doubled)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
 
@@ -169,11 +168,6 @@ def random_axis(rng: np.random.Generator) -> np.ndarray:
     return axis / np.linalg.norm(axis)
 
 
-def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-
-
 def _flip_pass(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator, limit: int,
                min_cos: float) -> tuple[np.ndarray, int]:
     """Flip up to `limit` random interior edges, no two sharing a face; returns (faces, flips)."""
@@ -189,8 +183,8 @@ def _flip_pass(vertices: np.ndarray, faces: np.ndarray, rng: np.random.Generator
     x_first = f1[np.arange(len(f1)), (pos + 1) % 3] == b
     x, y = np.where(x_first, a, b), np.where(x_first, b, a)
     new1, new2 = np.stack([c, x, d], 1), np.stack([d, y, c], 1)
-    n_old = _face_normals(vertices, f1) + _face_normals(vertices, f2)
-    n1, n2 = _face_normals(vertices, new1), _face_normals(vertices, new2)
+    n_old = face_normals(vertices, f1) + face_normals(vertices, f2)
+    n1, n2 = face_normals(vertices, new1), face_normals(vertices, new2)
     existing = set((edges[:, 0] * len(vertices) + edges[:, 1]).tolist())
     new_key = np.minimum(c, d) * len(vertices) + np.maximum(c, d)
     ok = ((c != d) & (np.einsum("ij,ij->i", n1, n2) >= min_cos)

@@ -69,10 +69,8 @@ def face_tokens(mesh: Mesh, features: str = "xyz+gauss+gaussdiff", curv_squash: 
 
 
 def face_normals(mesh: Mesh) -> np.ndarray:
-    """(F, 3) unit face normals (zero vector for a degenerate face)."""
-    v, f = mesh.vertices, mesh.faces
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    return fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-12)
+    """(F, 3) unit face normals (zero vector for a degenerate face): `Mesh.face_normals`."""
+    return mesh.face_normals
 
 
 def vertex_tokens(mesh: Mesh, use_normals: bool = True) -> tuple[np.ndarray, np.ndarray]:
