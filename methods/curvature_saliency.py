@@ -1,6 +1,7 @@
 """Smoothed absolute Gaussian curvature: the simplest geometric heuristic."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -8,9 +9,10 @@ import numpy as np
 from geometry.curvature import BOUNDARY_RULES, angle_deficit
 from geometry.mesh import Mesh
 from geometry.smoothing import uniform_laplacian_smooth
-from methods.base import ClassicalMethod
+from methods.base import ClassicalMethod, option
 
 
+@dataclass(eq=False)
 class CurvatureSaliency(ClassicalMethod):
     """|K(v)| with K the angle deficit divided by the barycentric vertex area, then
     `smoothing_steps` steps of uniform one-ring averaging.
@@ -24,20 +26,14 @@ class CurvatureSaliency(ClassicalMethod):
     """
 
     name = "curvature"
+    invariances = ("rigid", "translation", "scale")
     # the value of each option for a unit recorded before the option existed (bench.robustness
     # rebuilds such a unit as it was made)
     legacy_options: ClassVar[dict] = {"boundary": "deficit"}
 
-    def __init__(self, smoothing_steps: int = 2, area_normalised: bool = True, boundary: str = "geodesic") -> None:
-        if boundary not in BOUNDARY_RULES:
-            raise ValueError(f"curvature: unknown boundary rule {boundary!r}; choose from {BOUNDARY_RULES}")
-        self.smoothing_steps = smoothing_steps
-        self.area_normalised = area_normalised
-        self.boundary = boundary
-
-    def config(self) -> dict:
-        return {"smoothing_steps": self.smoothing_steps, "area_normalised": self.area_normalised,
-                "boundary": self.boundary}
+    smoothing_steps: int = 2
+    area_normalised: bool = True
+    boundary: str = option("geodesic", choices=BOUNDARY_RULES)
 
     def predict(self, mesh: Mesh) -> np.ndarray:
         curvature = (np.asarray(mesh.vertex_gaussian_curvature) if self.boundary == "deficit"

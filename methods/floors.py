@@ -2,39 +2,39 @@
 classical baselines is exposed as measuring the prior rather than the methods."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from geometry.extremity import average_geodesic_distance, surface_centroid
 from geometry.mesh import Mesh
-from methods.base import ClassicalMethod
+from methods.base import ClassicalMethod, option
 
 
+@dataclass(eq=False)
 class CentroidDistance(ClassicalMethod):
     """Euclidean distance of each vertex from the area-weighted surface centroid: points far
-    from the middle of the shape (tips, ends) score high."""
+    from the middle of the shape (tips, ends) score high. No options (and no seed: it is
+    deterministic)."""
 
     name = "centroid"
-
-    def __init__(self) -> None:  # no options (and no seed: it is deterministic)
-        pass
+    invariances = ("rigid", "translation", "scale")
 
     def predict(self, mesh: Mesh) -> np.ndarray:
         return np.linalg.norm(mesh.vertices - surface_centroid(mesh), axis=1)
 
 
+@dataclass(eq=False)
 class AverageGeodesicDistance(ClassicalMethod):
     """Average geodesic distance (Katz, Leifman and Tal 2005, eq. 1) from `n_sources`
-    farthest-point sources: the extremity measure behind many feature-point detectors."""
+    farthest-point sources: the extremity measure behind many feature-point detectors. The
+    sampling starts from the vertex farthest from the vertex mean, so the map does not depend
+    on the vertex order (up to ties)."""
 
     name = "agd"
+    invariances = ("rigid", "translation", "scale")
 
-    def __init__(self, n_sources: int = 32) -> None:
-        if n_sources < 1:
-            raise ValueError(f"agd: n_sources must be at least 1, got {n_sources}")
-        self.n_sources = n_sources
-
-    def config(self) -> dict:
-        return {"n_sources": self.n_sources}
+    n_sources: int = option(32, minimum=1)
 
     def predict(self, mesh: Mesh) -> np.ndarray:
         return average_geodesic_distance(mesh, n_sources=self.n_sources)

@@ -42,6 +42,8 @@ method: rocker-arm (10k vertices, 1.2M pairs) 0.25 s; a 25k-vertex mesh (7.9M pa
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
@@ -50,7 +52,7 @@ from geometry.decimation import principal_box_diagonal
 from geometry.mean_curvature import mean_curvature
 from geometry.mesh import Mesh
 from geometry.smoothing import vertex_adjacency
-from methods.base import ClassicalMethod
+from methods.base import ClassicalMethod, floats, option
 
 
 DIAGONALS = ("principal", "axis_aligned")
@@ -236,6 +238,7 @@ def suppress(level: np.ndarray, adjacency: sp.csr_matrix, *, atol: float = 0.0,
     return normalised * (global_max - mean_local_max) ** 2
 
 
+@dataclass(eq=False)
 class MeshSaliency(ClassicalMethod):
     """Mesh saliency of Lee, Varshney, Jacobs 2005 (module docstring: equations and choices).
 
@@ -257,30 +260,22 @@ class MeshSaliency(ClassicalMethod):
 
     name = "msg"
 
-    def __init__(self, scale_factors=(2.0, 3.0, 4.0, 5.0, 6.0), eps_fraction: float = 0.003,
-                 surround_factor: float = 2.0, cutoff: float = 2.0, suppression: bool = True,
-                 absolute_curvature: bool = False, curvature_boundary: str = "interior_mean",
-                 diagonal: str = "principal", flat_tolerance: float = 1e-9,
-                 tie_tolerance: float = 1e-9) -> None:
-        if diagonal not in DIAGONALS:
-            raise ValueError(f"diagonal must be one of {DIAGONALS}, got {diagonal!r}")
-        self.scale_factors = tuple(float(s) for s in scale_factors)
-        self.eps_fraction = float(eps_fraction)
-        self.surround_factor = float(surround_factor)
-        self.cutoff = float(cutoff)
-        self.suppression = bool(suppression)
-        self.absolute_curvature = bool(absolute_curvature)
-        self.curvature_boundary = curvature_boundary
-        self.diagonal = diagonal
-        self.flat_tolerance = float(flat_tolerance)
-        self.tie_tolerance = float(tie_tolerance)
+    scale_factors: tuple[float, ...] = option((2.0, 3.0, 4.0, 5.0, 6.0), floats)
+    eps_fraction: float = option(0.003, float)
+    surround_factor: float = option(2.0, float)
+    cutoff: float = option(2.0, float)
+    suppression: bool = option(True, bool)
+    absolute_curvature: bool = option(False, bool)
+    curvature_boundary: str = "interior_mean"
+    diagonal: str = option("principal", choices=DIAGONALS)
+    flat_tolerance: float = option(1e-9, float)
+    tie_tolerance: float = option(1e-9, float)
 
-    def config(self) -> dict:
-        return {"scale_factors": list(self.scale_factors), "eps_fraction": self.eps_fraction,
-                "surround_factor": self.surround_factor, "cutoff": self.cutoff,
-                "suppression": self.suppression, "absolute_curvature": self.absolute_curvature,
-                "curvature_boundary": self.curvature_boundary, "diagonal": self.diagonal,
-                "flat_tolerance": self.flat_tolerance, "tie_tolerance": self.tie_tolerance}
+    @property
+    def invariances(self) -> tuple[str, ...]:
+        """Rigid motion only with the principal box: the axis-aligned box, and so eps, turns
+        with the mesh."""
+        return ("rigid", "translation", "scale") if self.diagonal == "principal" else ("translation", "scale")
 
     def size(self, mesh: Mesh) -> float:
         """The bounding-box diagonal that eps is a fraction of."""

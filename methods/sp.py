@@ -81,6 +81,8 @@ The multi-scale variant needs 2 decompositions per scale.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg
 import scipy.sparse
@@ -89,7 +91,7 @@ from scipy.spatial import cKDTree
 from geometry.decimation import (BACKENDS, barycentric_transfer, nearest_vertex_map, principal_box_diagonal,
                                  simplify)
 from geometry.mesh import Mesh
-from methods.base import ClassicalMethod
+from methods.base import ClassicalMethod, floats, option, optional
 from methods.msg import DIAGONALS, mesh_diagonal
 
 TRANSFERS = ("barycentric", "nearest")
@@ -312,6 +314,7 @@ def gaussian_filter_positions(queries: np.ndarray, samples: np.ndarray, variance
     return out
 
 
+@dataclass(eq=False)
 class SpectralSaliency(ClassicalMethod):
     """Spectral mesh saliency of Song et al. 2014 (module docstring: equations and choices).
 
@@ -325,51 +328,41 @@ class SpectralSaliency(ClassicalMethod):
         simplifier: `geometry.decimation.simplify` backend, "qslim" or "fast_simplification".
         zero_tolerance, average_degenerate, degenerate_tolerance, normalise_scale, diagonal,
             eigen_driver, eigen_precision: see `spectral_saliency` (`diagonal` also sizes eps).
+
+    Under a permutation of the vertices the float32 eigenvectors of the default
+    `eigen_precision="single"` round differently: `permutation_tolerance` is that precision's
+    stated 1e-3 of the map's range (measured 2.2e-4 on a 642-vertex ellipsoid; "double": 7e-14).
     """
 
     name = "sp"
+    permutation_tolerance = 1e-3
 
-    def __init__(self, target_vertices: int | None = 3000, taps: int = 9, scales=None,
-                 eps_fraction: float = 0.002, filter_cutoff: float = 2.5, transfer: str = "barycentric",
-                 zero_tolerance: float = 1e-9, average_degenerate: bool = True,
-                 degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
-                 diagonal: str = "principal", simplifier: str = "qslim", eigen_driver: str = "evd",
-                 eigen_precision: str = "single") -> None:
-        if simplifier not in BACKENDS:
-            raise ValueError(f"simplifier must be one of {BACKENDS}, got {simplifier!r}")
-        if diagonal not in DIAGONALS:
-            raise ValueError(f"diagonal must be one of {DIAGONALS}, got {diagonal!r}")
-        if transfer not in TRANSFERS:
-            raise ValueError(f"transfer must be one of {TRANSFERS}, got {transfer!r}")
-        self.target_vertices = None if target_vertices is None else int(target_vertices)
-        self.taps = int(taps)
-        self.scales = None if scales is None else tuple(float(s) for s in scales)
-        self.eps_fraction = float(eps_fraction)
-        self.filter_cutoff = float(filter_cutoff)
-        self.transfer = transfer
-        self.zero_tolerance = float(zero_tolerance)
-        self.average_degenerate = bool(average_degenerate)
-        self.degenerate_tolerance = float(degenerate_tolerance)
-        self.normalise_scale = bool(normalise_scale)
-        self.diagonal = diagonal
-        self.simplifier = simplifier
-        if eigen_driver not in EIGEN_DRIVERS:
-            raise ValueError(f"eigen_driver must be one of {EIGEN_DRIVERS}, got {eigen_driver!r}")
-        self.eigen_driver = eigen_driver
-        if eigen_precision not in EIGEN_PRECISIONS:
-            raise ValueError(f"eigen_precision must be one of {EIGEN_PRECISIONS}, got {eigen_precision!r}")
-        self.eigen_precision = eigen_precision
+    target_vertices: int | None = option(3000, optional(int))
+    taps: int = option(9, int)
+    scales: tuple[float, ...] | None = option(None, optional(floats))
+    eps_fraction: float = option(0.002, float)
+    filter_cutoff: float = option(2.5, float)
+    transfer: str = option("barycentric", choices=TRANSFERS)
+    zero_tolerance: float = option(1e-9, float)
+    average_degenerate: bool = option(True, bool)
+    degenerate_tolerance: float = option(1e-8, float)
+    normalise_scale: bool = option(True, bool)
+    diagonal: str = option("principal", choices=DIAGONALS)
+    simplifier: str = option("qslim", choices=BACKENDS)
+    eigen_driver: str = option("evd", choices=EIGEN_DRIVERS)
+    eigen_precision: str = option("single", choices=EIGEN_PRECISIONS)
 
-    def config(self) -> dict:
-        return {"target_vertices": self.target_vertices, "taps": self.taps,
-                "scales": None if self.scales is None else list(self.scales),
-                "eps_fraction": self.eps_fraction, "filter_cutoff": self.filter_cutoff,
-                "transfer": self.transfer, "zero_tolerance": self.zero_tolerance,
-                "average_degenerate": self.average_degenerate,
-                "degenerate_tolerance": self.degenerate_tolerance,
-                "normalise_scale": self.normalise_scale, "diagonal": self.diagonal,
-                "simplifier": self.simplifier, "eigen_driver": self.eigen_driver,
-                "eigen_precision": self.eigen_precision}
+    @property
+    def invariances(self) -> tuple[str, ...]:
+        """Rigid motion needs the principal box, uniform scale the normalisation by its diagonal."""
+        return (("rigid",) if self.diagonal == "principal" else ()) + ("translation",) + (
+            ("scale",) if self.normalise_scale else ())
+
+    @property
+    def vertex_order_dependence(self) -> str:
+        if self.simplifier == "fast_simplification" and self.target_vertices is not None:
+            return "fast-simplification's edge collapses depend on the vertex order"
+        return ""
 
     def _saliency(self, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
         return spectral_saliency(vertices, faces, taps=self.taps, zero_tolerance=self.zero_tolerance,
