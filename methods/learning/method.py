@@ -16,12 +16,26 @@ from methods.learning.network import build_model, predict_mesh
 
 
 class LearnedMethod:
-    """Shared implementation of the registry's learned methods (see `methods.base.Method`)."""
+    """Shared implementation of the registry's learned methods (see `methods.base.Method`).
+
+    The parameters are `LearnConfig`'s fields (a dataclass, validated once by `resolve_config`).
+    Declarations checked by the contract checks (`methods.base.ClassicalMethod` lists them):
+    the network sees the points centred on the bounding box and scaled to the unit sphere, so
+    translation and uniform scale leave the map unchanged; rotation does not (no rotation
+    augmentation, `aug_rotation="none"`), and farthest-point sampling makes it depend on the order
+    of the points.
+    """
 
     name: ClassVar[str] = ""
     needs_training: ClassVar[bool] = True
     model_kind: ClassVar[str] = ""
     loss_kind: ClassVar[str] = ""
+    invariances: ClassVar[tuple[str, ...]] = ("translation", "scale")
+    vertex_order_dependence: ClassVar[str] = ("farthest-point sampling (of the input above max_points, and of "
+                                              "PointNet++'s and SchellingFormer's levels) starts at the fixed "
+                                              "index fps_start of the vertex or face order")
+    invariance_tolerance: ClassVar[float] = 1e-9
+    permutation_tolerance: ClassVar[float] = 1e-9
 
     def __init__(self, *, profile: str = "quick", device: str = "auto", seed: int = 0, loss: str | None = None,
                  **overrides) -> None:
@@ -59,13 +73,24 @@ class LearnedMethod:
         with torch_threads(self._cfg.num_threads):
             return predict_mesh(self._cfg, self._model, mesh)
 
+    def weights(self) -> dict[str, torch.Tensor]:
+        """The fitted network's state dict, on the CPU."""
+        if self._model is None:
+            raise RuntimeError(f"{self.name}: no weights, call fit() or load() first")
+        return {k: v.detach().cpu() for k, v in self._model.state_dict().items()}
+
+    def load_weights(self, state: dict[str, torch.Tensor]) -> None:
+        """Build the network this method's config describes and load `state` (`weights()`) into it."""
+        model = build_model(self._cfg)
+        model.load_state_dict(state)
+        self._model = model.to(pick_device(self._cfg.device)).eval()
+
     def save(self, path) -> None:
         if self._model is None:
             raise RuntimeError(f"{self.name}: nothing to save, call fit() first")
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_save({"method": self.name, "config": self._cfg.to_dict(),
-                     "model": {k: v.detach().cpu() for k, v in self._model.state_dict().items()}}, path)
+        atomic_save({"method": self.name, "config": self._cfg.to_dict(), "model": self.weights()}, path)
 
     @classmethod
     def load(cls, path, *, device: str = "auto") -> "LearnedMethod":
@@ -77,9 +102,7 @@ class LearnedMethod:
         method = cls.__new__(cls)
         method._cfg = cfg
         method.training_summary = None
-        model = build_model(cfg)
-        model.load_state_dict(ck["model"])
-        method._model = model.to(pick_device(device)).eval()
+        method.load_weights(ck["model"])
         return method
 
     def __repr__(self) -> str:
