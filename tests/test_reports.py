@@ -1,7 +1,6 @@
 """The reporting layer: tables, golden checks, figures, report page and CLI commands."""
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import shutil
@@ -11,13 +10,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.cli import main as bench_main
+from bench.cli import main as bench_main, make_parser
 from reports import golden as gold
 from reports import reported as rep
 from reports import tables as tb
 from reports import run_tables as rt
 from reports import significance as sig
-from reports.cli_commands import add_report_parsers
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -46,9 +44,8 @@ def copy_run(src: Path, dst: Path, *, dataset: str | None = None) -> Path:
 
 
 def parse(argv: list[str]):
-    parser = argparse.ArgumentParser(prog="bench")
-    add_report_parsers(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
+    """Run a subcommand without `bench.cli.main`'s error handling, so an exception reaches the test."""
+    args = make_parser().parse_args(argv)
     return args.func(args)
 
 

@@ -85,6 +85,26 @@ positive_list = list_of(positive)
 percent_list = list_of(percent)
 
 
+def tolerance_override(text: str) -> tuple[str, float]:
+    """An argparse type: PATTERN=TOLERANCE, an fnmatch pattern of golden entries and its tolerance."""
+    try:
+        pattern, value = text.rsplit("=", 1)
+        return pattern, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected PATTERN=TOLERANCE, got {text!r}") from None
+
+
+def face_count(text: str) -> int:
+    """An argparse type: a whole number of faces, at least 100."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 100:
+        raise argparse.ArgumentTypeError(f"expected a whole number of faces of at least 100, got {text!r}")
+    return value
+
+
 def fail(option: str, message: str) -> None:
     """Exit 2 with ``bench: error: argument OPTION: MESSAGE``."""
     print(f"bench: error: argument {option}: {message}", file=sys.stderr)

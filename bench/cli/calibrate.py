@@ -1,0 +1,41 @@
+"""`bench calibrate`: the learned methods' loss options, chosen per loss on the tuning split."""
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from bench.cli import values as V
+from bench.cli.options import add_run_options, build_config, cache_and_jobs, executor_scope, log_to_stderr
+from methods.registry import get_spec
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser("calibrate", help="choose the learned methods' loss options (scale, pos_weight, "
+                                                     "BCE dilation) per loss on the tuning split, the same short "
+                                                     "budget for every network (resumable)")
+    parser.add_argument("--methods", default="all", help="learned methods, comma-separated, or 'all' (its learned "
+                                                         "ones)")
+    parser.add_argument("--steps", type=V.positive_int, default=300, help="optimizer steps per network and cell")
+    add_run_options(parser)
+    parser.set_defaults(out="runs/calibrate")
+    return parser
+
+
+def run(args) -> int:
+    from bench.calibrate import calibrate, learned_methods, markdown_table
+
+    if args.calibration:
+        raise SystemExit("bench: error: --calibration: bench calibrate makes a calibration, it takes none")
+    config = build_config(args)
+    config = replace(config, methods=tuple(learned_methods()) if args.methods.strip() == "all" else config.methods)
+    for name in config.methods:
+        if not get_spec(name).learned:
+            raise SystemExit(f"bench: error: --methods: {name!r} is not a learned method (bench ls)")
+    cache, jobs = cache_and_jobs(args)
+    with executor_scope(args, jobs):
+        record = calibrate(config, args.out, steps=args.steps, jobs=jobs, cache=cache, log=log_to_stderr)
+    print(markdown_table(record))
+    print(f"\nchosen: {json.dumps(record['chosen'])}\ncalibration: {Path(args.out) / 'calibration.json'} "
+          f"(bench run --calibration FILE applies it)")
+    return 0

@@ -1,0 +1,115 @@
+"""`bench datasets describe NAME ...` (how each dataset compares with the real collections) and
+`bench datasets validate NAME ...` (whether a dataset measures its prior)."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from bench.cache import GeometryCache
+from bench.cli.options import resolve_jobs
+from shapes.catalog import canonical_dataset
+
+_ROWS = (("meshes", "meshes"), ("categories", "categories"), ("GT per mesh, median", "gt_median"),
+         ("GT per mesh, range", "gt_range"), ("GT per mesh, quartiles", "gt_quartiles"),
+         ("interior GT share (AGD rule)", "interior_gt_share"), ("faces, median", "faces_median"),
+         ("faces, range", "faces_range"), ("meshes above 12k faces", "faces_above_12k"),
+         ("sliver faces (< 10 deg), median share", "sliver_share_median"),
+         ("meshes with > 1 % slivers", "poor_mesh_share"), ("not one genus-0 component", "not_genus0"),
+         ("pose consistency (0.5 random, 1 aligned)", "pose_consistency"))
+
+
+def _add_source_options(parser, example: str) -> None:
+    """The dataset names and where they come from, as describe and validate take them."""
+    parser.add_argument("names", nargs="+", help=f"dataset names (see bench ls), e.g. {example}")
+    parser.add_argument("--data-root", default=None, help="folder of a real dataset")
+    parser.add_argument("--n-shapes", type=int, default=400, help="synthetic dataset size")
+    parser.add_argument("--data-seed", type=int, default=0, help="synthetic generator seed")
+    parser.add_argument("--cache-dir", default=None)
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser("datasets", help="inspect datasets")
+    inner = parser.add_subparsers(dest="datasets_command", required=True)
+    describe = inner.add_parser("describe", help="GT, interior-GT, resolution, triangle, topology and pose "
+                                                 "statistics beside the real collection's")
+    _add_source_options(describe, "synthetic synthetic-v1")
+    describe.add_argument("--json", default=None, help="also write the per-mesh statistics to this file")
+
+    validate = inner.add_parser("validate", help="shape-agnostic priors, random and curvature on the tuning split: "
+                                                 "paired gaps that show whether a dataset measures its prior")
+    _add_source_options(validate, "synthetic-v1 synthetic-v2")
+    validate.add_argument("--out", default="runs/validate", help="folder for the maps and validity.json (one "
+                                                                  "sub-folder per dataset)")
+    validate.add_argument("--jobs", type=int, default=0, help="worker processes (0: one per core)")
+    validate.add_argument("--no-cache", action="store_true")
+    return parser
+
+
+def run(args) -> int:
+    return describe(args) if args.datasets_command == "describe" else validate(args)
+
+
+def describe(args) -> int:
+    from bench.progress import progress
+    from shapes.catalog import load_samples
+    from shapes.statistics import REAL_COLLECTION, describe as describe_samples
+
+    cache = GeometryCache(args.cache_dir) if args.cache_dir else GeometryCache()
+    summaries, per_mesh = {}, {}
+    for ref in args.names:
+        name = canonical_dataset(ref)
+        samples = load_samples(name, data_root=args.data_root, n_shapes=args.n_shapes, seed=args.data_seed,
+                               cache=cache, progress=progress)
+        labelled = [s for s in samples if len(s.gt_points)]
+        if not labelled:
+            raise ValueError(f"dataset {name!r}: no mesh has ground-truth points")
+        summaries[name], per_mesh[name] = describe_samples(labelled, progress=progress)
+    print(describe_table(summaries, REAL_COLLECTION))
+    print("\ninterior GT: GT points that are not a local maximum of the average geodesic distance "
+          "(shapes/statistics.py); the real collection's figures are the published ones.", file=sys.stderr)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"summaries": summaries, "meshes": per_mesh,
+                                               "real_collection": REAL_COLLECTION}, indent=1))
+        print(f"per-mesh statistics: {args.json}", file=sys.stderr)
+    return 0
+
+
+def validate(args) -> int:
+    from bench.validate import validate_dataset, validity_table
+
+    cache = None if args.no_cache else (GeometryCache(args.cache_dir) if args.cache_dir else GeometryCache())
+    jobs = resolve_jobs(args.jobs)
+    reports = []
+    for ref in args.names:
+        name = canonical_dataset(ref)
+        out = Path(args.out) / name
+        print(f"{name}: priors, random and curvature on the tuning split -> {out}", file=sys.stderr)
+        reports.append(validate_dataset(name, out=out, data_root=args.data_root, n_shapes=args.n_shapes,
+                                        data_seed=args.data_seed, jobs=jobs, cache=cache))
+    print(validity_table(reports))
+    print("\nTuning split only (never test); each method's (t, d) tuned there as bench run tunes it. Flagged when "
+          "the paired CI of curvature minus a prior lies below 0 (bench/validate.py). Statistics beside the real "
+          f"collection's: bench datasets describe {' '.join(args.names)}", file=sys.stderr)
+    return 0
+
+
+def _cell(value) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        if value != value:
+            return "n/a"
+        return f"{value:.0f}" if abs(value) >= 100 else f"{value:.3g}"
+    return str(value)
+
+
+def describe_table(summaries: dict[str, dict], reference: dict) -> str:
+    """Markdown table: one column per dataset, then the real collection's published figures."""
+    names = list(summaries)
+    lines = ["| statistic | " + " | ".join(names) + " | real collection |",
+             "|---|" + "---|" * (len(names) + 1)]
+    for label, key in _ROWS:
+        cells = [_cell(summaries[n].get(key)) for n in names]
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {_cell(reference.get(key))} |")
+    return "\n".join(lines)
