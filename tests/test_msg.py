@@ -1,12 +1,12 @@
 """MSG (Lee, Varshney, Jacobs 2005) and the mean curvature it is built on.
 
-Tolerances: invariance to rigid motion and uniform scaling is checked on the map min-max
-normalised to [0, 1], max abs difference < 1e-8 (measured: about 1e-14); the sparse Gaussian
-averages match the dense brute force to 1e-12 relative.
+The contracts every method shares (config, rebuild, pickle, permutation, the declared
+invariances) are generated for MSG by tests/test_method_contracts.py; here, what is MSG's own.
+Tolerances: the sparse Gaussian averages match the dense brute force to 1e-12 relative; the
+axis-aligned variant's invariances as tests/method_checks.py states them.
 """
 from __future__ import annotations
 
-import inspect
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +18,8 @@ from geometry.mean_curvature import boundary_vertices, mean_curvature
 from geometry.mesh import Mesh
 from methods.msg import (MeshSaliency, gaussian_weighted_average, gaussian_weighted_averages, local_maxima,
                          minmax_normalise, suppress)
-from tests.conftest import noisy_ellipsoid, rigidly_moved, spiky_sphere
+from tests import method_checks as checks
+from tests.conftest import noisy_ellipsoid, spiky_sphere
 
 MESH_DIR = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 
@@ -127,12 +128,20 @@ def test_suppression_factor_is_squared_gap_to_mean_local_maximum():
 
 # -- the method -------------------------------------------------------------------------------
 
-def test_invariant_to_rigid_motion_and_uniform_scaling():
-    mesh = noisy_ellipsoid(4)
-    method = MeshSaliency()
-    a = minmax_normalise(method.predict(mesh))
-    b = minmax_normalise(method.predict(rigidly_moved(mesh)))
-    assert np.abs(a - b).max() < 1e-8
+def test_axis_aligned_box_is_not_rotation_invariant():
+    """With the literal box eps turns with the mesh: the variant declares translation and scale
+    only, they hold, and a rotation does move the map."""
+    mesh = noisy_ellipsoid(3)
+    method = MeshSaliency(diagonal="axis_aligned")
+    assert method.invariances == ("translation", "scale")
+    checks.check_declared_invariances(method, mesh)
+    rotated = minmax_normalise(method.predict(checks.transformed(mesh, "rigid")))
+    assert np.abs(rotated - minmax_normalise(method.predict(mesh))).max() > 1e-6
+
+
+def test_an_unknown_option_value_is_refused_in_one_line():
+    with pytest.raises(ValueError, match=r"^msg: diagonal must be one of \('principal', 'axis_aligned'\), got 'x'$"):
+        MeshSaliency(diagonal="x")
 
 
 def test_top_saliency_at_protrusions():
@@ -147,12 +156,9 @@ def test_top_saliency_at_protrusions():
     assert set(nearest_spike.tolist()) == set(range(5))  # every cusp is found
 
 
-def test_deterministic_and_well_formed():
+def test_saliency_is_non_negative():
     mesh, _, _ = spiky_sphere(3)
-    first, second = MeshSaliency().predict(mesh), MeshSaliency().predict(mesh)
-    np.testing.assert_array_equal(first, second)
-    assert first.shape == (mesh.n_vertices,) and first.dtype == np.float64 and np.all(np.isfinite(first))
-    assert first.min() >= 0
+    assert MeshSaliency().predict(mesh).min() >= 0
 
 
 def test_flat_mesh_gives_zero_saliency():
@@ -164,16 +170,10 @@ def test_flat_mesh_gives_zero_saliency():
     np.testing.assert_array_equal(out, 0.0)
 
 
-def test_config_lists_every_parameter():
-    parameters = set(inspect.signature(MeshSaliency.__init__).parameters) - {"self"}
-    assert parameters <= set(MeshSaliency().config())
-
-
-def test_registry_creates_msg():
-    from methods.registry import create_method
-
-    method = create_method("msg", eps_fraction=0.004)
-    assert isinstance(method, MeshSaliency) and method.config()["eps_fraction"] == 0.004
+def test_options_are_normalised_and_recorded_as_json_writes_them():
+    method = MeshSaliency(scale_factors=[2, 4], cutoff=3)
+    assert method.scale_factors == (2.0, 4.0) and isinstance(method.cutoff, float)
+    assert method.config()["scale_factors"] == [2.0, 4.0] and method.config()["cutoff"] == 3.0
 
 
 @pytest.mark.skipif(not MESH_DIR.is_dir(), reason="shared real meshes absent")

@@ -1,4 +1,5 @@
-"""Contracts generated from the registry: every method, classical and learned."""
+"""The registry: names, lookup, listing without torch. The contracts every registered method
+must meet are generated in tests/test_method_contracts.py."""
 from __future__ import annotations
 
 import subprocess
@@ -7,52 +8,16 @@ import sys
 import numpy as np
 import pytest
 
-from methods.base import Method
-from methods.registry import REGISTRY, UnknownMethodError, create_method, get_spec, resolve_method_list
-from shapes.sample import Sample
-from tests.conftest import REPO, icosphere, torus
+from methods.registry import REGISTRY, UnknownMethodError, get_spec, resolve_method_list
+from tests.conftest import REPO, icosphere
+from tests.method_checks import fitted_method
 
 ALL = sorted(REGISTRY)
 
 
-def tiny_train_set():
-    mesh = icosphere(2)
-    return [Sample(f"s{i}", "sphere", mesh, [i, 40 + i]) for i in range(3)]
-
-
-def fitted(name: str, seed: int):
-    options = {"seed": seed}
-    if get_spec(name).learned:
-        options.update(profile="tiny", device="cpu")
-    method = create_method(name, **options)
-    method.fit(tiny_train_set(), seed=seed)
-    return method
-
-
-@pytest.mark.parametrize("name", ALL)
-def test_method_contract(name):
-    method = fitted(name, seed=0)
-    assert isinstance(method, Method)
-    assert method.name == name
-    for mesh in (icosphere(2), torus(sections=24, rings=12)):
-        saliency = method.predict(mesh)
-        assert saliency.shape == (mesh.n_vertices,)
-        assert saliency.dtype == np.float64 and np.isfinite(saliency).all()
-    config = method.config()
-    assert isinstance(config, dict)
-
-
-@pytest.mark.parametrize("name", ALL)
-def test_method_is_deterministic_under_seed(name):
-    mesh = torus(sections=24, rings=12)
-    a = fitted(name, seed=3).predict(mesh)
-    b = fitted(name, seed=3).predict(mesh)
-    np.testing.assert_array_equal(a, b)
-
-
 def test_random_depends_on_seed():
     mesh = icosphere(2)
-    assert not np.array_equal(fitted("random", 0).predict(mesh), fitted("random", 1).predict(mesh))
+    assert not np.array_equal(fitted_method("random", 0).predict(mesh), fitted_method("random", 1).predict(mesh))
 
 
 def test_unknown_method_suggests_near_match():

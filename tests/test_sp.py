@@ -1,13 +1,14 @@
 """SP (Song, Liu, Martin, Rosin 2014) and the decimation / transfer it runs through.
 
 Tolerances: the spectral saliency matches a plain dense reference to 1e-8 relative to its
-maximum; invariance to rigid motion and uniform scaling is checked on the map min-max
-normalised to [0, 1], max abs difference < 1e-8 (measured: about 1e-13, decimation included,
-since decimation runs in the principal frame).
+maximum. The contracts every method shares (config, rebuild, pickle, permutation, the declared
+invariances) are generated for SP's defaults by tests/test_method_contracts.py; here they are
+run on the decimating variants, with the tolerances tests/method_checks.py states (measured:
+invariances about 1e-13, decimation included, since decimation runs in the principal frame;
+permutation about 2e-5 of the range, float32 eigenvectors).
 """
 from __future__ import annotations
 
-import inspect
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ from geometry.decimation import (barycentric_transfer, decimate, nearest_vertex_
 from methods.sp import (SpectralSaliency, adaptive_factor, degenerate_group_mean, edge_weights,
                         gaussian_filter_positions, laplacian_eigenpairs, log_spectrum, moving_average,
                         scale_normalised, spectral_saliency, unique_edges)
+from tests import method_checks as checks
 from tests.conftest import noisy_ellipsoid, rigidly_moved, spiky_sphere
 
 MESH_DIR = Path(__file__).resolve().parents[2] / "shared" / "meshes"
@@ -219,12 +221,17 @@ def test_qslim_falls_back_on_non_manifold_input():
 
 @pytest.mark.parametrize("options", [{"target_vertices": None}, {"target_vertices": 300},
                                      {"target_vertices": 300, "transfer": "nearest"}])
-def test_invariant_to_rigid_motion_and_uniform_scaling(options):
+def test_decimated_variants_keep_the_invariances_and_the_vertex_order_equivariance(options):
     mesh = noisy_ellipsoid(3)
     method = SpectralSaliency(**options)
-    a = normalised(method.predict(mesh))
-    b = normalised(method.predict(rigidly_moved(mesh)))
-    assert np.abs(a - b).max() < 1e-8
+    assert method.invariances == ("rigid", "translation", "scale") and not method.vertex_order_dependence
+    checks.check_declared_invariances(method, mesh)
+    checks.check_vertex_permutation_equivariance(method, mesh)
+
+
+def test_fast_simplification_declares_its_vertex_order_dependence():
+    method = SpectralSaliency(target_vertices=300, simplifier="fast_simplification")
+    checks.check_declared_order_dependence(method, noisy_ellipsoid(3))
 
 
 def test_symmetric_mesh_does_not_depend_on_the_eigenbasis():
@@ -256,13 +263,11 @@ def test_top_saliency_at_protrusions():
     assert set(np.argmax(unit[top] @ centres.T, axis=1).tolist()) == set(range(5))  # every cusp is found
 
 
-def test_deterministic_and_well_formed():
+def test_decimated_saliency_is_well_formed_and_non_negative():
     mesh, _, _ = spiky_sphere(3)
     method = SpectralSaliency(target_vertices=300)
-    first, second = method.predict(mesh), method.predict(mesh)
-    np.testing.assert_array_equal(first, second)
-    assert first.shape == (mesh.n_vertices,) and first.dtype == np.float64 and np.all(np.isfinite(first))
-    assert first.min() >= 0
+    checks.check_well_formed(method, mesh)
+    assert method.predict(mesh).min() >= 0
 
 
 def test_multiscale_variant_runs():
@@ -275,16 +280,12 @@ def test_multiscale_variant_runs():
     assert not np.allclose(normalised(out), normalised(SpectralSaliency(target_vertices=200).predict(mesh)))
 
 
-def test_config_lists_every_parameter():
-    parameters = set(inspect.signature(SpectralSaliency.__init__).parameters) - {"self"}
-    assert parameters <= set(SpectralSaliency().config())
-
-
-def test_registry_creates_sp():
-    from methods.registry import create_method
-
-    method = create_method("sp", target_vertices=500)
-    assert isinstance(method, SpectralSaliency) and method.config()["target_vertices"] == 500
+def test_options_are_normalised_and_recorded_as_json_writes_them():
+    method = SpectralSaliency(target_vertices=500.0, scales=[1, 2], taps=7.0)
+    assert method.target_vertices == 500 and method.scales == (1.0, 2.0) and method.taps == 7
+    assert method.config()["scales"] == [1.0, 2.0] and SpectralSaliency().config()["scales"] is None
+    with pytest.raises(ValueError, match="^sp: transfer must be one of"):
+        SpectralSaliency(transfer="linear")
 
 
 @pytest.mark.skipif(not MESH_DIR.is_dir(), reason="shared real meshes absent")
