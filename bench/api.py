@@ -110,7 +110,7 @@ class Run:
         """The best checkpoint a learned unit stored, or None."""
         from bench.store import RunStore
 
-        path = RunStore(self.root).model_dir(method, seed) / "best.pt"
+        path = RunStore(self.root).checkpoint(method, seed)
         return path if path.is_file() else None
 
     def test_samples(self, *, cache_dir: str | Path | None = None) -> list["Sample"]:

@@ -177,7 +177,7 @@ def evaluate_predictions(folder: str | Path, *, name: str, kind: str, out: str |
         if recorded != digest:
             raise PredictionError(f"{store.root} already holds {name} from other files; choose another --name")
         log(f"{unit}: already finished, kept")
-        return store.root / "results.csv"
+        return store.results_path
     start = time.perf_counter()
     data = prepare_data(config, cache=cache, jobs=jobs)
     every = {s.mesh_id: s for s in data.fit + data.tune + data.test}

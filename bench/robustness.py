@@ -68,7 +68,7 @@ def _predictor(store: RunStore, record: dict, device: str):
     name, seed = record["method"], record["seed"]
     if not get_spec(name).learned:
         return create_method(name, **recorded_options(record))
-    checkpoint = store.model_dir(name, seed) / "best.pt"
+    checkpoint = store.checkpoint(name, seed)
     if not checkpoint.exists():
         raise RobustnessError(f"{checkpoint}: missing; the unit {record['unit']} cannot be scored without its "
                               f"trained model (rerun bench run to retrain it)")

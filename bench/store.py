@@ -261,4 +261,27 @@ class RunStore:
         atomic_write_bytes(self.saliency_path(method, seed, mesh_id), buffer.getvalue())
 
     def model_dir(self, method: str, seed: int) -> Path:
+        """The work folder of a learned unit (its files: `methods.learning.workdir`)."""
         return self.root / "models" / method / f"seed{seed}"
+
+    def checkpoint(self, method: str, seed: int) -> Path:
+        """The best checkpoint of a learned unit (it may not exist)."""
+        from methods.learning.workdir import BEST_CHECKPOINT
+
+        return self.model_dir(method, seed) / BEST_CHECKPOINT
+
+    def has_models(self, method: str) -> bool:
+        """Whether the folder holds work folders of learned units of `method`."""
+        return (self.root / "models" / method).is_dir()
+
+    def has_maps(self, method: str) -> bool:
+        """Whether the folder holds stored saliency maps of `method`."""
+        return (self.root / "saliency" / method).is_dir()
+
+    def read_unit(self, unit: str) -> dict | None:
+        """A unit's record as stored, or None when it is missing or unreadable (for the reports,
+        which show what is there; the run itself checks units with `is_done`)."""
+        try:
+            return json.loads(self.unit_json(unit).read_text())
+        except (OSError, ValueError):
+            return None

@@ -22,7 +22,6 @@ a log has it, else ``epoch``.
 """
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
@@ -35,6 +34,7 @@ import pandas as pd  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
+from bench.store import RunStore  # noqa: E402
 from reports.tables import RunData, load_run, method_display_order  # noqa: E402
 
 DPI = 120
@@ -143,11 +143,8 @@ def load_meshes(data: RunData, mesh_ids: list[str], *, cache_dir: str | Path | N
 
 
 def _unit_points(data: RunData, method: str, seed: int) -> dict:
-    path = data.root / "units" / f"{method}__seed{seed}.json"
-    try:
-        return json.loads(path.read_text()).get("predicted_points", {})
-    except (OSError, ValueError):
-        return {}
+    store = RunStore(data.root)
+    return (store.read_unit(store.unit_name(method, seed)) or {}).get("predicted_points", {})
 
 
 def _pca_frame(vertices: np.ndarray) -> np.ndarray:
@@ -194,7 +191,7 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
                   cache_dir: str | Path | None = None, max_methods: int = 12) -> Path | None:
     """Grid figure (rows meshes, columns methods) of stored saliency; None when nothing to draw."""
     data = _as_data(run)
-    methods = [m for m in method_display_order(data) if (data.root / "saliency" / m).is_dir()][:max_methods]
+    methods = [m for m in method_display_order(data) if RunStore(data.root).has_maps(m)][:max_methods]
     chosen = choose_meshes(data, n_meshes)
     if not methods or not chosen:
         return None
@@ -212,7 +209,7 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
         faces = np.asarray(sample.mesh.faces)
         for j, method in enumerate(methods):
             ax = fig.add_subplot(len(chosen), len(methods), i * len(methods) + j + 1, projection="3d")
-            path = data.root / "saliency" / method / f"seed{seeds[method]}" / f"{mesh_id}.npy"
+            path = RunStore(data.root).saliency_path(method, seeds[method], mesh_id)
             try:
                 sal = np.load(path).astype(np.float64)
             except (OSError, ValueError):

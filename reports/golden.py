@@ -56,7 +56,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from bench.summary import HEADLINE, summarise
-from bench.store import read_json
+from bench.store import RunStore
 from reports.tables import load_run
 
 FORMAT = "schelling-bench-golden/1"
@@ -122,7 +122,7 @@ def _is_learned(method: str, run_dir: Path) -> bool:
             return True
     except Exception:  # unknown name: fall back to what the run folder shows
         pass
-    return (run_dir / "models" / method).is_dir()
+    return RunStore(run_dir).has_models(method)
 
 
 def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str, str]]:
@@ -175,7 +175,7 @@ def _perturbed_entries(run_dir: Path, methods: list[str]) -> dict:
     """The entries of every perturbation the run holds (`bench robustness` rows)."""
     from bench.summary import load_results
 
-    results = load_results(run_dir / "results.csv")
+    results = load_results(RunStore(run_dir).results_path)
     part = results[(results["split"] == "test") & (results["perturbation"] != "none")]
     out: dict = {}
     for label, rows in part.groupby("perturbation", sort=True):
@@ -205,7 +205,7 @@ def _policy(tolerances: dict | None) -> dict:
 def make_golden(run_dir: str | Path, *, tolerances: dict | None = None) -> dict:
     """The golden record of a run folder (see module docstring for entries and tolerances)."""
     run_dir = Path(run_dir)
-    info = read_json(run_dir / "run.json")
+    info = RunStore(run_dir).read_record()
     policy = _policy(tolerances)
     entries = {name: {"value": value, "tolerance": tolerance_for(name, cls, policy, value), "compare": scope}
                for name, (value, cls, scope) in sorted(run_entries(run_dir).items())}
@@ -275,7 +275,7 @@ def compare_with_golden(run_dir: str | Path, golden: dict) -> GoldenCheck:
     definition is named as such.
     """
     run_dir = Path(run_dir)
-    info = read_json(run_dir / "run.json")
+    info = RunStore(run_dir).read_record()
     entries = golden.get("entries", {})
     current = run_entries(run_dir)
     golden_kernels = golden.get("provenance", {}).get("float_kernels")

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from bench.store import RunStore
 from reports import figures
 from reports.protocol_tables import (iou_vs_threshold, keypointnet_map_table, protocols_table, repeatability_curves,
                                      repeatability_table)
@@ -131,7 +132,7 @@ def _robustness_section(data, out: Path, cache_dir, log, parts: PageParts) -> li
     from reports import robustness as rb
     from reports.robustness_figures import f1_vs_strength, perturbation_grid
 
-    results = load_results(data.root / "results.csv")
+    results = load_results(RunStore(data.root).results_path)
     if not rb.has_perturbations(results):
         return []
     lines = ["## Robustness", "",

@@ -10,11 +10,12 @@
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from bench.store import RunStore
 
 from reports.figures import _draw_mesh, _pca_frame, _save, choose_meshes, load_meshes, method_colours, plt
 from reports.robustness import CLEAN, level_stats, perturbation_order
@@ -78,9 +79,8 @@ def strongest_levels(labels) -> list[str]:
 
 
 def _points(root: Path, unit: str, mesh_id: str) -> np.ndarray:
-    try:
-        record = json.loads((root / "units" / f"{unit}.json").read_text())
-    except (OSError, ValueError):
+    record = RunStore(root).read_unit(unit)
+    if record is None:
         return np.zeros(0, dtype=np.int64)
     return np.asarray(record.get("predicted_points", {}).get(mesh_id, []), dtype=np.int64)
 
@@ -104,7 +104,7 @@ def perturbation_grid(data, results: pd.DataFrame, out_path: str | Path, *, cach
     columns = [(CLEAN, samples[mesh_id])]
     columns += [(label, perturb_sample(samples[mesh_id], Perturbation.from_label(label), seed, cache).sample)
                 for label in labels]
-    methods = [m for m in data.methods if (data.root / "saliency" / m).is_dir()][:max_methods]
+    methods = [m for m in data.methods if RunStore(data.root).has_maps(m)][:max_methods]
     seeds = {m: int(results[results["method"] == m]["seed"].min()) for m in methods}
     cmap = plt.get_cmap("viridis")
     fig = plt.figure(figsize=(2.4 * len(columns) + 0.6, 2.4 * len(methods) + 0.8))
@@ -114,7 +114,7 @@ def perturbation_grid(data, results: pd.DataFrame, out_path: str | Path, *, cach
             stored_id = mesh_id if label == CLEAN else f"{mesh_id}{SEPARATOR}{label}"
             unit = f"{method}__seed{seeds[method]}" + ("" if label == CLEAN else f"{SEPARATOR}{label}")
             try:
-                sal = np.load(data.root / "saliency" / method / f"seed{seeds[method]}" / f"{stored_id}.npy")
+                sal = np.load(RunStore(data.root).saliency_path(method, seeds[method], stored_id))
                 sal = sal.astype(np.float64)
             except (OSError, ValueError):
                 sal = None

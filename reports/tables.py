@@ -30,7 +30,7 @@ from pathlib import Path
 import pandas as pd
 
 from bench.summary import HEADLINE, arrow, load_results, summarise
-from bench.store import read_json
+from bench.store import RunStore
 from metrics.detection import HIGHER_IS_BETTER
 from reports import reported as rep
 from reports import significance as sig
@@ -153,8 +153,9 @@ def seed_spread(results: pd.DataFrame, metrics=HEADLINE) -> dict:
 
 def load_run(run_dir: str | Path) -> RunData:
     root = Path(run_dir)
-    info = read_json(root / "run.json")
-    results = select_test_rows(load_results(root / "results.csv"))
+    store = RunStore(root)
+    info = store.read_record()
+    results = select_test_rows(load_results(store.results_path))
     configured = list(info.get("config", {}).get("methods", []))
     methods = [m for m in dict.fromkeys(configured + list(dict.fromkeys(results["method"])))
                if (results["method"] == m).any()]

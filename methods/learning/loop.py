@@ -43,6 +43,7 @@ from methods.learning.data import draw_augmentations, in_region_share, make_batc
 from methods.learning.network import build_model, compute_loss, predict_prepared
 from methods.learning.schedule import FIRST_LOSS_STEPS, LoopState, Schedule
 from methods.learning.tensorboard_log import TensorBoardLog
+from methods.learning.workdir import BEST_CHECKPOINT, LAST_CHECKPOINT, TENSORBOARD, TRAIN_LOG, TRAINER_FILES
 
 # (V_i,) saliency per validation mesh, in order -> higher is better; optionally decomposable
 # (see `_validation_f1`)
@@ -124,16 +125,16 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
         if world.is_main:
             workdir.mkdir(parents=True, exist_ok=True)
         distributed.barrier()
-        last = workdir / "last.pt"
+        last = workdir / LAST_CHECKPOINT
         ck = _read_checkpoint(last, device) if last.exists() else None
         best_ck = None
-        if ck is not None and (workdir / "best.pt").exists():
-            best_ck = _read_checkpoint(workdir / "best.pt", device)
+        if ck is not None and (workdir / BEST_CHECKPOINT).exists():
+            best_ck = _read_checkpoint(workdir / BEST_CHECKPOINT, device)
             if best_ck is None:  # a damaged best.pt cannot be trusted to hold the best weights
                 ck = None
         distributed.barrier()  # every rank has read the checkpoints before rank 0 removes any
         if ck is None and world.is_main:  # start over
-            for stale in ("last.pt", "best.pt", "train_log.csv"):
+            for stale in TRAINER_FILES:
                 (workdir / stale).unlink(missing_ok=True)
         if ck is not None:
             diff = incompatible_fields(ck["config"], cfg)
@@ -150,7 +151,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
                 best_state = best_ck["model"]
                 finished = bool(best_ck.get("bn_recalibrated")) or not cfg.bn_recalibrate
             if world.is_main:
-                truncate_log(workdir / "train_log.csv", state.step)
+                truncate_log(workdir / TRAIN_LOG, state.step)
     summary = {"resumed_from_step": state.step, "n_train": len(train_set), "n_val": len(val_set)}
     n_batches = (len(train_set) + cfg.batch_size - 1) // cfg.batch_size
     schedule = Schedule.for_config(cfg, n_batches)
@@ -177,7 +178,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     selecting_on_f1 = val_score is not None and bool(val_items)
     bar = tqdm(total=schedule.total_steps, initial=state.step, desc=f"{name} train",
                disable=not show_progress(cfg) or not world.is_main, leave=False)
-    curves = (TensorBoardLog(workdir / "tensorboard", name=name, resume_step=state.step)
+    curves = (TensorBoardLog(workdir / TENSORBOARD, name=name, resume_step=state.step)
               if cfg.tensorboard and workdir is not None and world.is_main and state.stop_reason is None else None)
     while state.stop_reason is None:
         t_round = time.perf_counter()
@@ -234,16 +235,16 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
             if workdir is not None and world.is_main:
                 atomic_save({"config": cfg.to_dict(), "step": state.step, "model": best_state,
                              "metric": state.best_metric, "bn_recalibrated": cfg.bn_recalibrate},
-                            workdir / "best.pt")
+                            workdir / BEST_CHECKPOINT)
         del scored
         row = {"step": state.step, "epoch": state.step / n_batches, "train_loss": train_loss, "val_loss": val_loss,
                "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round}
         if workdir is not None and world.is_main:
-            append_log(workdir / "train_log.csv", row)
+            append_log(workdir / TRAIN_LOG, row)
             if curves is not None:
                 curves.round(row)
             atomic_save({"config": cfg.to_dict(), "model": net.state_dict(), "optimizer": optimizer.state_dict(),
-                         "state": state.to_dict(), "data": digest}, workdir / "last.pt")
+                         "state": state.to_dict(), "data": digest}, workdir / LAST_CHECKPOINT)
         summary.setdefault("rounds", []).append(row)
     bar.close()
     if curves is not None:
