@@ -37,8 +37,8 @@ def run(args) -> int:
         config = build_config(args)
     cache, jobs = cache_and_jobs(args)
     with executor_scope(args, jobs):
-        results = evaluate_predictions(args.predictions, name=args.name, kind=args.kind, out=args.out,
-                                       config=config, jobs=jobs, cache=cache, log=log_to_stderr)
+        evaluate_predictions(args.predictions, name=args.name, kind=args.kind, out=args.out,
+                             config=config, jobs=jobs, cache=cache, log=log_to_stderr)
     summary = run_summary(args.out)
     write_summary(summary)  # summary.json follows the rows it summarises
     print(summary_markdown(summary))
