@@ -164,10 +164,10 @@ def simplify(mesh: Mesh, target_vertices: int, *, backend: str = "qslim", aggres
             return result
     ladder = AGGRESSIVENESS_LADDER if aggressiveness is None else (float(aggressiveness),)
     for level in ladder:
-        result = _fast_simplification(mesh, target_vertices, level, preserve_border)
-        if result.n_vertices <= TARGET_SLACK * target_vertices:
+        simplified = _fast_simplification(mesh, target_vertices, level, preserve_border)
+        if simplified.n_vertices <= TARGET_SLACK * target_vertices:
             break
-    return result
+    return simplified
 
 
 def nearest_vertex_map(points: np.ndarray, target: Mesh | np.ndarray) -> np.ndarray:

@@ -184,6 +184,7 @@ class GeodesicSolver:
             edges = vertices[faces] - vertices[faces[:, [1, 2, 0]]]
             self._longest_edge = float(np.linalg.norm(edges, axis=2).max())
         near = np.zeros(len(vertices), dtype=bool)
+        assert self._tree is not None
         near[self._tree.query_ball_point(vertices[source], radius + self._longest_edge)] = True
         local_faces = faces[near[faces].all(axis=1)]
         used = np.unique(local_faces)
@@ -223,6 +224,12 @@ class GeodesicSolver:
         while len(self._cache) > self._cache_size:
             self._cache.popitem(last=False)
 
+    def _require_cached(self, source: int, radius: float) -> np.ndarray:
+        hit = self._cached(source, radius)
+        if hit is None:  # from_sources has just stored every source it needs
+            raise RuntimeError(f"distance field of vertex {source} missing from the cache")
+        return hit
+
     def from_source(self, source: int, radius: float | None = None) -> np.ndarray:
         """(V,) distances from one vertex (cached, read-only).
 
@@ -249,7 +256,7 @@ class GeodesicSolver:
         fresh = dict(zip(missing, self._compute_many(missing, radius))) if missing else {}
         for s, dist in fresh.items():
             self._store(s, dist, radius)
-        return np.stack([fresh[s] if s in fresh else self._cached(s, radius) for s in sources])
+        return np.stack([fresh[s] if s in fresh else self._require_cached(s, radius) for s in sources])
 
     def to_nearest(self, sources: Iterable[int], radius: float | None = None) -> np.ndarray:
         """(V,) distance to the nearest of several sources (min over per-source fields)."""

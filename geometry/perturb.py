@@ -108,7 +108,7 @@ def _split_edges(vertices: np.ndarray, faces: np.ndarray, limit: int) -> tuple[n
     edges, sides = unique_edges_with_faces(faces)
     lengths = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
     used = np.zeros(len(faces), dtype=bool)
-    chosen = []
+    picked: list[int] = []
     for e in np.argsort(-lengths, kind="stable"):
         a, b = sides[e]
         if used[a] or (b >= 0 and used[b]):
@@ -116,10 +116,10 @@ def _split_edges(vertices: np.ndarray, faces: np.ndarray, limit: int) -> tuple[n
         used[a] = True
         if b >= 0:
             used[b] = True
-        chosen.append(e)
-        if len(chosen) >= limit:
+        picked.append(e)
+        if len(picked) >= limit:
             break
-    chosen = np.asarray(chosen, dtype=np.int64)
+    chosen = np.asarray(picked, dtype=np.int64)
     midpoints = 0.5 * (vertices[edges[chosen, 0]] + vertices[edges[chosen, 1]])
     new_ids = len(vertices) + np.arange(len(chosen))
     owners = np.concatenate([sides[chosen, 0], sides[chosen, 1]])
