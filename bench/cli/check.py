@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from bench.cli import values as V
+from bench.store import RunStore
 
 
 def add_parser(subparsers):
@@ -28,8 +29,10 @@ def add_parser(subparsers):
 
 def run(args) -> int:
     run_dir, golden_path = Path(args.run_dir), Path(args.golden)
-    if not (run_dir / "run.json").exists() or not (run_dir / "results.csv").exists():
-        print(f"bench check: {run_dir} is not a run folder (no run.json / results.csv)", file=sys.stderr)
+    store = RunStore(run_dir)
+    if not store.has_record() or not store.results_path.exists():
+        print(f"bench check: {run_dir} is not a run folder (no {store.record_path.name} / "
+              f"{store.results_path.name})", file=sys.stderr)
         return 2
     if args.update:
         return update(args, run_dir, golden_path)
