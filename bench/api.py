@@ -55,7 +55,7 @@ class Run:
     """
 
     root: Path
-    results: "pd.DataFrame" = field(repr=False)
+    results: pd.DataFrame = field(repr=False)
     config: dict = field(repr=False)
     provenance: dict = field(repr=False)
     units: dict = field(repr=False)
@@ -73,7 +73,7 @@ class Run:
         return list(self.record.get("history", []))
 
     @property
-    def eval_params(self) -> "EvalParams":
+    def eval_params(self) -> EvalParams:
         """The run's metric settings (tolerance, normaliser, geodesics, bootstrap)."""
         from bench.config import RunConfig
 
@@ -113,7 +113,7 @@ class Run:
         path = RunStore(self.root).checkpoint(method, seed)
         return path if path.is_file() else None
 
-    def test_samples(self, *, cache_dir: str | Path | None = None) -> list["Sample"]:
+    def test_samples(self, *, cache_dir: str | Path | None = None) -> list[Sample]:
         """The run's test meshes with their ground truth, rebuilt from its dataset and split config
         (the meshes its results.csv rows score), in split order."""
         from bench.cache import GeometryCache
@@ -156,11 +156,11 @@ def _as_run(run: Run | str | Path) -> Run:
 class _MeshInput:
     """A mesh as the user gave it and the cleaned `Mesh` the suite works on."""
 
-    mesh: "Mesh"
+    mesh: Mesh
     vertex_map: np.ndarray  # (V_in,) the cleaned mesh's vertex of each given vertex, -1 if dropped
     given_ids: np.ndarray  # (V,) the given vertex id of each cleaned vertex (the lowest of merged ones)
     repairs: dict
-    sample: "Sample | None" = None
+    sample: Sample | None = None
 
     @property
     def n_given(self) -> int:
@@ -286,7 +286,7 @@ class Prediction:
     points: np.ndarray
     top_percent: float
     min_separation: float
-    mesh: "Mesh" = field(repr=False)
+    mesh: Mesh = field(repr=False)
     mesh_points: np.ndarray = field(repr=False)
     repairs: dict = field(default_factory=dict)
     geodesic: str = "heat"
@@ -428,7 +428,7 @@ def score(mesh, gt_points=None, *, saliency=None, points=None, top_percent: floa
 
 
 def paired_difference(run: Run | str | Path, reference: str, method: str, *, metric: str = "f1"
-                      ) -> "PairedDifference":
+                      ) -> PairedDifference:
     """Reference minus method on a per-mesh metric of a run's clean test rows, paired by mesh, with
     the run's 95% bootstrap CI: the computation of the report's paired-differences table.
 

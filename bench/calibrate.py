@@ -28,9 +28,9 @@ from pathlib import Path
 from typing import Any
 
 from bench.config import RunConfig
+from bench.executors import parallel_imap
 from bench.provenance import provenance
 from bench.store import atomic_write_json, read_json
-from bench.executors import parallel_imap
 from methods.registry import get_spec, method_names
 
 # [suite choice] stages per loss: (option, values tried). "sum" as a scale is the paper's

@@ -96,7 +96,7 @@ class MeshEvaluator:
                 for cell, points in grid.items()}
 
     def score(self, saliency: np.ndarray, *, top_percent: float, min_separation: float,
-              clean_points: np.ndarray | None = None) -> "MeshResult":
+              clean_points: np.ndarray | None = None) -> MeshResult:
         """Extract with frozen (t, d) and score at the tolerance, along the tolerance curve and
         under the neighbouring protocols (`score_points`)."""
         points = extract_points(saliency=saliency, distance_from=self.distance_from, top_percent=top_percent,
@@ -104,7 +104,7 @@ class MeshEvaluator:
         return self.score_points(points, saliency=saliency, clean_points=clean_points)
 
     def score_points(self, points: np.ndarray, *, saliency: np.ndarray | None = None,
-                     clean_points: np.ndarray | None = None) -> "MeshResult":
+                     clean_points: np.ndarray | None = None) -> MeshResult:
         """Score (P,) predicted vertex ids as given (no extraction), most salient first.
 
         Args:

@@ -23,8 +23,8 @@ every node sees.
 """
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import Iterator, Sequence
 
 from bench import workers
 from bench.progress import progress

@@ -28,10 +28,10 @@ import numpy as np
 
 from bench.config import RunConfig
 from bench.evaluate import EvalParams, MeshEvaluator, point_records, unit_rows
-from bench.runner import PreparedData, evaluate_units, prepare_data, write_run_json
-from bench.provenance import command_entry, provenance
-from bench.store import RunStore, read_json
 from bench.executors import parallel_map
+from bench.provenance import command_entry, provenance
+from bench.runner import PreparedData, evaluate_units, prepare_data, write_run_json
+from bench.store import RunStore, read_json
 from shapes.sample import Sample
 
 KINDS = ("saliency", "points")

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bench.evaluate import EvalParams, MeshEvaluator, MeshResult
-from bench.store import RunStore
 from bench.executors import parallel_map
+from bench.store import RunStore
 from shapes.sample import Sample
 
 # [suite choice] memory for the evaluators kept between validation rounds of a training

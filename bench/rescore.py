@@ -18,12 +18,12 @@ from pathlib import Path
 from bench.cache import GeometryCache
 from bench.config import RunConfig
 from bench.evaluate import point_records, unit_rows
+from bench.executors import parallel_map
 from bench.external import score_points_task
 from bench.mesh_major import UnitRef, scores_per_unit
 from bench.provenance import command_entry, git_state
 from bench.runner import prepare_data
 from bench.store import RunStore
-from bench.executors import parallel_map
 
 
 def rescore_run(run_dir: str | Path, *, jobs: int = 1, cache: GeometryCache | None = None,

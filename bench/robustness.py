@@ -23,11 +23,11 @@ from pathlib import Path
 from bench.cache import GeometryCache
 from bench.config import RunConfig
 from bench.evaluate import point_records, unit_rows
-from bench.mesh_major import UnitRef, scores_per_unit
-from bench.runner import PreparedData, predict_all, prepare_data
-from bench.provenance import command_entry
-from bench.store import RunStore
 from bench.executors import parallel_imap, parallel_map
+from bench.mesh_major import UnitRef, scores_per_unit
+from bench.provenance import command_entry
+from bench.runner import PreparedData, predict_all, prepare_data
+from bench.store import RunStore
 from methods.registry import create_method, get_spec, method_class
 from shapes.perturb import SEPARATOR, Perturbation, PerturbedSample, perturb_sample
 

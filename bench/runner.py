@@ -25,11 +25,11 @@ import numpy as np
 from bench.cache import GeometryCache
 from bench.config import RunConfig, flatten_dict
 from bench.evaluate import EvalParams, point_records, unit_rows
+from bench.executors import parallel_imap, parallel_map
 from bench.mesh_major import UnitRef, evaluator_for, grids_per_unit, scores_per_unit
 from bench.progress import progress
 from bench.provenance import command_entry, provenance
 from bench.store import RunStore
-from bench.executors import parallel_imap, parallel_map
 from methods.registry import create_method, get_spec
 from metrics.tuning import MAX_EXTENSIONS, choose_extraction, extended_axes, on_hard_bound
 from shapes.catalog import load_samples

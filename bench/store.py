@@ -21,14 +21,13 @@ from __future__ import annotations
 
 import csv
 import glob
+import hashlib
 import io
 import json
 import os
 import tempfile
-from pathlib import Path
-
-import hashlib
 import warnings
+from pathlib import Path
 
 import numpy as np
 

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 # How a boundary vertex's deficit is taken: "deficit" keeps 2*pi - sum of angles (libigl and the
 # paper's feature: a hole's rim reads as a cone of maximal curvature), "geodesic" takes pi - sum,
 # the turning of the boundary curve (discrete geodesic curvature), 0 on a straight rim of a flat

@@ -34,7 +34,7 @@ stop Dijkstra at R: distances below R are as without truncation, those beyond ar
 from __future__ import annotations
 
 from collections import OrderedDict
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 

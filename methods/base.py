@@ -20,9 +20,10 @@ map is invariant to (`invariances`), whether it depends on the vertex order
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import field, fields
 from pathlib import Path
-from typing import Any, Callable, ClassVar, Collection, Protocol, Sequence, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 

@@ -54,7 +54,6 @@ from geometry.mesh import Mesh
 from geometry.smoothing import vertex_adjacency
 from methods.base import ClassicalMethod, floats, option
 
-
 DIAGONALS = ("principal", "axis_aligned")
 PAIR_BLOCK_POINTS = 4096  # points per block of neighbour pairs when they are generated in blocks
 MAX_PAIR_BYTES = 1 << 30  # neighbour pairs (and their temporaries) held at once, at most

@@ -88,8 +88,7 @@ import scipy.linalg
 import scipy.sparse
 from scipy.spatial import cKDTree
 
-from geometry.decimation import (BACKENDS, barycentric_transfer, nearest_vertex_map, principal_box_diagonal,
-                                 simplify)
+from geometry.decimation import BACKENDS, barycentric_transfer, nearest_vertex_map, principal_box_diagonal, simplify
 from geometry.mesh import Mesh
 from methods.base import ClassicalMethod, floats, option, optional
 from methods.msg import DIAGONALS, mesh_diagonal

@@ -10,7 +10,7 @@ Ties in saliency are broken by vertex index, so extraction is deterministic.
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 

@@ -13,7 +13,7 @@ class AP, where a confident false positive on one shape lowers the precision of 
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

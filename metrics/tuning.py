@@ -1,8 +1,8 @@
 """Grid search of the extraction parameters (t, d) on the tuning split (docs/protocol.md section 3)."""
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import numpy as np
 

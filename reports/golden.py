@@ -55,8 +55,8 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from bench.summary import HEADLINE, summarise
 from bench.store import RunStore
+from bench.summary import HEADLINE, summarise
 from reports.tables import load_run
 
 FORMAT = "schelling-bench-golden/1"

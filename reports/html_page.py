@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from reports.html_payload import (DISPLAY_FACES, mesh_records, per_mesh_scores, shown_seeds, table_payload)
+from reports.html_payload import DISPLAY_FACES, mesh_records, per_mesh_scores, shown_seeds, table_payload
 from reports.run_history import history, seeds_shown, seeds_text
 from reports.table_model import Table
 

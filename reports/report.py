@@ -9,12 +9,16 @@ from pathlib import Path
 
 from bench.store import RunStore
 from reports import figures
-from reports.protocol_tables import (iou_vs_threshold, keypointnet_map_table, protocols_table, repeatability_curves,
-                                     repeatability_table)
+from reports.protocol_tables import (
+    iou_vs_threshold,
+    keypointnet_map_table,
+    protocols_table,
+    repeatability_curves,
+    repeatability_table,
+)
 from reports.run_history import history, seeds_shown, seeds_text
 from reports.run_tables import paired_table, training_table
-from reports.tables import (NA, TABLE3_CNN, Table, has_ablation_variants, load_run, per_category, table1, table2,
-                            table3)
+from reports.tables import NA, TABLE3_CNN, Table, has_ablation_variants, load_run, per_category, table1, table2, table3
 from shapes.catalog import recorded_dataset
 
 

@@ -16,7 +16,6 @@ import numpy as np
 import pandas as pd
 
 from bench.store import RunStore
-
 from reports.figures import _draw_mesh, _pca_frame, _save, choose_meshes, load_meshes, method_colours, plt
 from reports.robustness import CLEAN, level_stats, perturbation_order
 from shapes.perturb import KINDS, SEPARATOR, Perturbation

@@ -18,7 +18,6 @@ from reports import significance as sig
 from reports.table_model import DASH, NA, Cell, Table, fmt
 from reports.tables import DIGITS, RunData
 
-
 # ---------------------------------------------------------------- paired differences
 
 

@@ -20,17 +20,16 @@ test meshes) are added. The cells, formats and writers are `reports.table_model`
 """
 from __future__ import annotations
 
-from methods.ablations import ABLATION_GRID as _PAPER_ABLATION_GRID
-from methods.ablations import ablation_method_name
-
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
-from bench.summary import HEADLINE, arrow, load_results, summarise
 from bench.store import RunStore
+from bench.summary import HEADLINE, arrow, load_results, summarise
+from methods.ablations import ABLATION_GRID as _PAPER_ABLATION_GRID
+from methods.ablations import ablation_method_name
 from metrics.detection import HIGHER_IS_BETTER
 from reports import reported as rep
 from reports import significance as sig

@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import difflib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 from shapes.errors import DatasetError
 from shapes.sample import Sample

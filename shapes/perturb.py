@@ -69,7 +69,7 @@ class Perturbation:
         return f"{self.kind}@{self.level:g}"
 
     @classmethod
-    def from_label(cls, label: str) -> "Perturbation":
+    def from_label(cls, label: str) -> Perturbation:
         kind, _, level = label.partition("@")
         try:
             return cls(kind, float(level))

@@ -1,7 +1,7 @@
 """The synthetic datasets as `Sample`s, generated once per (version, options, seed, index) and cached."""
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

@@ -30,8 +30,7 @@ import numpy as np
 
 from shapes.chen2012 import load_mesh_checked
 from shapes.errors import DatasetError
-from shapes.keypointnet import (CarryRecord, attach_record, finite_triple, read_json, shorten,
-                                unique_vertices)
+from shapes.keypointnet import CarryRecord, attach_record, finite_triple, read_json, shorten, unique_vertices
 from shapes.sample import Sample
 
 CLASSES = ("Mesial", "Distal", "Cusp", "InnerPoint", "OuterPoint", "FacialPoint")

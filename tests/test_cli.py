@@ -18,6 +18,7 @@ from bench.cli import main
 from bench.store import RESULT_COLUMNS
 from tests.conftest import REPO, TINY
 
+
 def run_cli(args, tmp_path):
     return main(["run", *args, "--cache-dir", str(tmp_path / "cache")])
 

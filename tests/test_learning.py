@@ -15,9 +15,9 @@ torch = pytest.importorskip("torch")
 
 from methods.learning import features as feats  # noqa: E402
 from methods.learning import ops  # noqa: E402
-from methods.learning.losses import per_point_bce, region_aware_loss  # noqa: E402
 from methods.learning.config import CALIBRATED, LOSSES, MODELS, PROFILES, resolve_config  # noqa: E402
 from methods.learning.data import make_batch, prepare, vertex_target  # noqa: E402
+from methods.learning.losses import per_point_bce, region_aware_loss  # noqa: E402
 from methods.learning.network import build_model, compute_loss  # noqa: E402
 from methods.registry import REGISTRY, create_method, method_class  # noqa: E402
 from shapes.sample import Sample  # noqa: E402

@@ -16,8 +16,14 @@ import trimesh
 
 from geometry.mean_curvature import boundary_vertices, mean_curvature
 from geometry.mesh import Mesh
-from methods.msg import (MeshSaliency, gaussian_weighted_average, gaussian_weighted_averages, local_maxima,
-                         minmax_normalise, suppress)
+from methods.msg import (
+    MeshSaliency,
+    gaussian_weighted_average,
+    gaussian_weighted_averages,
+    local_maxima,
+    minmax_normalise,
+    suppress,
+)
 from tests import method_checks as checks
 from tests.conftest import noisy_ellipsoid, spiky_sphere
 

@@ -9,8 +9,15 @@ from bench.evaluate import EvalParams, MeshEvaluator
 from geometry import perturb as ops
 from geometry.mesh import Mesh
 from methods.curvature_saliency import CurvatureSaliency
-from shapes.perturb import (KINDS, Perturbation, PerturbationError, parse_perturbations, perturb_mesh,
-                            perturb_sample, transfer_points)
+from shapes.perturb import (
+    KINDS,
+    Perturbation,
+    PerturbationError,
+    parse_perturbations,
+    perturb_mesh,
+    perturb_sample,
+    transfer_points,
+)
 from shapes.sample import Sample
 from tests.conftest import noisy_ellipsoid
 

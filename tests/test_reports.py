@@ -10,12 +10,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.cli import main as bench_main, make_parser
+from bench.cli import main as bench_main
+from bench.cli import make_parser
 from reports import golden as gold
 from reports import reported as rep
-from reports import tables as tb
 from reports import run_tables as rt
 from reports import significance as sig
+from reports import tables as tb
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -15,11 +15,20 @@ import numpy as np
 import pytest
 import trimesh
 
-from geometry.decimation import (barycentric_transfer, decimate, nearest_vertex_map, principal_box_diagonal,
-                                 simplify)
-from methods.sp import (SpectralSaliency, adaptive_factor, degenerate_group_mean, edge_weights,
-                        gaussian_filter_positions, laplacian_eigenpairs, log_spectrum, moving_average,
-                        scale_normalised, spectral_saliency, unique_edges)
+from geometry.decimation import barycentric_transfer, decimate, nearest_vertex_map, principal_box_diagonal, simplify
+from methods.sp import (
+    SpectralSaliency,
+    adaptive_factor,
+    degenerate_group_mean,
+    edge_weights,
+    gaussian_filter_positions,
+    laplacian_eigenpairs,
+    log_spectrum,
+    moving_average,
+    scale_normalised,
+    spectral_saliency,
+    unique_edges,
+)
 from tests import method_checks as checks
 from tests.conftest import noisy_ellipsoid, rigidly_moved, spiky_sphere
 

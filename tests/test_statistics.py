@@ -8,8 +8,7 @@ import trimesh
 from geometry.geodesic import GeodesicSolver
 from geometry.mesh import Mesh
 from shapes.sample import Sample
-from shapes.statistics import (_genus_and_components, _min_angles_degrees, describe, extremity_flags,
-                               pose_consistency)
+from shapes.statistics import _genus_and_components, _min_angles_degrees, describe, extremity_flags, pose_consistency
 
 
 def as_mesh(tm: trimesh.Trimesh) -> Mesh:

@@ -3,13 +3,10 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-import pandas as pd
 import pytest
 
 from bench.cli import main
-from bench.validate import METHODS, Validity, validate_dataset, validity_table
-from tests.conftest import TINY
+from bench.validate import METHODS, Validity, validity_table
 
 pytestmark = pytest.mark.slow  # four methods on a small synthetic set: make test-fast leaves it out
 
@@ -23,9 +20,9 @@ def test_validate_scores_the_tuning_split_only_and_pairs_the_gaps(tmp_path, caps
     record = json.loads((out / "synthetic-v1" / "validity.json").read_text())
     assert set(record["f1"]) == set(METHODS) and set(record["gaps"]) == set(METHODS) - {"curvature"}
     # the maps are those of the tuning split, and none of the test split
+    from bench.cache import GeometryCache
     from bench.config import RunConfig
     from bench.runner import prepare_data
-    from bench.cache import GeometryCache
 
     data = prepare_data(RunConfig(methods=METHODS, dataset="synthetic-v1", n_shapes=24), cache=GeometryCache(cache))
     stored = {p.stem for p in (out / "synthetic-v1" / "saliency" / "curvature" / "seed0").glob("*.npy")}

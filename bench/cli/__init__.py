@@ -16,8 +16,22 @@ import argparse
 import sys
 
 from bench import warning_lines
-from bench.cli import (ablation, calibrate, check, datasets, evaluate, export, ls, predict, profile, report,
-                       rescore, robustness, run, train)
+from bench.cli import (
+    ablation,
+    calibrate,
+    check,
+    datasets,
+    evaluate,
+    export,
+    ls,
+    predict,
+    profile,
+    report,
+    rescore,
+    robustness,
+    run,
+    train,
+)
 from bench.cli.options import installed_version
 from bench.cli.values import OneLineParser
 from geometry.io import MeshLoadError

@@ -53,7 +53,8 @@ def run(args) -> int:
 def describe(args) -> int:
     from bench.progress import progress
     from shapes.catalog import load_samples
-    from shapes.statistics import REAL_COLLECTION, describe as describe_samples
+    from shapes.statistics import REAL_COLLECTION
+    from shapes.statistics import describe as describe_samples
 
     cache = GeometryCache(args.cache_dir) if args.cache_dir else GeometryCache()
     summaries, per_mesh = {}, {}

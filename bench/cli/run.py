@@ -4,8 +4,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from bench.cli.options import (add_format_option, add_perturb_options, add_run_options, build_config,
-                               cache_and_jobs, executor_scope, log_to_stderr)
+from bench.cli.options import (
+    add_format_option,
+    add_perturb_options,
+    add_run_options,
+    build_config,
+    cache_and_jobs,
+    executor_scope,
+    log_to_stderr,
+)
 from bench.store import RunStore
 
 

@@ -21,7 +21,7 @@
 from __future__ import annotations
 
 from collections import OrderedDict
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -35,7 +35,7 @@ from methods.learning.ops import build_level_plan, collate_plans, farthest_point
 
 # Built heat maps by (geometry, points, params): several methods fitted in one process on the
 # same split (schellingformer, pointnet2-sphm, dgcnn-sphm) compute each geodesic map once.
-_HEAT_CACHE: "OrderedDict[tuple, np.ndarray]" = OrderedDict()
+_HEAT_CACHE: OrderedDict[tuple, np.ndarray] = OrderedDict()
 _HEAT_CACHE_SIZE = 4096
 
 

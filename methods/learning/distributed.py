@@ -19,9 +19,10 @@ What stays different: dropout masks (drawn per rank) and the order of floating-p
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import torch
 import torch.distributed as dist

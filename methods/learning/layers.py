@@ -6,7 +6,7 @@ statistics are then those of the real rows only (the repeats are normalised with
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn

@@ -29,15 +29,14 @@ from __future__ import annotations
 import copy
 import math
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 import torch
 
 from methods.learning import distributed
-from methods.learning.checkpoints import (append_log, atomic_save, data_digest, incompatible_fields,
-                                          truncate_log)
+from methods.learning.checkpoints import append_log, atomic_save, data_digest, incompatible_fields, truncate_log
 from methods.learning.config import LearnConfig, pick_device, show_progress, torch_threads
 from methods.learning.data import draw_augmentations, in_region_share, make_batch, prepare_samples, to_device
 from methods.learning.network import build_model, compute_loss, predict_prepared

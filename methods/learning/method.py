@@ -1,9 +1,10 @@
 """`LearnedMethod`: the registry's learned methods on top of the shared trainer."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, ClassVar, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -93,7 +94,7 @@ class LearnedMethod:
         atomic_save({"method": self.name, "config": self._cfg.to_dict(), "model": self.weights()}, path)
 
     @classmethod
-    def load(cls, path, *, device: str = "auto") -> "LearnedMethod":
+    def load(cls, path, *, device: str = "auto") -> LearnedMethod:
         """A ready-to-predict method from `save()`'s file or a trainer checkpoint (best.pt / last.pt)."""
         ck = torch.load(Path(path), map_location="cpu", weights_only=True)
         cfg = replace(config_from_dict(ck["config"]), device=device)

@@ -16,7 +16,7 @@
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -28,7 +28,6 @@ except ImportError:  # faiss-cpu comes with the `learned` extra; without it only
     faiss = None
 
 from geometry.affinity import AffinityParams, knn_gaussian_affinity
-
 
 MIN_LEVEL_POINTS = 4
 

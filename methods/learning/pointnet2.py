@@ -12,7 +12,7 @@ Widths follow the reference semseg SSG (SA [32,32,64] .. [256,256,512], FP [256,
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn

@@ -18,7 +18,6 @@ from dataclasses import asdict, dataclass, field
 
 from methods.learning.config import LearnConfig
 
-
 # The loss and gradient norm of the first optimizer steps are recorded per unit. The first
 # step's are what a learned method reproduces across CPUs, to the float32 rounding of the
 # forward and backward passes (measured up to 4.1e-6 relative for the loss and 9.3e-5 for the
@@ -53,7 +52,7 @@ class Schedule:
     milestones: tuple[int, ...]  # multistep only: step indices where the lr drops
 
     @classmethod
-    def for_config(cls, cfg: LearnConfig, batches_per_epoch: int) -> "Schedule":
+    def for_config(cls, cfg: LearnConfig, batches_per_epoch: int) -> Schedule:
         if cfg.max_steps is not None:
             total = int(cfg.max_steps)
             milestones = tuple(int(f * total) for f in cfg.lr_milestones)

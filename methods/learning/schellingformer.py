@@ -20,7 +20,7 @@ shared by every layer of that level.
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn

@@ -2,11 +2,12 @@
 Boolean operators and the bounded blend of many primitives (negative inside)."""
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
 from shapes.synthetic import portable as pm
+
 
 # --------------------------------------------------------------------------------------------
 # Small geometric helpers

@@ -8,6 +8,7 @@ from shapes.synthetic import portable as pm
 from shapes.synthetic.fields import nearest_vertex
 from shapes.synthetic.meshing import GT_MAX_OFFSET, GT_MIN_SPACING, Reject, vertex_normals
 
+
 # --------------------------------------------------------------------------------------------
 # Post-processing: GT mapping, noise, pose, checks
 # --------------------------------------------------------------------------------------------

@@ -20,7 +20,7 @@ baseline path and compares bits (docs/reproducibility.md).
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

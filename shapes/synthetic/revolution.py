@@ -6,6 +6,7 @@ from scipy.interpolate import PchipInterpolator
 
 from shapes.synthetic import portable as pm
 
+
 class RevolutionProfile:
     """Radius of a surface of revolution as a function of height z in [0, height].
 

@@ -5,9 +5,17 @@ import numpy as np
 import trimesh
 
 from shapes.synthetic import portable as pm
-from shapes.synthetic.fields import (Blend, random_directions, rotate_towards, sd_ellipsoid, sd_round_box,
-                                     separated_directions, unit)
+from shapes.synthetic.fields import (
+    Blend,
+    random_directions,
+    rotate_towards,
+    sd_ellipsoid,
+    sd_round_box,
+    separated_directions,
+    unit,
+)
 from shapes.synthetic.meshing import MeshSpec, implicit_mesh
+
 
 # --------------------------------------------------------------------------------------------
 # Category builders. Each takes (rng, MeshSpec) and returns (mesh, GT anchor points

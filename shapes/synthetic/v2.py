@@ -49,12 +49,12 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from shapes.synthetic import portable as pm
+from shapes.synthetic import v2_creatures as creatures
+from shapes.synthetic import v2_objects as objects
 from shapes.synthetic.assembly import KIND_PRIORITY
 from shapes.synthetic.finish import add_normal_noise, first_valid, select_landmarks
 from shapes.synthetic.meshing import MeshSpec
 from shapes.synthetic.shape import SyntheticShape, frozen_shape
-from shapes.synthetic import v2_creatures as creatures
-from shapes.synthetic import v2_objects as objects
 
 __all__ = ["CATEGORIES", "CATEGORY_DESCRIPTIONS", "V2Options", "generate_shape"]
 
