@@ -13,7 +13,7 @@ from bench.store import RunStore
 
 def add_parser(subparsers):
     parser = subparsers.add_parser("check", help="compare a run's aggregated numbers with a golden file")
-    parser.add_argument("run_dir", metavar="RUN_DIR")
+    parser.add_argument("run_dir", metavar="RUN_DIR", help="a finished run folder")
     parser.add_argument("--golden", required=True, metavar="FILE", help="golden JSON file")
     parser.add_argument("--update", action="store_true",
                         help="rewrite the golden file from RUN_DIR (the only way it is written)")

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from bench.cache import GeometryCache
-from bench.cli.options import resolve_jobs
+from bench.cli.options import CACHE_DIR_HELP, NO_CACHE_HELP, resolve_jobs
 from shapes.catalog import canonical_dataset
 
 _ROWS = (("meshes", "meshes"), ("categories", "categories"), ("GT per mesh, median", "gt_median"),
@@ -25,7 +25,7 @@ def _add_source_options(parser, example: str) -> None:
     parser.add_argument("--data-root", default=None, help="folder of a real dataset")
     parser.add_argument("--n-shapes", type=int, default=400, help="synthetic dataset size")
     parser.add_argument("--data-seed", type=int, default=0, help="synthetic generator seed")
-    parser.add_argument("--cache-dir", default=None)
+    parser.add_argument("--cache-dir", default=None, help=CACHE_DIR_HELP)
 
 
 def add_parser(subparsers):
@@ -42,7 +42,7 @@ def add_parser(subparsers):
     validate.add_argument("--out", default="runs/validate", help="folder for the maps and validity.json (one "
                                                                   "sub-folder per dataset)")
     validate.add_argument("--jobs", type=int, default=0, help="worker processes (0: one per core)")
-    validate.add_argument("--no-cache", action="store_true")
+    validate.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     return parser
 
 

@@ -102,13 +102,18 @@ def executor_scope(args, jobs: int):
                                gpus_per_unit=args.gpus_per_unit))
 
 
+NO_CACHE_HELP = "compute shapes and geometry afresh instead of reading the geometry cache"
+CACHE_DIR_HELP = "geometry cache folder (default ~/.cache/schelling-bench)"
+
+
 def add_run_options(run: argparse.ArgumentParser, *, executor: bool = True) -> None:
     run.add_argument("--dataset", default="synthetic",
                      help="dataset name (bench ls); synthetic = synthetic-v2; variants as synthetic[pose=random]")
     run.add_argument("--data-root", default=None, help="folder of the real dataset")
     run.add_argument("--out", default=DEFAULT_OUT, help="run folder (rerun the same command to resume)")
     run.add_argument("--seed", default=(0,), type=V.seed_list, help="method seed(s), comma-separated")
-    run.add_argument("--split-seed", type=V.nonnegative_int, default=0)
+    run.add_argument("--split-seed", type=V.nonnegative_int, default=0,
+                     help="seed of the stratified train/test split and of the tuning split drawn from train")
     run.add_argument("--tuning-fraction", type=float, default=0.15,
                      help="share of train held out as the tuning split (checkpoints and t, d of every method)")
     run.add_argument("--n-shapes", type=V.positive_int, default=400, help="synthetic dataset size")
@@ -119,8 +124,10 @@ def add_run_options(run: argparse.ArgumentParser, *, executor: bool = True) -> N
     run.add_argument("--device", default="auto", help="auto, cpu or cuda")
     run.add_argument("--jobs", type=V.nonnegative_int, default=0, help="worker processes for per-mesh work (0: one per core)")
     run.add_argument("--tolerance", type=V.positive, default=0.05, help="matching tolerance r (normalised)")
-    run.add_argument("--normalize", default="sqrt_area", choices=("sqrt_area", "diameter"))
-    run.add_argument("--geodesic", default="heat", choices=("heat", "steiner", "exact"))
+    run.add_argument("--normalize", default="sqrt_area", choices=("sqrt_area", "diameter"),
+                     help="what the tolerance and d are fractions of: sqrt(surface area), or the geodesic diameter")
+    run.add_argument("--geodesic", default="heat", choices=("heat", "steiner", "exact"),
+                     help="geodesic solver: the heat method (guarded, docs/geodesics.md), Steiner-graph or exact")
     run.add_argument("--t-grid", type=V.percent_list, default=None, help="candidate percentages, comma-separated")
     run.add_argument("--d-grid", type=V.positive_list, default=None, help="separations (normalised), comma-separated")
     run.add_argument("--no-grid-extension", action="store_true",
@@ -131,7 +138,7 @@ def add_run_options(run: argparse.ArgumentParser, *, executor: bool = True) -> N
                      help="calibration.json of bench calibrate: its loss options for every learned method of "
                           "each loss (default: the built-in ones, chosen on the synthetic default)")
     run.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
-    run.add_argument("--no-cache", action="store_true")
+    run.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     if executor:
         add_executor_options(run)
 
@@ -140,7 +147,7 @@ def add_worker_options(parser: argparse.ArgumentParser) -> None:
     """--jobs, --cache-dir, --no-cache and the executor options of the commands that rework a finished run."""
     parser.add_argument("--jobs", type=V.nonnegative_int, default=0, help="worker processes (0: one per core)")
     parser.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
-    parser.add_argument("--no-cache", action="store_true")
+    parser.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     add_executor_options(parser)
 
 

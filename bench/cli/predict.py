@@ -10,10 +10,10 @@ from bench.cli import values as V
 def add_parser(subparsers):
     parser = subparsers.add_parser("predict", help="predict Schelling points on one mesh file")
     parser.add_argument("mesh", help="OBJ/OFF/PLY/STL file")
-    parser.add_argument("--method", default="curvature")
+    parser.add_argument("--method", default="curvature", help="a method of bench ls (a learned one needs --checkpoint or --run)")
     parser.add_argument("--checkpoint", default=None, help="checkpoint of a learned method")
-    parser.add_argument("--seed", type=V.nonnegative_int, default=0)
-    parser.add_argument("--device", default="auto")
+    parser.add_argument("--seed", type=V.nonnegative_int, default=0, help="method seed (random; with --run: the unit whose model and t, d are used)")
+    parser.add_argument("--device", default="auto", help="auto, cpu or cuda (learned methods)")
     parser.add_argument("--run", default=None, help="run folder: use its tuned t and d (and checkpoint) for --method")
     parser.add_argument("--top-percent", type=V.percent, default=None,
                         help="t: percent of vertices kept as candidates (default: the run's tuned t with --run, "
@@ -21,7 +21,7 @@ def add_parser(subparsers):
     parser.add_argument("--min-separation", type=V.nonnegative, default=None,
                         help="d: minimum geodesic distance between points, times the normaliser (default: the "
                              f"run's tuned d with --run, else {DEFAULT_MIN_SEPARATION:g} x sqrt(area))")
-    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--json", action="store_true", help="print the points, their positions, t, d and the load repairs as JSON")
     return parser
 
 
@@ -34,7 +34,7 @@ def run(args) -> int:
               "top_percent": p.top_percent, "min_separation": p.min_separation,
               "geodesic": p.geodesic, "normalize": p.normalize,
               "points": [{"vertex": int(v), "xyz": [float(c) for c in xyz], "saliency": float(p.saliency[v])}
-                         for v, xyz in zip(p.points, p.xyz)]}
+                         for v, xyz in zip(p.points, p.xyz, strict=True)]}
     if args.json:
         print(json.dumps(result, indent=2))
         return 0

@@ -14,7 +14,7 @@ from bench.cli.options import add_format_option
 def add_parser(subparsers):
     parser = subparsers.add_parser("report", help="write RUN_DIR/report/: tables, figures, report.md and the "
                                                   "browsable index.html")
-    parser.add_argument("run_dir", metavar="RUN_DIR")
+    parser.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (bench run, evaluate, robustness)")
     add_format_option(parser, "what is printed once the report is written: its paths, or JSON for programs (the "
                               "paths, each table's CSV and the run's summary as summary.json holds it)")
     parser.add_argument("--cache-dir", default=None,

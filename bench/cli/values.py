@@ -8,8 +8,27 @@ import math
 import sys
 
 
+class DefaultsFormatter(argparse.HelpFormatter):
+    """Help that shows every option's default: "(default: X)" is added to a help line that does
+    not already say its default, for options whose default is a value (not None or a flag off)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (not action.option_strings or default in (None, False, argparse.SUPPRESS) or "default" in text
+                or isinstance(action, argparse._VersionAction)):
+            return text
+        shown = ",".join(str(v) for v in default) if isinstance(default, (tuple, list)) else "%(default)s"
+        return f"{text} (default: {shown})" if text else f"(default: {shown})"
+
+
 class OneLineParser(argparse.ArgumentParser):
-    """ArgumentParser whose errors are one line: ``bench run: error: argument --tolerance: ...``."""
+    """ArgumentParser whose errors are one line: ``bench run: error: argument --tolerance: ...``,
+    and whose help shows every default (`DefaultsFormatter`)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", DefaultsFormatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
