@@ -136,7 +136,7 @@ def calibrate(config: RunConfig, out: str | Path, *, steps: int = DEFAULT_STEPS,
             results = list(parallel_imap(_train_cell, tasks, jobs=jobs, desc=f"calibrate {loss} {option}",
                                          chunksize=1))
             scores = []
-            for i, (value, options) in enumerate(zip(values, candidates)):
+            for i, (value, options) in enumerate(zip(values, candidates, strict=True)):
                 mine = results[i * len(names):(i + 1) * len(names)]
                 score = cell_score(mine)
                 scores.append(score)

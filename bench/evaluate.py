@@ -131,7 +131,7 @@ class MeshEvaluator:
                           scores=detection_scores(distances=distances, tolerance=params.tolerance),
                           curve=tolerance_curve(distances=distances, tolerances=params.curve_tolerances),
                           geodesic_backend=self.geodesic_backend,
-                          matches=tuple(zip(np.asarray(pred_idx).tolist(), np.asarray(gt_idx).tolist())),
+                          matches=tuple(zip(np.asarray(pred_idx).tolist(), np.asarray(gt_idx).tolist(), strict=True)),
                           protocol_rows=tuple(extra),
                           detection_scores=() if saliency is None else
                           tuple(normalise_saliency(saliency)[points].tolist()),
@@ -208,7 +208,7 @@ def unit_rows(*, method: str, dataset: str, seed: int, samples, results: list[Me
     return [{"method": method, "dataset": dataset, "split": "test", "mesh_id": mesh_id, "category": sample.category,
              "seed": seed, "perturbation": perturbation, "top_percent": extraction[0],
              "min_separation": extraction[1], "metric": metric, "value": float(value)}
-            for mesh_id, sample, result in zip(mesh_ids, samples, results) for metric, value in result.metric_rows()]
+            for mesh_id, sample, result in zip(mesh_ids, samples, results, strict=True) for metric, value in result.metric_rows()]
 
 
 def point_records(mesh_ids, results: list[MeshResult]) -> dict:
@@ -216,7 +216,7 @@ def point_records(mesh_ids, results: list[MeshResult]) -> dict:
     (predicted index, GT index) pairs (what reports draw), and for points extracted from a map
     their scores and ranked-labelling hits (KeypointNet's class-pooled AP pools them)."""
     mesh_ids = list(mesh_ids)
-    return {"predicted_points": {m: r.points.tolist() for m, r in zip(mesh_ids, results)},
-            "matched_pairs": {m: [list(pair) for pair in r.matches] for m, r in zip(mesh_ids, results)},
+    return {"predicted_points": {m: r.points.tolist() for m, r in zip(mesh_ids, results, strict=True)},
+            "matched_pairs": {m: [list(pair) for pair in r.matches] for m, r in zip(mesh_ids, results, strict=True)},
             "ranked_detections": {m: {"scores": list(r.detection_scores), "hits": list(r.ranked_hits)}
-                                  for m, r in zip(mesh_ids, results) if r.detection_scores}}
+                                  for m, r in zip(mesh_ids, results, strict=True) if r.detection_scores}}

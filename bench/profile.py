@@ -264,7 +264,7 @@ def plot_profile(table, path: Path) -> None:
     ok = table[table["error"].isna()] if "error" in table else table
     methods = list(dict.fromkeys(ok["method"]))
     colours = {m: plt.get_cmap("tab10")(i % 10) for i, m in enumerate(methods)}  # same colour in every panel
-    for ax, (col, label) in zip(axes, stages):
+    for ax, (col, label) in zip(axes, stages, strict=True):
         for method in methods:
             part = ok[ok["method"] == method].dropna(subset=[col])
             if len(part):

@@ -139,7 +139,7 @@ def run_robustness(run_dir: str | Path, perturbations: list[Perturbation], *, se
         carried = [[_carried(ps, r) for r in pending] for ps in sets[p]]
         results = scores_per_unit([ps.sample for ps in sets[p]], frozen, config.eval, store.root, jobs=jobs,
                                   clean_points=carried)
-        for record, unit_results in zip(pending, results):
+        for record, unit_results in zip(pending, results, strict=True):
             _finish(store, config, record, p, sets[p], unit_results)
         log(f"{p.label}: scored {len(pending)} unit(s)")
     stage["score"] = time.perf_counter() - start

@@ -159,7 +159,7 @@ def predict_all(method, name: str, options: dict, samples: list[Sample], store: 
             # chunks of one, consumed lazily: each map is stored as soon as it exists
             maps = parallel_imap(_predict_task, [(name, options, samples[i].mesh, cache) for i in missing],
                                  jobs=jobs, desc=desc, chunksize=1)
-            results = zip(missing, maps)
+            results = zip(missing, maps, strict=True)
         for i, saliency in results:
             saliency = np.asarray(saliency, dtype=np.float64)
             if saliency.shape != (samples[i].mesh.n_vertices,) or not np.isfinite(saliency).all():
@@ -254,7 +254,7 @@ def tune_units(samples: list[Sample], units: list[UnitRef], params: EvalParams, 
         if not grow:
             break
         refs = [UnitRef(units[i].method, units[i].seed, top_percents=t, separations=d) for i, (t, d) in grow]
-        for (i, grown), grid in zip(grow, grids_per_unit(samples, refs, params, root, jobs=jobs)):
+        for (i, grown), grid in zip(grow, grids_per_unit(samples, refs, params, root, jobs=jobs), strict=True):
             axes[i], tuned[i], extensions[i] = grown, choose_extraction(f1_per_mesh=grid), extensions[i] + 1
     return tuned, axes, extensions
 
@@ -268,11 +268,11 @@ def evaluate_units(config: RunConfig, data: PreparedData, store: RunStore, works
     tuned, axes, extensions = tune_units(data.tune, units, params, store.root, jobs)
     tune_s = time.perf_counter() - start
     start = time.perf_counter()
-    frozen = [UnitRef(u.method, u.seed, t.top_percent, t.min_separation) for u, t in zip(units, tuned)]
+    frozen = [UnitRef(u.method, u.seed, t.top_percent, t.min_separation) for u, t in zip(units, tuned, strict=True)]
     results = scores_per_unit(data.test, frozen, params, store.root, jobs=jobs)
     score_s = time.perf_counter() - start
     records = []
-    for work, choice, axis, grown, unit_results in zip(works, tuned, axes, extensions, results):
+    for work, choice, axis, grown, unit_results in zip(works, tuned, axes, extensions, results, strict=True):
         name, seed = work["method"], work["seed"]
         rows = unit_rows(method=name, dataset=config.dataset, seed=seed, samples=data.test, results=unit_results,
                          extraction=(choice.top_percent, choice.min_separation))

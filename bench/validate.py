@@ -63,9 +63,9 @@ def validate_dataset(ref: str, *, out: str | Path, data_root: str | None = None,
                     desc=f"{name} on the tuning split")
     units = [UnitRef(name, 0) for name in METHODS]
     tuned, _, _ = tune_units(data.tune, units, config.eval, store.root, jobs)
-    frozen = [UnitRef(u.method, 0, t.top_percent, t.min_separation) for u, t in zip(units, tuned)]
+    frozen = [UnitRef(u.method, 0, t.top_percent, t.min_separation) for u, t in zip(units, tuned, strict=True)]
     results = scores_per_unit(data.tune, frozen, config.eval, store.root, jobs=jobs)
-    per_mesh = {name: np.array([r.scores.f1 for r in res]) for name, res in zip(METHODS, results)}
+    per_mesh = {name: np.array([r.scores.f1 for r in res]) for name, res in zip(METHODS, results, strict=True)}
     boot = {"n_resamples": config.eval.bootstrap_resamples, "seed": config.eval.bootstrap_seed}
 
     def ci(values):
@@ -75,7 +75,7 @@ def validate_dataset(ref: str, *, out: str | Path, data_root: str | None = None,
     validity = Validity(dataset=config.dataset, n_meshes=len(data.tune),
                         f1={m: ci(v) for m, v in per_mesh.items()},
                         gaps={m: ci(per_mesh[REFERENCE] - per_mesh[m]) for m in METHODS if m != REFERENCE},
-                        extraction={m: (t.top_percent, t.min_separation) for m, t in zip(METHODS, tuned)})
+                        extraction={m: (t.top_percent, t.min_separation) for m, t in zip(METHODS, tuned, strict=True)})
     atomic_write_json(store.root / "validity.json", validity.as_dict())
     return validity
 

@@ -164,7 +164,7 @@ class GeodesicSolver:
         else:
             fields = np.stack([self._exact(s, None if np.isinf(radius) else radius) for s in sources])
         fields = np.maximum(fields, 0.0)
-        for row, source in zip(fields, sources):
+        for row, source in zip(fields, sources, strict=True):
             row[int(source)] = 0.0
             row[self._components != self._components[source]] = np.inf
         return fields
@@ -253,7 +253,7 @@ class GeodesicSolver:
         if not sources:
             return np.zeros((0, self.mesh.n_vertices))
         missing = list(dict.fromkeys(s for s in sources if self._cached(s, radius) is None))
-        fresh = dict(zip(missing, self._compute_many(missing, radius))) if missing else {}
+        fresh = dict(zip(missing, self._compute_many(missing, radius), strict=True)) if missing else {}
         for s, dist in fresh.items():
             self._store(s, dist, radius)
         return np.stack([fresh[s] if s in fresh else self._require_cached(s, radius) for s in sources])

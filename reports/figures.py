@@ -180,7 +180,7 @@ def _draw_mesh(ax, vertices, faces, saliency, gt, pred, cmap) -> None:
                    zorder=6)
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     centre, half = (lo + hi) / 2, (hi - lo).max() / 2
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
         setter(c - half, c + half)
     ax.set_box_aspect((1, 1, 1), zoom=1.3)
     ax.view_init(**VIEW)
@@ -295,7 +295,7 @@ def loss_curves(run, out_path: str | Path) -> Path | None:
     ncols = min(3, len(methods))
     nrows = -(-len(methods) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.6 * nrows), squeeze=False)
-    for ax, method in zip(axes.flat, methods):
+    for ax, method in zip(axes.flat, methods, strict=False):  # the grid may have spare panels (turned off below)
         runs = [(seed, log) for m, seed, log in logs if m == method]
         kinds = set()
         for k, (seed, log) in enumerate(runs):
@@ -399,7 +399,7 @@ def tuning_grids(run, out_path: str | Path, *, max_units: int = 15) -> Path | No
     cols = min(5, len(chosen))
     rows = int(np.ceil(len(chosen) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.9 * rows + 0.5), squeeze=False)
-    for ax, rec in zip(axes.flat, chosen):
+    for ax, rec in zip(axes.flat, chosen, strict=False):  # the grid may have spare panels (turned off below)
         ext = rec["extraction"]
         cells = {_parse_cell(k): v for k, v in ext["grid_f1"].items()}
         ts, ds = sorted({t for t, _ in cells}), sorted({d for _, d in cells})

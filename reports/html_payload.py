@@ -46,7 +46,7 @@ def table_payload(table: Table, intro: list[str] | None = None, run_methods=()) 
             "intro": [line for line in (intro or []) if line],
             "rows": [{"method": method,
                       "cells": [{"t": c.text, "b": bool(c.bold), "k": sort_key(c.text)} for c in row]}
-                     for row, method in zip(table.rows, methods)],
+                     for row, method in zip(table.rows, methods, strict=True)],
             "notes": list(table.notes)}
 
 

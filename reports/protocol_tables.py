@@ -122,7 +122,7 @@ def keypointnet_map_table(data: RunData) -> Table | None:
                      *[Cell(fmt(by_category[c], 3)) for c in categories]])
         records_out.append({"method": method, "map": overall, "seeds": len(seeds), **by_category})
     best = max(r["map"] for r in records_out)
-    for row, record in zip(rows, records_out):
+    for row, record in zip(rows, records_out, strict=True):
         row[1].bold = record["map"] == best
     return Table("keypointnet_map", f"KeypointNet mAP (class-pooled) at r = {tolerance:g}",
                  ["method", "mAP ↑", "seeds", *categories], rows, records_out,
@@ -153,7 +153,7 @@ def iou_vs_threshold(data: RunData, out_path: str | Path) -> Path | None:
         return None
     colours = method_colours(method_display_order(data))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-    for ax, form, title in zip(axes, ("matched", "unmatched"), ("one-to-one (matched)", "KeypointNet (unmatched)")):
+    for ax, form, title in zip(axes, ("matched", "unmatched"), ("one-to-one (matched)", "KeypointNet (unmatched)"), strict=True):
         for method, colour in colours.items():
             part = curve[(curve["method"] == method) & (curve["form"] == form)]
             if len(part):

@@ -36,7 +36,7 @@ def f1_vs_strength(results: pd.DataFrame, out_path: str | Path, *, methods: list
     cols = min(3, len(kinds))
     rows = int(np.ceil(len(kinds) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.4 * rows + 0.6), squeeze=False)
-    for ax, kind in zip(axes.flat, kinds):
+    for ax, kind in zip(axes.flat, kinds, strict=False):  # the grid may have spare panels (turned off below)
         for method in order:
             mine = sorted((s for s in stats if s.method == method and s.kind == kind), key=lambda s: s.level)
             if not mine:

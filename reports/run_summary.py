@@ -130,7 +130,7 @@ def _extraction_text(items: list[MethodExtraction]) -> str:
              for e in items]
     if len(set(cells)) == 1:
         return cells[0]
-    return "; ".join(f"seed {e.seed}: {c}" for e, c in zip(items, cells))
+    return "; ".join(f"seed {e.seed}: {c}" for e, c in zip(items, cells, strict=True))
 
 
 def summary_markdown(summary: RunSummary) -> str:

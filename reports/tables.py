@@ -224,11 +224,11 @@ def _metric_block(data: RunData, rows_spec: list[tuple[str, str | None, rep.Repo
             columns += [delta_header(m) for m in HEADLINE]
     columns.append("note")
     rows, records = [], []
-    for (label, method, reported_row, note), lead in zip(rows_spec, lead_cells):
+    for (label, method, reported_row, note), lead in zip(rows_spec, lead_cells, strict=True):
         ran = bool(method) and data.has(method)
         cells = [Cell(label)] + [Cell(t) for t in lead]
         record = {"row": label, "method": method if ran else NA}
-        for header, text in zip(lead_columns[1:], lead):
+        for header, text in zip(lead_columns[1:], lead, strict=True):
             record[header] = text == "✓" if text in ("✓", "") else text
         for metric in HEADLINE:
             if ran:
@@ -326,7 +326,7 @@ def _mark_bounds(data: RunData, table: Table) -> None:
     bounded = {rec.get("method") for rec in data.info.get("units", {}).values()
                if rec.get("extraction", {}).get("on_hard_bound")}
     marked = False
-    for row, record in zip(table.rows, table.records):
+    for row, record in zip(table.rows, table.records, strict=True):
         record["extraction_on_hard_bound"] = record.get("method") in bounded
         if record.get("method") in bounded:
             row[0].text = f"{row[0].text} {BOUND_MARK}"
@@ -343,7 +343,7 @@ def _mark_paired(data: RunData, table: Table) -> None:
         return
     col = table.columns.index(f"{LABELS['f1']} {arrow('f1')}")
     marked = False
-    for row, record in zip(table.rows, table.records):
+    for row, record in zip(table.rows, table.records, strict=True):
         pair = pairs.get(record["method"])
         record["f1_paired_reference"] = pair.reference if pair else None
         record["f1_paired_excludes_zero"] = pair.excludes_zero if pair else None
@@ -374,7 +374,7 @@ def table2(data: RunData) -> Table:
     methods = ablation_methods(data)
     reported_by_key = {(f, l): r for f, l, r in rep.TABLE2}
     spec, lead = [], []
-    for (features, laplacian), method in zip(ABLATION_GRID, methods):
+    for (features, laplacian), method in zip(ABLATION_GRID, methods, strict=True):
         parts = set(features.split("+"))
         reported_row = reported_by_key.get((features, laplacian))
         label = reported_row.label if reported_row else ablation_variant_name(features, laplacian)

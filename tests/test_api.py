@@ -90,7 +90,7 @@ def test_score_of_a_stored_map_is_its_results_csv_rows(small_run, test_samples, 
         result = score(sample, saliency=run.saliency(method, sample.mesh_id), top_percent=t, min_separation=d,
                        run=run)
         rows = run.results[(run.results["method"] == method) & (run.results["mesh_id"] == sample.mesh_id)]
-        assert result.metrics == dict(zip(rows["metric"], rows["value"].astype(float)))
+        assert result.metrics == dict(zip(rows["metric"], rows["value"].astype(float), strict=True))
         unit = json.loads((small_run / "units" / f"{method}__seed0.json").read_text())
         assert result.points.tolist() == unit["predicted_points"][sample.mesh_id]
         assert (result.top_percent, result.min_separation) == (t, d)
@@ -102,7 +102,7 @@ def test_score_of_given_points_matches_the_detection_rows(small_run, test_sample
     for sample in test_samples:
         result = score(sample.mesh, sample.gt_points, points=unit["predicted_points"][sample.mesh_id], run=run)
         rows = run.results[(run.results["method"] == "curvature") & (run.results["mesh_id"] == sample.mesh_id)]
-        stored = dict(zip(rows["metric"], rows["value"].astype(float)))
+        stored = dict(zip(rows["metric"], rows["value"].astype(float), strict=True))
         assert (result.f1, result.tpr, result.fdr, result.tp) == (stored["f1"], stored["tpr"], stored["fdr"],
                                                                    stored["tp"])
         assert result.mde == stored.get("mde") and result.top_percent is None

@@ -146,7 +146,7 @@ def test_synthetic_samples_and_cache(tmp_path):
     for version in (1, 2):
         first = load_synthetic(n_shapes=4, seed=3, cache=cache, version=version)
         again = load_synthetic(n_shapes=4, seed=3, cache=cache, version=version)
-        for a, b in zip(first, again):
+        for a, b in zip(first, again, strict=True):
             assert a.mesh_id == b.mesh_id and a.mesh.content_hash == b.mesh.content_hash
             assert np.array_equal(a.gt_points, b.gt_points)
     assert cache.misses == 8 and cache.hits == 8

@@ -63,7 +63,7 @@ def test_per_mesh_numbers_equal_results_csv(payload, results):
     for mesh in payload["meshes"]:
         for method, entry in mesh["methods"].items():
             rows = results[(results["mesh_id"] == mesh["id"]) & (results["method"] == method)]
-            values = dict(zip(rows["metric"], rows["value"]))
+            values = dict(zip(rows["metric"], rows["value"], strict=True))
             for metric in ("f1", "tpr", "fdr", "mde"):
                 assert entry["scores"].get(metric) == (values[metric] if metric in values else None), (mesh["id"],
                                                                                                        method, metric)

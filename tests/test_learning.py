@@ -587,7 +587,7 @@ def test_device_resident_batches_equal_host_batches(name, samples):
                      np.random.default_rng(7))
     assert host["offsets"] == dev["offsets"]
     assert torch.allclose(host["x"], dev["x"], atol=1e-5) and torch.equal(host["target"], dev["target"])
-    for a, b in zip(host["levels"], dev["levels"]):
+    for a, b in zip(host["levels"], dev["levels"], strict=True):
         assert a.keys() == b.keys()
         for key in a:
             assert torch.allclose(a[key].double(), b[key].double(), atol=1e-5), key

@@ -16,7 +16,7 @@ def test_one_to_one_matching_prefers_more_pairs_then_shorter():
     # leave pred 1 unmatched; the optimal assignment matches both.
     d = np.array([[0.01, 0.02], [0.03, 0.50]])
     pred, gt = match_points(distances=d, tolerance=0.05)
-    assert list(zip(pred.tolist(), gt.tolist())) == [(0, 1), (1, 0)]
+    assert list(zip(pred.tolist(), gt.tolist(), strict=True)) == [(0, 1), (1, 0)]
 
 
 def test_scores_by_hand():
@@ -152,7 +152,7 @@ def test_matching_never_keeps_a_pair_beyond_the_tolerance():
     # Maximum cardinality first: two allowed pairs beat one cheaper pair.
     distances = np.array([[0.01, 0.045], [0.04, np.inf]])
     pred, gt = match_points(distances=distances, tolerance=0.05)
-    assert sorted(zip(pred.tolist(), gt.tolist())) == [(0, 1), (1, 0)]
+    assert sorted(zip(pred.tolist(), gt.tolist(), strict=True)) == [(0, 1), (1, 0)]
     assert len(match_points(distances=np.zeros((0, 3)), tolerance=0.05)[0]) == 0
     assert len(match_points(distances=np.full((2, 2), np.inf), tolerance=0.05)[0]) == 0
 

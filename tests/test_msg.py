@@ -88,7 +88,7 @@ def test_gaussian_averages_match_dense_brute_force(chunk_pairs, max_pair_bytes, 
     sigmas = [0.05, 0.1, 0.2, 0.1, 0.4]  # a repeat, and radii from a few to all vertices
     got = gaussian_weighted_averages(mesh.vertices, values, sigmas, chunk_pairs=chunk_pairs)
     assert got.shape == (len(sigmas), mesh.n_vertices)
-    for row, sigma in zip(got, sigmas):
+    for row, sigma in zip(got, sigmas, strict=True):
         expected = dense_gaussian_average(mesh.vertices, values, sigma)
         np.testing.assert_allclose(row, expected, rtol=1e-12, atol=1e-12)
     single = gaussian_weighted_average(mesh.vertices, values, 0.2, cutoff=3.0)
@@ -101,7 +101,7 @@ def test_levels_match_dense_definition():
     eps = method.eps_fraction * method.size(mesh)
     curvature = method.curvature(mesh)
     levels = method.levels(mesh)
-    for level, factor in zip(levels, method.scale_factors):
+    for level, factor in zip(levels, method.scale_factors, strict=True):
         fine = dense_gaussian_average(mesh.vertices, curvature, factor * eps)
         coarse = dense_gaussian_average(mesh.vertices, curvature, 2 * factor * eps)
         np.testing.assert_allclose(level, np.abs(fine - coarse), rtol=1e-10, atol=1e-10 * np.abs(curvature).max())

@@ -120,7 +120,7 @@ def test_rotation_leaves_a_rotation_invariant_method_unchanged(ellipsoid):
     clean = MeshEvaluator(ellipsoid, params).score(method.predict(ellipsoid.mesh), top_percent=5, min_separation=0.1)
     rotated = MeshEvaluator(turned, params).score(method.predict(turned.mesh), top_percent=5, min_separation=0.1)
     assert np.array_equal(clean.points, rotated.points)
-    for (name, value), (other, moved) in zip(clean.metric_rows(), rotated.metric_rows()):
+    for (name, value), (other, moved) in zip(clean.metric_rows(), rotated.metric_rows(), strict=True):
         assert name == other and (value == moved or abs(value - moved) <= 1e-9 or (np.isnan(value) and np.isnan(moved)))
 
 

@@ -109,7 +109,7 @@ def test_table1_rows_columns_and_bold(run_dir, workdir):
     assert all("not comparable" in c for c in t.columns if "reported" in c)
     assert not any(c.startswith("Δ") for c in t.columns)
     # reported-only rows are marked and carry the paper's numbers, no measured value
-    rows = dict(zip(t.row_labels(), t.rows))
+    rows = dict(zip(t.row_labels(), t.rows, strict=True))
     note = t.columns.index("note")
     for label in ("DS-Net", "CA-SAMNet", "MMA-POINet"):
         assert tb.NO_CODE in rows[label][note].text
@@ -119,7 +119,7 @@ def test_table1_rows_columns_and_bold(run_dir, workdir):
     expected = {"f1": "curvature", "tpr": "curvature", "fdr": "random", "mde": "curvature"}
     for metric, best in expected.items():
         header = f"{tb.LABELS[metric]} {'↑' if metric in ('f1', 'tpr') else '↓'}"
-        bold = [label for label, cell in zip(t.row_labels(), t.column(header)) if cell.bold]
+        bold = [label for label, cell in zip(t.row_labels(), t.column(header), strict=True) if cell.bold]
         assert bold == [best], (metric, bold)
         assert f"**{rows[best][t.columns.index(header)].text}**" in t.to_markdown()
     assert rows["curvature"][t.columns.index("F1 ↑")].text.startswith("0.500 [0.500, 0.500]")
@@ -143,7 +143,7 @@ def test_deltas_only_on_schelling2012(run_dir, workdir):
     t = tb.table1(data)
     assert "ΔF1 (ours − reported)" in t.columns
     assert "F1 reported" in t.columns and not any("not comparable" in c for c in t.columns)
-    rows = dict(zip(t.row_labels(), t.rows))
+    rows = dict(zip(t.row_labels(), t.rows, strict=True))
     ours = data.value("msg", "f1")
     delta = rows["MSG (msg)"][t.columns.index("ΔF1 (ours − reported)")].text
     assert float(delta.replace("−", "-")) == pytest.approx(ours - 0.1934, abs=1e-3)
@@ -188,14 +188,14 @@ def test_ablation_variants_and_seeds(run_dir, workdir):
     assert data.multi_seed
     t2 = tb.table2(data)
     assert not any("no ablation variants" in n for n in t2.notes)
-    rows = dict(zip(t2.row_labels(), t2.rows))
+    rows = dict(zip(t2.row_labels(), t2.rows, strict=True))
     assert rows["Coordinates"][5].text != tb.NA and rows["+Gaussian"][5].text == tb.NA
     assert rows["+Laplacian"][5].bold  # schellingformer beats the xyz variant on F1
     assert "F1 sd over seeds" in t2.columns
     t1 = tb.table1(data)
     assert "SchellingFormer (schellingformer)" in t1.row_labels()
     assert tb.ablation_variant_name("xyz", False) not in t1.row_labels()
-    sd = dict(zip(t1.row_labels(), t1.column("F1 sd over seeds")))
+    sd = dict(zip(t1.row_labels(), t1.column("F1 sd over seeds"), strict=True))
     assert sd["random"].text == tb.DASH and float(sd["SchellingFormer (schellingformer)"].text) > 0
     pc = tb.per_category(data)
     assert "schellingformer sd over seeds" in pc.columns
@@ -225,9 +225,9 @@ def test_paired_table_and_table1_marks(run_dir, workdir):
     assert pairs["twin"].n_meshes == data.results["mesh_id"].nunique()
     # Table 1: the marker exactly on the rows whose paired CI excludes zero
     t1 = tb.table1(data)
-    f1_cells = dict(zip(t1.row_labels(), t1.column("F1 ↑")))
+    f1_cells = dict(zip(t1.row_labels(), t1.column("F1 ↑"), strict=True))
     marked = {label for label, cell in f1_cells.items() if cell.text.endswith(tb.PAIRED_MARK)}
-    expected = {label for label, r in zip(t1.row_labels(), t1.records)
+    expected = {label for label, r in zip(t1.row_labels(), t1.records, strict=True)
                 if r["method"] in pairs and pairs[r["method"]].excludes_zero}
     assert marked == expected and "worse" in marked and "twin" not in marked
     assert "SchellingFormer (schellingformer)" not in marked
@@ -286,7 +286,7 @@ def test_table1_marks_refer_to_the_schellingformer_on_the_same_loss(run_dir, wor
                       "pointnet2-sphm": "schellingformer", "dgcnn-sphm": "schellingformer",
                       "random": "schellingformer", "curvature": "schellingformer"}
     t1 = tb.table1(data)
-    marked = {r["method"] for r, cell in zip(t1.records, t1.column("F1 ↑")) if cell.text.endswith(tb.PAIRED_MARK)}
+    marked = {r["method"] for r, cell in zip(t1.records, t1.column("F1 ↑"), strict=True) if cell.text.endswith(tb.PAIRED_MARK)}
     assert {"pointnet2-sphm", "dgcnn"} <= marked
     assert not marked & {"pointnet2", "dgcnn-sphm", "curvature", "schellingformer", "schellingformer-bce"}
     records = {r["method"]: r for r in t1.records}

@@ -102,7 +102,7 @@ def test_seed_k_pairs_with_seed_k():
     results = frame(*[rows(REF, v, seed=k) for k, v in enumerate(ref)],
                     *[rows("other", v, seed=k) for k, v in enumerate(other)])
     (pair,) = sig.paired_differences(results)
-    expected = [np.mean([r[m] - o[m] for m in "ab"]) for r, o in zip(ref, other)]  # 0.2, 0.2, 0.3
+    expected = [np.mean([r[m] - o[m] for m in "ab"]) for r, o in zip(ref, other, strict=True)]  # 0.2, 0.2, 0.3
     assert pair.seed_diffs == pytest.approx(expected)
     assert pair.seed_sd == pytest.approx(np.std(expected, ddof=1))
     assert (pair.n_seeds_ref, pair.n_seeds_other) == (3, 3)

@@ -164,7 +164,7 @@ def test_gaussian_filter_positions_matches_loop():
     samples, queries = rng.random((200, 3)), rng.random((20, 3))
     variances = rng.uniform(0.005, 0.02, 20)
     got = gaussian_filter_positions(queries, samples, variances, cutoff=2.5)
-    for q, t, out in zip(queries, variances, got):
+    for q, t, out in zip(queries, variances, got, strict=True):
         d2 = np.sum((samples - q) ** 2, axis=1)
         near = d2 <= 2.5**2 * t
         weight = np.exp(-d2[near] / (2 * t))

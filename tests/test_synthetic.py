@@ -116,7 +116,7 @@ def test_independent_of_dataset_size(shapes):
 def test_generate_dataset_matches_generate_shape(shapes):
     data = generate_dataset(3, seed=0)
     assert [s.mesh_id for s in data] == [s.mesh_id for s in shapes[:3]]
-    for s, t in zip(data, shapes[:3]):
+    for s, t in zip(data, shapes[:3], strict=True):
         assert np.array_equal(s.vertices, t.vertices) and np.array_equal(s.faces, t.faces)
 
 

@@ -131,6 +131,6 @@ def test_samples_carry_the_study_through_the_cache(tmp_path):
     first = load_samples("synthetic-v3", n_shapes=2, cache=cache)
     again = load_samples("synthetic-v3", n_shapes=2, cache=cache)
     assert cache.hits == 2
-    for a, b in zip(first, again):
+    for a, b in zip(first, again, strict=True):
         assert np.array_equal(a.gt_votes, b.gt_votes) and np.array_equal(a.gt_heatmap, b.gt_heatmap)
         assert len(a.gt_votes) == len(a.gt_points)

@@ -227,7 +227,7 @@ def make_batch(cfg: LearnConfig, items: Sequence[dict], device: torch.device,
     levels, offsets = collate_plans([it["plan"] for it in items])
     on_device = torch.is_tensor(items[0]["pos"])
     pos_parts, extra_parts = [], []
-    for it, aug in zip(items, augmentations):
+    for it, aug in zip(items, augmentations, strict=True):
         pos, extra = (it["pos"], it["extra"]) if on_device else (it["pos"].astype(np.float64),
                                                                   it["extra"].astype(np.float64))
         if aug is not None:

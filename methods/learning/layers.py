@@ -75,7 +75,7 @@ def mlp(channels: Sequence[int], *, bias: bool = False, act: str = "relu", last_
         ) -> MaskedSequential:
     """Linear-BN-activation stack; `last_act=False` leaves the last layer a plain Linear."""
     layers: list[nn.Module] = []
-    for i, (a, b) in enumerate(zip(channels[:-1], channels[1:])):
+    for i, (a, b) in enumerate(zip(channels[:-1], channels[1:], strict=True)):
         final = i == len(channels) - 2
         if final and not last_act:
             layers.append(nn.Linear(a, b))

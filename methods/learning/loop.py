@@ -263,7 +263,7 @@ def _validation_f1(cfg: LearnConfig, net: torch.nn.Module, val_set: Sequence, va
     indices = _my_share(range(len(val_items)))
     maps = [predict_prepared(cfg, net, val_set[i].mesh, val_items[i], device) for i in indices]
     if hasattr(val_score, "per_mesh") and hasattr(val_score, "combine"):
-        parts = distributed.gather_to_main([val_score.per_mesh(i, m) for i, m in zip(indices, maps)])
+        parts = distributed.gather_to_main([val_score.per_mesh(i, m) for i, m in zip(indices, maps, strict=True)])
         score = float(val_score.combine(parts)) if parts is not None else None
     else:
         everything = distributed.gather_to_main(maps)
@@ -311,6 +311,6 @@ def recalibrate_batchnorm(cfg: LearnConfig, model: torch.nn.Module, items: Seque
         mine, idle = distributed.shard(items[start:start + cfg.batch_size], world)
         with distributed.idle_rank(idle):  # statistics summed over the ranks: those of the whole batch
             model(make_batch(cfg, mine, device))
-    for bn, momentum in zip(bns, momenta):
+    for bn, momentum in zip(bns, momenta, strict=True):
         bn.momentum = momentum
     model.eval()

@@ -31,7 +31,7 @@ def _per_mesh(per_point: torch.Tensor, offsets: Sequence[int] | None, reduction:
         offsets = [per_point.shape[0]]
     starts = [0, *offsets[:-1]]
     parts = [per_point[s:e].sum() if reduction == "sum" else per_point[s:e].mean()
-             for s, e in zip(starts, offsets)]
+             for s, e in zip(starts, offsets, strict=True)]
     return torch.stack(parts).mean()
 
 

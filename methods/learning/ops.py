@@ -197,18 +197,18 @@ def interpolate(x: torch.Tensor, idx: torch.Tensor, weight: torch.Tensor) -> tor
 def segment_max(x: torch.Tensor, offsets: Sequence[int]) -> torch.Tensor:
     """Per-sample max over rows: x (N, C), offsets = cumulative sizes -> (B, C)."""
     starts = [0, *offsets[:-1]]
-    return torch.stack([x[s:e].max(0).values for s, e in zip(starts, offsets)])
+    return torch.stack([x[s:e].max(0).values for s, e in zip(starts, offsets, strict=True)])
 
 
 def segment_mean(x: torch.Tensor, offsets: Sequence[int]) -> torch.Tensor:
     starts = [0, *offsets[:-1]]
-    return torch.stack([x[s:e].mean(0) for s, e in zip(starts, offsets)])
+    return torch.stack([x[s:e].mean(0) for s, e in zip(starts, offsets, strict=True)])
 
 
 def segment_expand(values: torch.Tensor, offsets: Sequence[int]) -> torch.Tensor:
     """(B, C) per-sample rows -> (N, C) by repeating each row over its sample's points."""
     starts = [0, *offsets[:-1]]
-    sizes = torch.tensor([e - s for s, e in zip(starts, offsets)], device=values.device)
+    sizes = torch.tensor([e - s for s, e in zip(starts, offsets, strict=True)], device=values.device)
     return torch.repeat_interleave(values, sizes, dim=0)
 
 
@@ -248,7 +248,7 @@ def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Seq
     points = np.asarray(points, np.float64)
     levels: list[dict] = []
     orig = np.arange(len(points), dtype=np.int64)
-    for level, (stride, k) in enumerate(zip(strides, nsample)):
+    for level, (stride, k) in enumerate(zip(strides, nsample, strict=True)):
         entry: dict = {}
         if level > 0:
             prev_orig = levels[-1]["orig"]

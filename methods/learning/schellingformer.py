@@ -126,7 +126,7 @@ class SchellingFormerNet(nn.Module):
         self.down = nn.ModuleList()
         self.enc = nn.ModuleList()
         c = in_channels
-        for level, (width, stride, nb) in enumerate(zip(planes, strides, blocks)):
+        for level, (width, stride, nb) in enumerate(zip(planes, strides, blocks, strict=True)):
             self.down.append(TransitionDown(c, width, stride if level else 1))
             # blocks counts the transition layer (Point Transformer convention)
             self.enc.append(nn.ModuleList([AttentionBlock(width, share_planes, laplacian)

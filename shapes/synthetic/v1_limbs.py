@@ -199,7 +199,7 @@ def build_hand(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimes
             d = rotate_towards(d, -up, rng.uniform(0.0, 0.4))
             pts.append(pts[-1] + seg * length * d)
             rads.append(rads[-1] * 0.9)
-        for a, b, ra, rb in zip(pts[:-1], pts[1:], rads[:-1], rads[1:]):
+        for a, b, ra, rb in zip(pts[:-1], pts[1:], rads[:-1], rads[1:], strict=True):
             sdf.cone(a, b, ra, rb, 0.015)
         gt.append(pts[-1] + rads[-1] * d)
         joints_all.append((pts, rads))
@@ -212,7 +212,7 @@ def build_hand(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimes
         pts.append(pts[-1] + seg * d)
         rads.append(rads[-1] * 0.85)
         d = rotate_towards(d, np.array([0.0, 1.0, -0.5]), rng.uniform(0.0, 0.35))
-    for a, b, ra, rb in zip(pts[:-1], pts[1:], rads[:-1], rads[1:]):
+    for a, b, ra, rb in zip(pts[:-1], pts[1:], rads[:-1], rads[1:], strict=True):
         sdf.cone(a, b, ra, rb, 0.03)
     last = unit(pts[-1] - pts[-2])
     gt.append(pts[-1] + rads[-1] * last)

@@ -228,7 +228,7 @@ def build_spring(rng: np.random.Generator, spec: MeshSpec):
     r_all = coil_r + wire
     a = Assembly(helix, np.array([-r_all, -r_all, -wire]), np.array([r_all, r_all, ends[1, 2] + wire]),
                  h_max=0.7 * wire)
-    for end, inward in zip(ends, tangent):
+    for end, inward in zip(ends, tangent, strict=True):
         outward = -unit(inward)
         a.limb([end + 0.02 * unit(inward), end + 0.15 * outward], [wire, wire], k=0.005)
     return (*a.mesh(spec, genus=0), 0)
