@@ -276,6 +276,7 @@ class Prediction:
         top_percent, min_separation: the extraction (t in %, d times the normaliser) used.
         mesh: the (repaired) mesh the method ran on.
         mesh_points: (P,) the same points as vertex ids of `mesh`.
+        mesh_saliency: (V_mesh,) the saliency on the vertices of `mesh`.
         repairs: {repair: count} applied on load, empty when none.
         geodesic: the geodesic backend of the extraction's distances.
         normalize: the distance normaliser ("sqrt_area" or "diameter").
@@ -288,6 +289,7 @@ class Prediction:
     min_separation: float
     mesh: Mesh = field(repr=False)
     mesh_points: np.ndarray = field(repr=False)
+    mesh_saliency: np.ndarray | None = field(default=None, repr=False)
     repairs: dict = field(default_factory=dict)
     geodesic: str = "heat"
     normalize: str = "sqrt_area"
@@ -340,7 +342,8 @@ def predict(method: str, mesh, *, seed: int = 0, run: Run | str | Path | None = 
     points = extract_points(saliency=saliency, distance_from=evaluator.distance_from, top_percent=t,
                             min_separation=d)
     return Prediction(method=method, saliency=given.to_given_values(saliency), points=given.given_ids[points],
-                      top_percent=t, min_separation=d, mesh=given.mesh, mesh_points=points, repairs=given.repairs,
+                      top_percent=t, min_separation=d, mesh=given.mesh, mesh_points=points, mesh_saliency=saliency,
+                      repairs=given.repairs,
                       geodesic=evaluator.solver.backend_used, normalize=params.normalize)
 
 

@@ -5,6 +5,7 @@ import json
 
 from bench.api import DEFAULT_MIN_SEPARATION, DEFAULT_TOP_PERCENT, predict
 from bench.cli import values as V
+from bench.saliency_files import save_saliency_npy, save_saliency_ply
 
 
 def add_parser(subparsers):
@@ -22,6 +23,12 @@ def add_parser(subparsers):
                         help="d: minimum geodesic distance between points, times the normaliser (default: the "
                              f"run's tuned d with --run, else {DEFAULT_MIN_SEPARATION:g} x sqrt(area))")
     parser.add_argument("--json", action="store_true", help="print the points, their positions, t, d and the load repairs as JSON")
+    parser.add_argument("--save-saliency", default=None, metavar="FILE.npy",
+                        help="also write the saliency map, one value per vertex of the file in its order (NaN at a "
+                             "vertex dropped on load)")
+    parser.add_argument("--save-ply", default=None, metavar="FILE.ply",
+                        help="also write the mesh with the map as vertex colour and 'quality', the points in red "
+                             "(MeshLab, polyscope)")
     return parser
 
 
@@ -35,6 +42,10 @@ def run(args) -> int:
               "geodesic": p.geodesic, "normalize": p.normalize,
               "points": [{"vertex": int(v), "xyz": [float(c) for c in xyz], "saliency": float(p.saliency[v])}
                          for v, xyz in zip(p.points, p.xyz, strict=True)]}
+    if args.save_saliency:
+        result["saliency_file"] = str(save_saliency_npy(args.save_saliency, p.saliency))
+    if args.save_ply:
+        result["ply_file"] = str(save_saliency_ply(args.save_ply, p.mesh, p.mesh_saliency, p.mesh_points))
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
