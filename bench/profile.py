@@ -20,6 +20,7 @@ case: hundreds of separated points), and the peak resident memory of that worker
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import platform
 import resource
@@ -203,10 +204,8 @@ def machine_info() -> dict:
 
     info = {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
             "python": platform.python_version()}
-    try:
+    with contextlib.suppress(ValueError, OSError):
         info["memory_gib"] = round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2 ** 30, 1)
-    except (ValueError, OSError):
-        pass
     return info
 
 

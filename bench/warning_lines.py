@@ -6,6 +6,7 @@ installs ``show_one_line`` instead: ``bench: warning: <message> (<Category>)``.
 """
 from __future__ import annotations
 
+import contextlib
 import sys
 import warnings
 
@@ -20,10 +21,9 @@ def show_one_line(message, category, filename, lineno, file=None, line=None) -> 
         return
     _seen.add(key)
     stream = file if file is not None else sys.stderr
-    try:
+    # a closed or broken stream must not turn a warning into an error
+    with contextlib.suppress(OSError, ValueError):
         print(f"bench: warning: {text} ({category.__name__})", file=stream, flush=True)
-    except (OSError, ValueError):  # a closed or broken stream must not turn a warning into an error
-        pass
 
 
 def install() -> None:

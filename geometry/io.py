@@ -163,9 +163,8 @@ def clean_arrays(vertices: np.ndarray, faces: np.ndarray, *, source: str = "mesh
     if largest > MAX_COORDINATE:
         raise MeshLoadError(f"{source}: coordinates too large (largest |x| = {largest:.3g} > {MAX_COORDINATE:g}): "
                             f"squared lengths overflow float64; rescale the mesh")
-    if not np.issubdtype(faces.dtype, np.integer):
-        if not np.all(np.equal(np.mod(faces, 1), 0)):
-            raise MeshLoadError(f"{source}: face indices are not integers")
+    if not np.issubdtype(faces.dtype, np.integer) and not np.all(np.equal(np.mod(faces, 1), 0)):
+        raise MeshLoadError(f"{source}: face indices are not integers")
     faces = faces.astype(np.int64)
     out_of_range = (faces < 0) | (faces >= len(vertices))
     if out_of_range.any():

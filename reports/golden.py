@@ -133,7 +133,7 @@ def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str,
     # means only: the CI is not part of the golden check, so a tiny bootstrap is enough
     summary = summarise(data.results, methods_order=data.methods, n_resamples=10)
     out: dict = _summary_entries(summary, run_dir, "")
-    for unit, rec in data.info.get("units", {}).items():
+    for rec in data.info.get("units", {}).values():
         method, seed = rec.get("method"), rec.get("seed")
         if method not in data.methods:
             continue

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import sys
+from functools import partial
 from pathlib import Path
 
 from bench.store import RunStore
@@ -167,7 +168,7 @@ def _robustness_section(data, out: Path, cache_dir, log, parts: PageParts) -> li
                        ("repeatability.png", lambda p: repeatability_curves(results, p, methods=data.methods,
                                                                             tolerance=tolerance)),
                        ("perturbation_grid.png", lambda p: perturbation_grid(data, results, p, cache_dir=cache_dir))):
-        path = _figure(lambda: draw(out / name), name, log)
+        path = _figure(partial(draw, out / name), name, log)
         if path:
             lines += [f"![{name[:-4].replace('_', ' ')}]({path.name})", ""]
             parts.figure(path, name[:-4].replace("_", " ").capitalize())

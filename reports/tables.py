@@ -372,7 +372,7 @@ def has_ablation_variants(data: RunData) -> bool:
 
 def table2(data: RunData) -> Table:
     methods = ablation_methods(data)
-    reported_by_key = {(f, l): r for f, l, r in rep.TABLE2}
+    reported_by_key = {(features, laplacian): r for features, laplacian, r in rep.TABLE2}
     spec, lead = [], []
     for (features, laplacian), method in zip(ABLATION_GRID, methods, strict=True):
         parts = set(features.split("+"))
@@ -382,7 +382,7 @@ def table2(data: RunData) -> Table:
         spec.append((label, method or name, reported_row, "" if method else "not in this run"))
         lead.append(["✓" if "xyz" in parts else "", "✓" if "gauss" in parts else "",
                      "✓" if "gaussdiff" in parts else "", "✓" if laplacian else ""])
-    notes = [f"Method names: {', '.join(ablation_variant_name(f, l) for f, l in ABLATION_GRID)}."]
+    notes = [f"Method names: {', '.join(ablation_variant_name(features, laplacian) for features, laplacian in ABLATION_GRID)}."]
     if not has_ablation_variants(data):
         notes.append("This run holds no ablation variants"
                      + (" (only the full schellingformer)" if methods[-1] else "")

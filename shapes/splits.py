@@ -29,10 +29,7 @@ def stratified_split(samples: Sequence[Sample], *, seed: int, test_fraction: flo
     for category in sorted(by_category):
         members = sorted(by_category[category], key=lambda s: s.mesh_id)
         n_test = int(round(test_fraction * len(members)))
-        if len(members) >= 2:
-            n_test = min(max(n_test, 1), len(members) - 1)
-        else:
-            n_test = 0
+        n_test = min(max(n_test, 1), len(members) - 1) if len(members) >= 2 else 0
         entropy = [seed] + [ord(c) for c in category]
         order = np.random.default_rng(np.random.SeedSequence(entropy)).permutation(len(members))
         chosen = set(order[:n_test].tolist())

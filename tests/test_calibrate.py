@@ -28,7 +28,7 @@ def test_each_loss_keeps_its_best_cell(calibrated):
     assert json.loads((out / "calibration.json").read_text())["chosen"] == record["chosen"]
     for loss, stages in GRID.items():
         chosen = {}
-        for stage, (option, values) in enumerate(stages):
+        for stage, (_, values) in enumerate(stages):
             cells = [c for c in record["cells"] if c["loss"] == loss and c["stage"] == stage]
             assert [c["value"] for c in cells] == list(values)
             assert all(c["score"] == cell_score(c["per_method"]) for c in cells)

@@ -65,8 +65,7 @@ def test_per_mesh_numbers_equal_results_csv(payload, results):
             rows = results[(results["mesh_id"] == mesh["id"]) & (results["method"] == method)]
             values = dict(zip(rows["metric"], rows["value"], strict=True))
             for metric in ("f1", "tpr", "fdr", "mde"):
-                assert entry["scores"].get(metric) == (values[metric] if metric in values else None), (mesh["id"],
-                                                                                                       method, metric)
+                assert entry["scores"].get(metric) == values.get(metric), (mesh["id"], method, metric)
             # the matched markers are the metric's own matching: as many as its true positives
             assert sum(entry["pred_matched"]) == len(entry["gt_matched"]) == int(values["tp"])
             assert len(entry["pred"]) == int(values["n_pred"]) and len(mesh["gt"]) == int(values["n_gt"])

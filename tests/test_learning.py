@@ -226,8 +226,8 @@ def test_schellingformer_stage_shapes(samples):
     for level, td in enumerate(model.down):
         td.register_forward_hook(lambda m, a, o, level=level: shapes.append((level, tuple(o.shape))))
     model(batch)
-    sizes = [sum(len(p) for p in [batch["levels"][l]["orig"]]) for l in range(5)]
-    assert shapes == [(l, (sizes[l], cfg.planes[l])) for l in range(5)]
+    sizes = [sum(len(p) for p in [batch["levels"][level]["orig"]]) for level in range(5)]
+    assert shapes == [(level, (sizes[level], cfg.planes[level])) for level in range(5)]
     assert sizes == [2 * 192, 2 * 48, 2 * 12, 2 * 4, 2 * 4]  # floor of 4 points per level
 
 

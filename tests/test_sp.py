@@ -155,7 +155,7 @@ def test_adaptive_factor_matches_loop():
     edges = unique_edges(mesh.faces)
     lengths = {tuple(e): np.linalg.norm(mesh.vertices[e[0]] - mesh.vertices[e[1]]) for e in edges}
     c = np.mean(list(lengths.values()))
-    expected = [c / np.mean([l for e, l in lengths.items() if v in e]) + 1.0 for v in range(mesh.n_vertices)]
+    expected = [c / np.mean([length for e, length in lengths.items() if v in e]) + 1.0 for v in range(mesh.n_vertices)]
     np.testing.assert_allclose(adaptive_factor(mesh.vertices, edges), expected, rtol=1e-12)
 
 

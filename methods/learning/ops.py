@@ -290,19 +290,19 @@ def collate_plans(plans: Sequence[list[dict]]) -> tuple[list[dict], list[list[in
         offsets: per level, cumulative point counts per sample (for per-sample pooling).
     """
     n_levels = len(plans[0])
-    sizes = [[len(plan[l]["orig"]) for plan in plans] for l in range(n_levels)]
+    sizes = [[len(plan[level]["orig"]) for plan in plans] for level in range(n_levels)]
     starts = [np.concatenate([[0], np.cumsum(s)[:-1]]).astype(int) for s in sizes]
     out = []
-    for l in range(n_levels):
+    for level in range(n_levels):
         entry = {}
-        for key in plans[0][l]:
+        for key in plans[0][level]:
             parts = []
             for b, plan in enumerate(plans):
-                value = plan[l][key]
+                value = plan[level][key]
                 if key in ("nbr", "up_idx"):
-                    value = value + int(starts[l][b])  # both index level l
+                    value = value + int(starts[level][b])  # both index level l
                 elif key == "down":
-                    value = value + int(starts[l - 1][b])
+                    value = value + int(starts[level - 1][b])
                 elif key == "orig":
                     value = value + int(starts[0][b])
                 parts.append(value)

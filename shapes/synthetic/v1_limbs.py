@@ -189,7 +189,7 @@ def build_hand(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimes
     spread = rng.uniform(0.05, 0.25)
     up = np.array([0.0, 0.0, 1.0])
     joints_all = []
-    for i, x in enumerate(xs):
+    for x in xs:
         ang = spread * (x / half[0])
         d = np.array([pm.sin(ang), pm.cos(ang), 0.0])
         length = rng.uniform(0.65, 0.95) * (1.0 - 0.25 * abs(x / half[0]))
