@@ -30,7 +30,7 @@ def train_units(config: RunConfig, out: str | Path, *, jobs: int = 1, cache=None
     say = log if world.is_main else (lambda message: None)
     for name in config.methods:
         if not get_spec(name).learned:
-            raise ValueError(f"bench train: {name!r} is not a learned method (bench ls); bench run handles it")
+            raise ValueError(f"--methods: {name!r} is not a learned method (bench ls); bench run handles it")
     store = RunStore(out)
     if world.is_main:
         store.root.mkdir(parents=True, exist_ok=True)

@@ -196,9 +196,32 @@ def test_one_tuning_split_for_every_method_and_seed(tmp_path):
 
 
 def test_tuning_fraction_is_validated(tmp_path, capsys):
-    with pytest.raises(SystemExit) as err:
-        run_cli(["--methods", "random", *TINY, "--tuning-fraction", "1.5", "--out", str(tmp_path / "r")], tmp_path)
-    assert "--tuning-fraction" in str(err.value) and not (tmp_path / "r").exists()
+    assert run_cli(["--methods", "random", *TINY, "--tuning-fraction", "1.5", "--out", str(tmp_path / "r")],
+                   tmp_path) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("bench: error: --tuning-fraction") and len(err.splitlines()) == 1
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("argv, names", [
+    (["run", "--option", "msg.scales"], "--option"),
+    (["run", "--tuning-fraction", "0"], "--tuning-fraction"),
+    (["train", "--methods", "curvature"], "--methods"),
+    (["calibrate", "--calibration", "x.json"], "--calibration"),
+    (["run", "--tolerance", "-1"], "--tolerance"),
+    (["run", "--methods", "nosuch"], "nosuch"),
+])
+def test_one_error_form_and_exit_code_for_bad_input(argv, names, tmp_path, capsys):
+    """Every bad value or option: one line starting "bench: error:" (argparse's own say "bench
+    <command>: error:"), exit code 2, nothing written."""
+    try:
+        code = main([*argv, "--out", str(tmp_path / "r")])
+    except SystemExit as exc:  # argparse exits by itself
+        code = exc.code
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith(("bench: error:", f"bench {argv[0]}: error:")) and names in err
+    assert not (tmp_path / "r").exists()
 
 
 @pytest.mark.slow
@@ -250,7 +273,8 @@ def test_datasets_describe_prints_the_real_collection_beside(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, option", [
-    (["--tolerance", "nan"], "--tolerance"), (["--tolerance", "0"], "--tolerance"), (["--tolerance", "-1"], "--tolerance"),
+    (["--tolerance", "nan"], "--tolerance"), (["--tolerance", "0"], "--tolerance"),
+    (["--tolerance", "-1"], "--tolerance"),
     (["--t-grid", ","], "--t-grid"), (["--t-grid", "0,2"], "--t-grid"), (["--t-grid", "150"], "--t-grid"),
     (["--d-grid", "-0.1"], "--d-grid"), (["--limit", "0"], "--limit"), (["--seed", "abc"], "--seed"),
     (["--seed", "-1"], "--seed"), (["--n-shapes", "0"], "--n-shapes"), (["--jobs", "-2"], "--jobs"),
@@ -270,7 +294,8 @@ def test_bad_option_values_are_one_line_naming_the_option(args, option, tmp_path
 
 
 def test_unknown_method_option_lists_its_parameters(tmp_path, capsys):
-    assert main(["run", "--methods", "msg", *TINY, "--option", "msg.scale_factor=[1,2]", "--out", str(tmp_path / "r")]) == 2
+    assert main(["run", "--methods", "msg", *TINY, "--option", "msg.scale_factor=[1,2]",
+                 "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert "did you mean scale_factors" in err and "suppression" in err
 

@@ -26,12 +26,12 @@ def run(args) -> int:
     from bench.calibrate import calibrate, learned_methods, markdown_table
 
     if args.calibration:
-        raise SystemExit("bench: error: --calibration: bench calibrate makes a calibration, it takes none")
+        raise V.UsageError("--calibration: bench calibrate makes a calibration, it takes none")
     config = build_config(args)
     config = replace(config, methods=tuple(learned_methods()) if args.methods.strip() == "all" else config.methods)
     for name in config.methods:
         if not get_spec(name).learned:
-            raise SystemExit(f"bench: error: --methods: {name!r} is not a learned method (bench ls)")
+            raise V.UsageError(f"--methods: {name!r} is not a learned method (bench ls)")
     cache, jobs = cache_and_jobs(args)
     with executor_scope(args, jobs):
         record = calibrate(config, args.out, steps=args.steps, jobs=jobs, cache=cache, log=log_to_stderr)

@@ -31,7 +31,7 @@ def run(args) -> int:
     run_dir, golden_path = Path(args.run_dir), Path(args.golden)
     store = RunStore(run_dir)
     if not store.has_record() or not store.results_path.exists():
-        print(f"bench check: {run_dir} is not a run folder (no {store.record_path.name} / "
+        print(f"bench: error: {run_dir} is not a run folder (no {store.record_path.name} / "
               f"{store.results_path.name})", file=sys.stderr)
         return 2
     if args.update:
@@ -66,12 +66,12 @@ def compare(run_dir: Path, golden_path: Path) -> int:
     from reports.golden import compare_with_golden, format_differences, read_golden
 
     if not golden_path.exists():
-        print(f"bench check: no golden file {golden_path}; make one with --update", file=sys.stderr)
+        print(f"bench: error: no golden file {golden_path}; make one with --update", file=sys.stderr)
         return 2
     try:
         golden = read_golden(golden_path)
     except ValueError as exc:
-        print(f"bench check: {exc}", file=sys.stderr)
+        print(f"bench: error: {exc}", file=sys.stderr)
         return 2
     result = compare_with_golden(run_dir, golden)
     if result.summary_line():

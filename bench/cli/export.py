@@ -26,7 +26,7 @@ def run(args) -> int:
     if args.kind == "meshes":
         count = export_meshes(args.run_dir, to=args.to, cache=geometry_cache(args))
     elif args.method is None:
-        raise PredictionError("bench export: --method is needed for --kind saliency or points")
+        raise PredictionError("--method is needed for --kind saliency or points")
     else:
         count = export_unit(args.run_dir, method=args.method, seed=args.seed, to=args.to, kind=args.kind)
     print(f"{count} files written to {args.to}")

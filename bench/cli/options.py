@@ -40,7 +40,7 @@ def parse_method_options(items: list[str]) -> dict:
             target, value = item.split("=", 1)
             method, key = target.split(".", 1)
         except ValueError:
-            raise SystemExit(f"bench: --option expects METHOD.KEY=VALUE, got {item!r}") from None
+            raise V.UsageError(f"--option expects METHOD.KEY=VALUE, got {item!r}") from None
         try:
             parsed = json.loads(value)
         except json.JSONDecodeError:
@@ -55,7 +55,7 @@ def build_config(args):
     from bench.evaluate import EvalParams
 
     if not 0.0 < args.tuning_fraction < 1.0:
-        raise SystemExit(f"bench: --tuning-fraction must be strictly between 0 and 1, got {args.tuning_fraction:g}")
+        raise V.UsageError(f"--tuning-fraction must be strictly between 0 and 1, got {args.tuning_fraction:g}")
     eval_params = EvalParams(tolerance=args.tolerance, normalize=args.normalize, geodesic=args.geodesic,
                              extend_grid=not args.no_grid_extension,
                              **({"top_percents": args.t_grid} if args.t_grid else {}),

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 
 
 class DefaultsFormatter(argparse.HelpFormatter):
@@ -124,7 +123,6 @@ def face_count(text: str) -> int:
     return value
 
 
-def fail(option: str, message: str) -> None:
-    """Exit 2 with ``bench: error: argument OPTION: MESSAGE``."""
-    print(f"bench: error: argument {option}: {message}", file=sys.stderr)
-    raise SystemExit(2)
+class UsageError(ValueError):
+    """A command-line value that parses but cannot be used; `bench.cli.main` prints it as
+    ``bench: error: MESSAGE`` and exits 2, as for any bad input."""
