@@ -258,7 +258,8 @@ def load_method(method: str, *, seed: int = 0, checkpoint: str | Path | None = N
     if not Path(checkpoint).is_file():
         raise MethodLoadError(f"checkpoint {checkpoint}: no such file")
     try:
-        return cls.load(checkpoint, device=device) if "device" in cls.load.__code__.co_varnames else cls.load(checkpoint)
+        takes_device = "device" in cls.load.__code__.co_varnames
+        return cls.load(checkpoint, device=device) if takes_device else cls.load(checkpoint)
     except Exception as exc:  # torch.load and load_state_dict fail in many ways on a bad file
         raise MethodLoadError(f"checkpoint {checkpoint}: not a readable {method} checkpoint "
                               f"({type(exc).__name__}: {str(exc).splitlines()[0][:200] if str(exc) else ''})") from None

@@ -208,7 +208,8 @@ def unit_rows(*, method: str, dataset: str, seed: int, samples, results: list[Me
     return [{"method": method, "dataset": dataset, "split": "test", "mesh_id": mesh_id, "category": sample.category,
              "seed": seed, "perturbation": perturbation, "top_percent": extraction[0],
              "min_separation": extraction[1], "metric": metric, "value": float(value)}
-            for mesh_id, sample, result in zip(mesh_ids, samples, results, strict=True) for metric, value in result.metric_rows()]
+            for mesh_id, sample, result in zip(mesh_ids, samples, results, strict=True)
+            for metric, value in result.metric_rows()]
 
 
 def point_records(mesh_ids, results: list[MeshResult]) -> dict:

@@ -127,13 +127,14 @@ def _profile_evaluation(key, repeats: int, queue) -> None:
         sample = profile_input(key)
         params = EvalParams()
         mesh = sample.mesh
-        smooth = np.sin(3.0 * mesh.vertices[:, 0] / mesh.bbox_diagonal) + np.cos(2.0 * mesh.vertices[:, 1] / mesh.bbox_diagonal)
+        smooth = (np.sin(3.0 * mesh.vertices[:, 0] / mesh.bbox_diagonal)
+                  + np.cos(2.0 * mesh.vertices[:, 1] / mesh.bbox_diagonal))
         noise = np.random.default_rng(0).random(mesh.n_vertices)
         row = {"mesh": sample.mesh_id, "faces": mesh.n_faces, "vertices": mesh.n_vertices}
 
         def build():
-            return MeshEvaluator(Sample(sample.mesh_id, sample.category, Mesh(mesh.vertices, mesh.faces, name=mesh.name),
-                                        sample.gt_points), params)
+            fresh = Mesh(mesh.vertices, mesh.faces, name=mesh.name)
+            return MeshEvaluator(Sample(sample.mesh_id, sample.category, fresh, sample.gt_points), params)
 
         row["build_s"], evaluator = timed(build, repeats)
         row["geodesic"] = evaluator.geodesic_backend
@@ -227,7 +228,8 @@ def profile_markdown(table) -> str:
              "|---|---|---:|---|" + "---:|" * len(cols)]
     for _, row in table.iterrows():
         if isinstance(row.get("error"), str):
-            lines.append(f"| {row['method']} | {row['mesh']} | – | – | error: {row['error']} |" + " |" * (len(cols) - 1))
+            lines.append(f"| {row['method']} | {row['mesh']} | – | – | error: {row['error']} |"
+                         + " |" * (len(cols) - 1))
             continue
         lines.append(f"| {row['method']} | {row['mesh']} | {row['faces']} | {row['geodesic']} | "
                      + " | ".join(_cells(row, cols)) + " |")

@@ -80,5 +80,6 @@ def command_entry(kind: str, **details) -> dict:
     """One line of a run folder's history: which subcommand wrote to it, when, from which commit,
     with what (e.g. methods and seeds); ``details`` must be JSON-serialisable."""
     git = git_state()
-    return {"kind": kind, "command": " ".join(sys.argv), "utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    return {"kind": kind, "command": " ".join(sys.argv),
+            "utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             "git_commit": git["commit"], "git_dirty": git["dirty"], **details}

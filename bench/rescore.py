@@ -52,7 +52,8 @@ def rescore_run(run_dir: str | Path, *, jobs: int = 1, cache: GeometryCache | No
     start = time.perf_counter()
     refs = [UnitRef(records[u]["method"], records[u]["seed"], records[u]["extraction"]["top_percent"],
                     records[u]["extraction"]["min_separation"]) for u in from_maps]
-    results = dict(zip(from_maps, scores_per_unit(data.test, refs, config.eval, store.root, jobs=jobs) if refs else [], strict=True))
+    scored = scores_per_unit(data.test, refs, config.eval, store.root, jobs=jobs) if refs else []
+    results = dict(zip(from_maps, scored, strict=True))
     for unit in from_points:
         tasks = [(s, config.eval, records[unit]["predicted_points"][s.mesh_id]) for s in data.test]
         results[unit] = parallel_map(score_points_task, tasks, jobs=jobs, desc=f"rescore {unit} from its points")

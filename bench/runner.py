@@ -338,7 +338,8 @@ def check_resumable(store: RunStore, config: RunConfig, previous_record: dict | 
     previous = RunConfig.from_dict(previous_record["config"])
     if previous.comparable() != config.comparable():
         old, new = flatten_dict(previous.comparable()), flatten_dict(config.comparable())
-        changed = sorted(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in set(old) | set(new) if old.get(k) != new.get(k))
+        changed = sorted(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in set(old) | set(new)
+                         if old.get(k) != new.get(k))
         raise RunFolderMismatch(f"{store.root} holds a run with a different configuration (differs in: "
                                 f"{', '.join(changed)}); choose another --out or delete the folder")
 

@@ -24,7 +24,8 @@ def load_results(path: str | Path) -> pd.DataFrame:
         raise RunFolderError(f"{path}: damaged ({str(exc).strip().splitlines()[0]}); {fix}") from None
     missing = [c for c in RESULT_COLUMNS if c not in table.columns]
     if missing or pd.to_numeric(table["value"], errors="coerce").isna().any():
-        raise RunFolderError(f"{path}: damaged ({'missing columns ' + ', '.join(missing) if missing else 'non-numeric values'}); {fix}")
+        what = "missing columns " + ", ".join(missing) if missing else "non-numeric values"
+        raise RunFolderError(f"{path}: damaged ({what}); {fix}")
     return table
 
 

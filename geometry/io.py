@@ -215,8 +215,9 @@ def load_mesh_with_map(path: str | Path) -> LoadedMesh:
     applied = {k: v for k, v in repairs.items() if v}
     if applied:
         text = ", ".join(f"coordinates scaled by 2^{v} (extent outside 2^{SCALE_EXPONENT_RANGE[0]}.."
-                         f"2^{SCALE_EXPONENT_RANGE[1]}; the protocol is scale-invariant)" if k == "scaled_by_power_of_two"
-                         else f"{v} {k.replace('_', ' ')}" for k, v in applied.items())
+                         f"2^{SCALE_EXPONENT_RANGE[1]}; the protocol is scale-invariant)"
+                         if k == "scaled_by_power_of_two" else f"{v} {k.replace('_', ' ')}"
+                         for k, v in applied.items())
         warnings.warn(f"{path}: repaired on load: {text}", MeshRepairWarning, stacklevel=2)
     return LoadedMesh(mesh=Mesh(vertices, faces, name=path.stem), vertex_map=vertex_map, repairs=repairs)
 

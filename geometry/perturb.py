@@ -135,7 +135,8 @@ def _split_edges(vertices: np.ndarray, faces: np.ndarray, limit: int) -> tuple[n
     # each split face as (x, y, z) with edge x-y split at m -> (x, m, z) and (m, y, z): orientation kept
     rolled = corners[np.arange(len(owners))[:, None], (split_at[:, None] + np.arange(3)) % 3]
     m = vertex_of_owner
-    halves = np.concatenate([np.stack([rolled[:, 0], m, rolled[:, 2]], 1), np.stack([m, rolled[:, 1], rolled[:, 2]], 1)])
+    halves = np.concatenate([np.stack([rolled[:, 0], m, rolled[:, 2]], 1),
+                             np.stack([m, rolled[:, 1], rolled[:, 2]], 1)])
     keep = np.ones(len(faces), dtype=bool)
     keep[owners] = False
     return np.concatenate([vertices, midpoints]), np.concatenate([faces[keep], halves])

@@ -136,8 +136,8 @@ def load_meshes(data: RunData, mesh_ids: list[str], *, cache_dir: str | Path | N
 
     cfg = data.config
     cache = GeometryCache(cache_dir) if cache_dir else GeometryCache()
-    samples = load_samples(recorded_dataset(cfg["dataset"]), data_root=cfg.get("data_root"), n_shapes=cfg.get("n_shapes", 400),
-                           seed=cfg.get("data_seed", 0), cache=cache)
+    samples = load_samples(recorded_dataset(cfg["dataset"]), data_root=cfg.get("data_root"),
+                           n_shapes=cfg.get("n_shapes", 400), seed=cfg.get("data_seed", 0), cache=cache)
     wanted = set(mesh_ids)
     return {s.mesh_id: s for s in samples if s.mesh_id in wanted}
 

@@ -92,7 +92,8 @@ def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[Page
     try:
         samples = load_meshes(data, test_ids, cache_dir=cache_dir)
     except Exception as exc:  # the dataset may be gone (a copied run folder): the rest of the page stands
-        samples, note = {}, f"The test meshes could not be rebuilt from the run's dataset ({type(exc).__name__}: {exc})."
+        samples = {}
+        note = f"The test meshes could not be rebuilt from the run's dataset ({type(exc).__name__}: {exc})."
     if samples:
         meshes = mesh_records(data.root, samples, data.methods, seeds, per_mesh_scores(data.results, seeds), log,
                               display_faces)
@@ -111,9 +112,9 @@ def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[Page
             "display_note": (f"Drag to turn, scroll to zoom. Colour: the method's stored saliency (min-max "
                              f"normalised); circles: GT points, matched (green) or missed (red) at the run's "
                              f"tolerance; diamonds: the method's predicted points at its chosen (t, d), matched, "
-                             f"orange squares: unmatched. Meshes above {display_faces:,} faces are simplified for display "
-                             f"only; markers sit at their exact vertices, lifted slightly along the normal. Each "
-                             f"method's lowest seed is shown.")}
+                             f"orange squares: unmatched. Meshes above {display_faces:,} faces are simplified for "
+                             f"display only; markers sit at their exact vertices, lifted slightly along the normal. "
+                             f"Each method's lowest seed is shown.")}
 
 
 def _finite(value):
@@ -146,9 +147,11 @@ def render_page(payload: dict, plotly_name: str) -> str:
 </head>
 <body>
 <header><h1>{title}</h1><p id="summary"></p></header>
-<nav><a href="#tables">Tables</a><a href="#figures">Figures</a><a href="#meshes">Mesh browser</a><a href="#provenance">Provenance</a></nav>
+<nav><a href="#tables">Tables</a><a href="#figures">Figures</a><a href="#meshes">Mesh browser</a>\
+<a href="#provenance">Provenance</a></nav>
 <main>
-<section id="tables"><h2>Tables</h2><p class="intro">Click a column header to sort; bold: the best measured value per column; intervals: 95% bootstrap CIs over test meshes.</p></section>
+<section id="tables"><h2>Tables</h2><p class="intro">Click a column header to sort; bold: the best measured \
+value per column; intervals: 95% bootstrap CIs over test meshes.</p></section>
 <section id="figures"><h2>Figures</h2></section>
 <section id="meshes"><h2>Mesh browser</h2></section>
 <section id="provenance"><h2>Provenance</h2></section>

@@ -153,7 +153,8 @@ def iou_vs_threshold(data: RunData, out_path: str | Path) -> Path | None:
         return None
     colours = method_colours(method_display_order(data))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-    for ax, form, title in zip(axes, ("matched", "unmatched"), ("one-to-one (matched)", "KeypointNet (unmatched)"), strict=True):
+    for ax, form, title in zip(axes, ("matched", "unmatched"), ("one-to-one (matched)", "KeypointNet (unmatched)"),
+                               strict=True):
         for method, colour in colours.items():
             part = curve[(curve["method"] == method) & (curve["form"] == form)]
             if len(part):

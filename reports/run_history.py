@@ -58,11 +58,12 @@ def history(info: dict) -> list[CommandRecord]:
             wrote = e.get("units_computed")
             wrote_text = ", ".join(wrote) if wrote else ("nothing new" if wrote is not None else "n/a")
             out.append(CommandRecord(kind=str(e.get("kind", "n/a")), command=str(e.get("command", "n/a")),
-                                     utc=str(e.get("utc", "n/a")), commit=_short(e.get("git_commit"), e.get("git_dirty")),
-                                     wrote=wrote_text, recorded=True))
+                                     utc=str(e.get("utc", "n/a")),
+                                     commit=_short(e.get("git_commit"), e.get("git_dirty")), wrote=wrote_text,
+                                     recorded=True))
         return out
     prov = info.get("provenance", {})
     git = prov.get("git", {})
-    return [CommandRecord(kind="run", command=str(prov.get("command") or "n/a"), utc=str(prov.get("started_utc") or "n/a"),
-                          commit=_short(git.get("commit"), git.get("dirty")),
+    return [CommandRecord(kind="run", command=str(prov.get("command") or "n/a"),
+                          utc=str(prov.get("started_utc") or "n/a"), commit=_short(git.get("commit"), git.get("dirty")),
                           wrote=", ".join(info.get("unit_order", [])) or "n/a", recorded=False)]

@@ -57,7 +57,8 @@ class Table:
                " & ".join(latex_escape(c) for c in self.columns) + " \\\\", "\\midrule"]
         for row in self.rows:
             cells = [latex_escape(c.text) for c in row]
-            cells = [f"\\textbf{{{t}}}" if c.bold and c.text not in (NA, DASH) else t for c, t in zip(row, cells, strict=True)]
+            cells = [f"\\textbf{{{t}}}" if c.bold and c.text not in (NA, DASH) else t
+                     for c, t in zip(row, cells, strict=True)]
             out.append(" & ".join(cells) + " \\\\")
         out += ["\\bottomrule", "\\end{tabular}"]
         out += [f"% {note}" for note in self.notes]

@@ -382,7 +382,8 @@ def table2(data: RunData) -> Table:
         spec.append((label, method or name, reported_row, "" if method else "not in this run"))
         lead.append(["✓" if "xyz" in parts else "", "✓" if "gauss" in parts else "",
                      "✓" if "gaussdiff" in parts else "", "✓" if laplacian else ""])
-    notes = [f"Method names: {', '.join(ablation_variant_name(features, laplacian) for features, laplacian in ABLATION_GRID)}."]
+    names = ", ".join(ablation_variant_name(features, laplacian) for features, laplacian in ABLATION_GRID)
+    notes = [f"Method names: {names}."]
     if not has_ablation_variants(data):
         notes.append("This run holds no ablation variants"
                      + (" (only the full schellingformer)" if methods[-1] else "")

@@ -27,7 +27,8 @@ surface sheet (the nearest vertex overall may sit across a thin part). Its carry
 ``|P - chosen vertex| / sqrt(mesh area)`` is recorded per keypoint, with its ``semantic_id`` and
 the gap ``|P - xyz| / sqrt(area)`` to the published ``xyz`` (NaN without ``xyz``; whether ``xyz`` is
 ``P`` itself or a nearby point-cloud point was not checked on the release, but a gap far above the
-others says the file's faces are not in the order the annotation used). Faces are read in file order by this module (trimesh
+others says the file's faces are not in the order the annotation used). Faces are read in file
+order by this module (trimesh
 regroups an OBJ's faces by material), the mesh itself through `geometry.io` with its repairs; a
 corner is matched to the loaded mesh by position. Two keypoints on one vertex count once (a
 warning, and `CarryRecord.duplicates`).

@@ -39,7 +39,8 @@ def stratified_split(samples: Sequence[Sample], *, seed: int, test_fraction: flo
     return {"train": sorted(train, key=key), "test": sorted(test, key=key)}
 
 
-def carve_validation(samples: Sequence[Sample], *, seed: int, fraction: float = 0.1) -> tuple[list[Sample], list[Sample]]:
+def carve_validation(samples: Sequence[Sample], *, seed: int,
+                     fraction: float = 0.1) -> tuple[list[Sample], list[Sample]]:
     """Split a training list into (train, validation), stratified like `stratified_split`."""
     parts = stratified_split(samples, seed=seed + 7919, test_fraction=fraction)
     return parts["train"], parts["test"]

@@ -166,7 +166,8 @@ def test_page_in_headless_chromium(run_dir, tmp_path):
         rows = page.eval_on_selector_all("#table-table1 tbody tr[data-method]", "rs => rs.map(r => r.dataset.method)")
         assert sorted(rows) == ["curvature", "msg", "random"]  # a row per method
         # the notes' inline Markdown is rendered, never shown raw
-        lines = page.eval_on_selector_all(".table-block p.note, .table-block p.intro", "ps => ps.map(p => p.textContent)")
+        lines = page.eval_on_selector_all(".table-block p.note, .table-block p.intro",
+                                          "ps => ps.map(p => p.textContent)")
         assert lines and not [t for t in lines if "**" in t or "`" in t]
         assert page.eval_on_selector_all(".table-block p strong, .table-block p code", "ns => ns.length") > 0
 

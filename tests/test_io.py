@@ -240,7 +240,8 @@ def test_the_answer_does_not_depend_on_the_units(scale, tmp_path):
     def answer(m):
         saliency = normalise_saliency(CurvatureSaliency().predict(m))
         solver = GeodesicSolver(m)
-        points = extract_points(saliency=saliency, distance_from=lambda v, within: solver.from_source(v) / np.sqrt(m.area),
+        points = extract_points(saliency=saliency,
+                                distance_from=lambda v, within: solver.from_source(v) / np.sqrt(m.area),
                                 top_percent=5.0, min_separation=0.2)
         return saliency, points
 

@@ -559,7 +559,8 @@ def test_ablation_options_of_the_learned_comparison(samples):
     assert (cfg["model"], cfg["loss"], cfg["token_normals"]) == ("schellingformer", "bce", True)
     _, batch = _batch("dgcnn", samples[0], use_normals=True)  # reference: vertex normals rotate
     cfg_sf = resolve_config("schellingformer", "bce", "tiny", token_normals=True, aug_rotation="so3")
-    item = prepare(cfg_sf, samples[0].mesh, target_vertex=vertex_target(cfg_sf, samples[0].mesh, samples[0].gt_points, None))
+    item = prepare(cfg_sf, samples[0].mesh,
+                   target_vertex=vertex_target(cfg_sf, samples[0].mesh, samples[0].gt_points, None))
     batch = make_batch(cfg_sf, [item], torch.device("cpu"), np.random.default_rng(0))
     assert batch["x"].shape[1] == 3 + 2 + 3  # xyz, G, Gdiff, unit face normal
     assert np.allclose(batch["extra"][:, 2:].norm(dim=1).numpy(), 1.0, atol=1e-5)  # rotated, still unit

@@ -79,7 +79,8 @@ def test_extraction_needs_distances_only_below_the_separation():
     rng = np.random.default_rng(1)
     saliency = rng.random(300)
     grids = [extract_for_grid(saliency=saliency, distance_from=dist, top_percents=(2, 10, 40),
-                              min_separations=(1, 3, 8)) for dist in (path_distances(300), truncated_path_distances(300))]
+                              min_separations=(1, 3, 8))
+             for dist in (path_distances(300), truncated_path_distances(300))]
     assert {k: v.tolist() for k, v in grids[0].items()} == {k: v.tolist() for k, v in grids[1].items()}
 
 

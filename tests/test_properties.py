@@ -73,7 +73,8 @@ def test_valid_meshes_round_trip_in_every_format(mesh, fmt, tmp_path):
     assert loaded.area == pytest.approx(trimesh.Trimesh(written, mesh.faces, process=False).area, rel=1e-6)
 
 
-@settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=150, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(fmt=st.sampled_from(FORMATS), edits=st.lists(
     st.tuples(st.sampled_from(["flip", "cut", "insert"]), st.floats(0.0, 1.0), st.binary(min_size=1, max_size=8)),
     min_size=1, max_size=4))

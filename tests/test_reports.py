@@ -29,8 +29,8 @@ def workdir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def run_dir(workdir) -> Path:
     out = workdir / "run"
-    rc = bench_main(["run", "--methods", "random,curvature", "--dataset", "synthetic-v1", "--n-shapes", "12", "--out", str(out),
-                     "--cache-dir", str(workdir / "cache")])
+    rc = bench_main(["run", "--methods", "random,curvature", "--dataset", "synthetic-v1", "--n-shapes", "12",
+                     "--out", str(out), "--cache-dir", str(workdir / "cache")])
     assert rc == 0
     return out
 
@@ -286,7 +286,8 @@ def test_table1_marks_refer_to_the_schellingformer_on_the_same_loss(run_dir, wor
                       "pointnet2-sphm": "schellingformer", "dgcnn-sphm": "schellingformer",
                       "random": "schellingformer", "curvature": "schellingformer"}
     t1 = tb.table1(data)
-    marked = {r["method"] for r, cell in zip(t1.records, t1.column("F1 ↑"), strict=True) if cell.text.endswith(tb.PAIRED_MARK)}
+    marked = {r["method"] for r, cell in zip(t1.records, t1.column("F1 ↑"), strict=True)
+              if cell.text.endswith(tb.PAIRED_MARK)}
     assert {"pointnet2-sphm", "dgcnn"} <= marked
     assert not marked & {"pointnet2", "dgcnn-sphm", "curvature", "schellingformer", "schellingformer-bce"}
     records = {r["method"]: r for r in t1.records}
@@ -425,8 +426,8 @@ def test_changed_metric_definition_fails(run_dir, workdir, capsys):
     golden_path = workdir / "golden_def.json"
     assert parse(["check", str(run_dir), "--golden", str(golden_path), "--update"]) == 0
     other = workdir / "run_r010"
-    assert bench_main(["run", "--methods", "random,curvature", "--dataset", "synthetic-v1", "--n-shapes", "12", "--out", str(other),
-                       "--cache-dir", str(workdir / "cache"), "--tolerance", "0.1"]) == 0
+    assert bench_main(["run", "--methods", "random,curvature", "--dataset", "synthetic-v1", "--n-shapes", "12",
+                       "--out", str(other), "--cache-dir", str(workdir / "cache"), "--tolerance", "0.1"]) == 0
     assert parse(["check", str(other), "--golden", str(golden_path)]) == 1
     out = capsys.readouterr().out
     assert "CONFIG   config.eval.tolerance: golden 0.05 -> run 0.1" in out
@@ -558,8 +559,9 @@ def test_report_with_paired_training_and_learning_curves(run_dir, workdir):
     for png in ("loss_curves.png", "learning_curves.png"):
         assert (out / png).read_bytes()[:8] == PNG_MAGIC
     for needle in ("## Paired differences", "95% paired bootstrap CI over test meshes", "seeds averaged per mesh",
-                   rt.DELTA_HEADER, "| against classical | schellingformer | random |", "## Training budget", "| curvature | 0 | 400 | 350 | 0.500 | "
-                   "budget |", "![learning curves](learning_curves.png)", "Validation F1", tb.PAIRED_NOTE):
+                   rt.DELTA_HEADER, "| against classical | schellingformer | random |", "## Training budget",
+                   "| curvature | 0 | 400 | 350 | 0.500 | budget |", "![learning curves](learning_curves.png)",
+                   "Validation F1", tb.PAIRED_NOTE):
         assert needle in text, needle
     # learning curves come right after the loss curves
     assert text.index("loss_curves.png") < text.index("learning_curves.png") < text.index("## Provenance")

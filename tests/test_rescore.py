@@ -120,7 +120,8 @@ def test_keypointnet_class_pooled_map_equals_the_pooled_ranking_of_the_records(t
         assert table.loc["curvature", category] == pytest.approx(per_category[-1], abs=1e-12)
     assert table.loc["curvature", "map"] == pytest.approx(np.mean(per_category), abs=1e-12)
     hits = record["ranked_detections"][n_gt.index[0]]["hits"]
-    ap_row = rows[(rows["method"] == "curvature") & (rows["metric"] == "ap@r=0.05") & (rows["mesh_id"] == n_gt.index[0])]
+    ap_row = rows[(rows["method"] == "curvature") & (rows["metric"] == "ap@r=0.05")
+                  & (rows["mesh_id"] == n_gt.index[0])]
     from metrics.ranked import average_precision
     assert ap_row["value"].iloc[0] == pytest.approx(
         average_precision(is_true_positive=hits, n_gt=int(n_gt["value"].iloc[0])), abs=1e-12)

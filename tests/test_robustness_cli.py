@@ -34,7 +34,8 @@ def test_every_unit_gets_rows_per_perturbation_paired_by_clean_mesh(robust_run):
     for label, part in rows[rows["perturbation"] != "none"].groupby("perturbation"):
         f1, clean_f1 = part[part["metric"] == "f1"], clean[clean["metric"] == "f1"]
         # one F1 row per (method, clean mesh id): rows pair with the clean ones
-        assert sorted(zip(f1["method"], f1["mesh_id"], strict=True)) == sorted(zip(clean_f1["method"], clean_f1["mesh_id"], strict=True)), label
+        pairs = sorted(zip(f1["method"], f1["mesh_id"], strict=True))
+        assert pairs == sorted(zip(clean_f1["method"], clean_f1["mesh_id"], strict=True)), label
         for method in ("random", "curvature", "pointnet2"):
             mine, theirs = part[part["method"] == method], clean[clean["method"] == method]
             assert set(mine["top_percent"]) == set(theirs["top_percent"])  # the clean (t, d), not retuned

@@ -18,7 +18,8 @@ def as_mesh(tm: trimesh.Trimesh) -> Mesh:
 def test_genus_and_components():
     assert _genus_and_components(as_mesh(trimesh.creation.icosphere(2))) == (0, 1)
     assert _genus_and_components(as_mesh(trimesh.creation.torus(1.0, 0.3))) == (1, 1)
-    two = trimesh.util.concatenate([trimesh.creation.icosphere(1), trimesh.creation.icosphere(1).apply_translation([3, 0, 0])])
+    two = trimesh.util.concatenate([trimesh.creation.icosphere(1),
+                                    trimesh.creation.icosphere(1).apply_translation([3, 0, 0])])
     assert _genus_and_components(as_mesh(two)) == (0, 2)
 
 

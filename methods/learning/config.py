@@ -227,8 +227,9 @@ def resolve_config(model: str, loss: str, profile: str = "quick", calibration: d
 def validate_config(cfg: LearnConfig) -> None:
     """ValueError naming the field when a value is out of its domain."""
     feats.n_curvature_channels(cfg.features)
-    choices = {"curv_squash": feats.SQUASH, "curv_boundary": BOUNDARY_RULES, "heat_source": HEAT_SOURCES, "subsample": ("fps", "random"), "aug_rotation": ("so3", "z", "none"),
-               "lr_schedule": SCHEDULES, "loss_reduction": ("mean", "sum")}
+    choices = {"curv_squash": feats.SQUASH, "curv_boundary": BOUNDARY_RULES, "heat_source": HEAT_SOURCES,
+               "subsample": ("fps", "random"), "aug_rotation": ("so3", "z", "none"), "lr_schedule": SCHEDULES,
+               "loss_reduction": ("mean", "sum")}
     for name, allowed in choices.items():
         if getattr(cfg, name) not in allowed:
             raise ValueError(f"unknown {name} {getattr(cfg, name)!r}; choose from {tuple(allowed)}")

@@ -68,7 +68,8 @@ def predict_prepared(cfg: LearnConfig, model: torch.nn.Module, mesh: Mesh, item:
     return minmax(values)
 
 
-def predict_mesh(cfg: LearnConfig, model: torch.nn.Module, mesh: Mesh, device: torch.device | None = None) -> np.ndarray:
+def predict_mesh(cfg: LearnConfig, model: torch.nn.Module, mesh: Mesh,
+                 device: torch.device | None = None) -> np.ndarray:
     """`predict_prepared` on a mesh prepared here."""
     return predict_prepared(cfg, model, mesh, prepare(cfg, mesh, fps_start=cfg.fps_start), device)
 

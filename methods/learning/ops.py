@@ -306,7 +306,8 @@ def collate_plans(plans: Sequence[list[dict]]) -> tuple[list[dict], list[list[in
                 elif key == "orig":
                     value = value + int(starts[0][b])
                 parts.append(value)
-            entry[key] = torch.cat(parts, 0) if torch.is_tensor(parts[0]) else torch.from_numpy(np.concatenate(parts, 0))
+            entry[key] = (torch.cat(parts, 0) if torch.is_tensor(parts[0])
+                          else torch.from_numpy(np.concatenate(parts, 0)))
         out.append(entry)
     offsets = [list(np.cumsum(s).astype(int)) for s in sizes]
     return out, offsets

@@ -4,9 +4,10 @@ Set abstraction: FPS to n/stride centroids, ball query (radius r, nsample neighb
 previous level, shared MLP on cat(p_j - p_c, x_j), max-pool. Feature propagation: 3-NN
 inverse-distance interpolation + skip features, shared MLP. Head: Linear-BN-ReLU-Dropout-
 Linear(1). BatchNorm statistics of a set abstraction count only the real neighbours of a
-level with fewer points than nsample (`layers.BN`). Ball query is emulated on a KD-tree kNN [suite choice]: the nsample nearest points,
-those beyond the radius replaced by the nearest one (the reference fills with the first point
-found, which is not necessarily the nearest). Indices come from the precomputed level plan.
+level with fewer points than nsample (`layers.BN`). Ball query is emulated on a KD-tree kNN
+[suite choice]: the nsample nearest points, those beyond the radius replaced by the nearest one
+(the reference fills with the first point found, which is not necessarily the nearest). Indices
+come from the precomputed level plan.
 Widths follow the reference semseg SSG (SA [32,32,64] .. [256,256,512], FP [256,256] ..
 [128,128,128]), times a `width` multiplier.
 """

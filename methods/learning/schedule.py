@@ -5,9 +5,9 @@
   is in steps); with `early_stop`, training stops after `patience` validations without
   improvement once the last milestone is passed (a plateau at the final learning rate), so
   every method gets the same schedule and the early stop never takes a drop away.
-- "plateau" (an option, measured against the quick profile's multistep): lr x lr_gamma when the validation metric has not improved by
-  `plateau_delta` for `patience` validations, at most len(lr_milestones) times; the next
-  plateau after the last drop stops training.
+- "plateau" (an option, measured against the quick profile's multistep): lr x lr_gamma when
+  the validation metric has not improved by `plateau_delta` for `patience` validations, at most
+  len(lr_milestones) times; the next plateau after the last drop stops training.
 The validation metric is "higher is better": validation F1, or minus the validation loss
 (then `plateau_delta` is relative to the best loss).
 """

@@ -19,7 +19,8 @@ class TensorBoardLog:
         try:
             from torch.utils.tensorboard import SummaryWriter
         except ImportError:  # torch's writer imports tensorboard
-            raise ValueError(f"{name}: tensorboard=true needs the tensorboard package (pip install tensorboard)") from None
+            raise ValueError(f"{name}: tensorboard=true needs the tensorboard package "
+                             "(pip install tensorboard)") from None
         # events at steps after resume_step were written by a killed run past its last checkpoint
         self._writer = SummaryWriter(log_dir=str(folder), purge_step=resume_step + 1 if resume_step else None)
         self._name = name

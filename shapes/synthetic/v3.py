@@ -26,7 +26,8 @@ that kind) follows Chen et al. 2012's finding that tips of protrusions are the m
 Schelling points and subtler features (centres, points on a symmetry axis) need more than local
 curvature to explain. Everything else (face counts, triangulations, canonical pose, noise,
 normalisation) is v2's. (Drawing the face counts around the real median of 18k instead of v2's
-9.5k was tried on the tuning split: curvature fell, 0.385 -> about 0.36, the priors stayed.) Shape ``i`` has category ``CATEGORIES[i % 20]`` and independent streams
+9.5k was tried on the tuning split: curvature fell, 0.385 -> about 0.36, the priors stayed.)
+Shape ``i`` has category ``CATEGORIES[i % 20]`` and independent streams
 seeded by ``(seed, i, 3, stream)``: parameters, mesh spec, noise, pose, study. Bit-identical on
 every x86-64 CPU (``portable``).
 """
