@@ -11,9 +11,11 @@ from bench.saliency_files import save_saliency_npy, save_saliency_ply
 def add_parser(subparsers):
     parser = subparsers.add_parser("predict", help="predict Schelling points on one mesh file")
     parser.add_argument("mesh", help="OBJ/OFF/PLY/STL file")
-    parser.add_argument("--method", default="curvature", help="a method of bench ls (a learned one needs --checkpoint or --run)")
+    parser.add_argument("--method", default="curvature",
+                        help="a method of bench ls (a learned one needs --checkpoint or --run)")
     parser.add_argument("--checkpoint", default=None, help="checkpoint of a learned method")
-    parser.add_argument("--seed", type=V.nonnegative_int, default=0, help="method seed (random; with --run: the unit whose model and t, d are used)")
+    parser.add_argument("--seed", type=V.nonnegative_int, default=0,
+                        help="method seed (random; with --run: the unit whose model and t, d are used)")
     parser.add_argument("--device", default="auto", help="auto, cpu or cuda (learned methods)")
     parser.add_argument("--run", default=None, help="run folder: use its tuned t and d (and checkpoint) for --method")
     parser.add_argument("--top-percent", type=V.percent, default=None,
@@ -22,7 +24,8 @@ def add_parser(subparsers):
     parser.add_argument("--min-separation", type=V.nonnegative, default=None,
                         help="d: minimum geodesic distance between points, times the normaliser (default: the "
                              f"run's tuned d with --run, else {DEFAULT_MIN_SEPARATION:g} x sqrt(area))")
-    parser.add_argument("--json", action="store_true", help="print the points, their positions, t, d and the load repairs as JSON")
+    parser.add_argument("--json", action="store_true",
+                        help="print the points, their positions, t, d and the load repairs as JSON")
     parser.add_argument("--save-saliency", default=None, metavar="FILE.npy",
                         help="also write the saliency map, one value per vertex of the file in its order (NaN at a "
                              "vertex dropped on load)")

@@ -18,7 +18,8 @@ def add_parser(subparsers):
                         help="real-like poor-triangle meshes to add (comma-separated, or 'none'): "
                              "real-size (56k faces), needle-scan (slivers), capsule-56k (fails the heat guard), "
                              "uv-capsule, anisotropic-cad")
-    parser.add_argument("--repeats", type=V.positive_int, default=3, help="timed repetitions per stage (the median is reported)")
+    parser.add_argument("--repeats", type=V.positive_int, default=3,
+                        help="timed repetitions per stage (the median is reported)")
     parser.add_argument("--train-meshes", type=V.positive_int, default=2, help="meshes per timed training epoch")
     parser.add_argument("--profile", default="tiny", choices=LEARNING_PROFILES,
                         help="training profile of learned methods (default: %(default)s)")
