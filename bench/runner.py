@@ -17,6 +17,7 @@ it: it selects the checkpoint of learned methods (their validation F1 is the tun
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -106,6 +107,15 @@ class PreparedData:
     split_record: dict
 
 
+# [suite choice] a split smaller than this is flagged: a mean F1 over fewer meshes has a bootstrap CI
+# tenths wide, and (t, d) or a checkpoint chosen on it follows single meshes
+MIN_SPLIT_MESHES = 10
+
+
+class SmallSplitWarning(UserWarning):
+    """A tuning or test split too small for its numbers to mean much (`MIN_SPLIT_MESHES`)."""
+
+
 def prepare_data(config: RunConfig, cache: GeometryCache | None = None, jobs: int = 1) -> PreparedData:
     def generate(fn, items):
         return parallel_map(fn, items, jobs=jobs, desc=f"{config.dataset} shapes")
@@ -125,6 +135,12 @@ def prepare_data(config: RunConfig, cache: GeometryCache | None = None, jobs: in
     if not tune:
         raise ValueError(f"dataset {config.dataset!r}: {len(train)} training meshes leave no tuning split "
                          f"(--tuning-fraction {config.tuning_fraction:g})")
+    small = {name: len(part) for name, part in (("tuning", tune), ("test", test)) if len(part) < MIN_SPLIT_MESHES}
+    if small:
+        warnings.warn(f"{config.dataset}: " + " and ".join(f"the {k} split has {n} mesh{'es' if n != 1 else ''}"
+                                                         for k, n in small.items())
+                      + f": below {MIN_SPLIT_MESHES}, the chosen (t, d), checkpoints and CIs mean little (more "
+                        f"--n-shapes, or a larger --tuning-fraction)", SmallSplitWarning, stacklevel=2)
     record = {"seed": config.split_seed, "n_train": len(train), "n_fit": len(fit), "n_tune": len(tune),
               "n_test": len(test), "tuning_fraction": config.tuning_fraction,
               "tune_ids": [s.mesh_id for s in tune], "test_ids": [s.mesh_id for s in test]}

@@ -6,6 +6,7 @@ import io
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -90,3 +91,39 @@ def test_a_logged_command_reads_as_lines(tmp_path):
     warnings_shown = [line for line in text.splitlines() if line.startswith("bench: warning:")]
     assert len(warnings_shown) == 1 and "merged" in warnings_shown[0]
     assert "warnings.warn(" not in text and "\r" not in text
+
+
+def _bench(args, tmp_path, **env_extra):
+    env = {**os.environ, **env_extra}
+    env.pop("SCHELLING_PROGRESS", None)
+    bench = Path(sys.executable).with_name("bench")
+    return subprocess.run([str(bench), *args], capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
+
+
+@pytest.mark.slow
+def test_quiet_and_verbose(tmp_path):
+    """-q: the results and warnings only; -v: warnings in Python's own form with their source;
+    either before or after the subcommand."""
+    common = ["--methods", "random", "--dataset", "synthetic-v1", "--n-shapes", "12", "--cache-dir", str(tmp_path / "c")]
+    normal = _bench(["run", *common, "--out", "a"], tmp_path)
+    quiet = _bench(["-q", "run", *common, "--out", "b"], tmp_path)
+    quiet_after = _bench(["run", "-q", *common, "--out", "c"], tmp_path)
+    verbose = _bench(["run", "-v", *common, "--out", "d"], tmp_path)
+    assert normal.returncode == quiet.returncode == quiet_after.returncode == verbose.returncode == 0
+    assert "train +" in normal.stderr and "train +" not in quiet.stderr and "train +" not in quiet_after.stderr
+    assert all(line.startswith("bench: warning:") for line in quiet.stderr.splitlines())
+    assert "| random |" in quiet.stdout and quiet.stdout.count("\n") == normal.stdout.count("\n")
+    assert ".py:" in verbose.stderr and ": SmallSplitWarning: " in verbose.stderr  # Python's form, with the source
+    assert "bench: warning:" not in verbose.stderr
+
+
+def test_a_split_too_small_to_mean_anything_is_named(tmp_path):
+    from bench.config import RunConfig
+    from bench.runner import MIN_SPLIT_MESHES, SmallSplitWarning, prepare_data
+
+    with pytest.warns(SmallSplitWarning, match=r"tuning split has 1 mesh and the test split has 6 meshes"):
+        prepare_data(RunConfig(methods=("random",), dataset="synthetic-v1", n_shapes=12))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SmallSplitWarning)
+        data = prepare_data(RunConfig(methods=("random",), dataset="synthetic-v1", n_shapes=120))
+    assert len(data.tune) >= MIN_SPLIT_MESHES and len(data.test) >= MIN_SPLIT_MESHES

@@ -32,7 +32,7 @@ from bench.cli import (
     run,
     train,
 )
-from bench.cli.options import installed_version
+from bench.cli.options import add_verbosity_options, installed_version, set_verbosity
 from bench.cli.values import OneLineParser
 from geometry.io import MeshLoadError
 from methods.registry import UnknownMethodError
@@ -46,9 +46,12 @@ SUBCOMMANDS = (ls, run, train, calibrate, robustness, rescore, ablation, profile
 def make_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="bench", description="Schelling point detection benchmark suite")
     parser.add_argument("--version", action="version", version=f"bench (schelling-bench) {installed_version()}")
+    add_verbosity_options(parser)
     subparsers = parser.add_subparsers(dest="command", required=True)
     for command in SUBCOMMANDS:
-        command.add_parser(subparsers).set_defaults(func=command.run)
+        sub = command.add_parser(subparsers)
+        add_verbosity_options(sub, default=argparse.SUPPRESS)  # keeps a value given before the subcommand
+        sub.set_defaults(func=command.run)
     return parser
 
 
@@ -59,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     from bench.runner import UnitFailed
 
     args = make_parser().parse_args(argv)
+    undo_verbosity = set_verbosity(args)
     try:
         return args.func(args)
     except (MeshLoadError, DatasetError, UnknownMethodError, ValueError, ExecutorError) as exc:
@@ -82,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("bench: interrupted; finished units are kept: rerun the same command to resume", file=sys.stderr)
         return 130
+    finally:
+        undo_verbosity()
 
 
 def entry() -> None:

@@ -18,9 +18,51 @@ from shapes.perturb import DEFAULT_KINDS, KINDS
 DEFAULT_OUT = "runs/latest"
 
 
+_LOUDNESS = {"level": 0}  # -1: -q, 0: default, 1: -v (set_verbosity)
+
+
+def add_verbosity_options(parser: argparse.ArgumentParser, *, default=False) -> None:
+    """-q/--quiet and -v/--verbose (on `bench` and on each subcommand: `bench -q run` = `bench run -q`)."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("-q", "--quiet", action="store_true", default=default,
+                       help="print only results, warnings and errors: no log lines, no progress")
+    group.add_argument("-v", "--verbose", action="store_true", default=default,
+                       help="also print each Python warning in full, with its source, every time it occurs")
+
+
+def set_verbosity(args: argparse.Namespace):
+    """Apply -q/-v for one command: the log level of `log_to_stderr`, progress off (also in
+    workers) with -q, and Python's own warning rendering, every time, with -v. Returns the
+    function that undoes it (a test may run several commands in one process)."""
+    import os
+    import warnings
+
+    quiet, verbose = getattr(args, "quiet", False), getattr(args, "verbose", False)
+    before = (_LOUDNESS["level"], os.environ.get("SCHELLING_PROGRESS"), warnings.showwarning,
+              list(warnings.filters))
+    _LOUDNESS["level"] = -1 if quiet else (1 if verbose else 0)
+    if quiet:
+        os.environ["SCHELLING_PROGRESS"] = "0"
+    if verbose:
+        warnings.showwarning = warnings._showwarning_orig  # type: ignore[attr-defined]
+        warnings.simplefilter("always")
+
+    def undo() -> None:
+        _LOUDNESS["level"] = before[0]
+        if before[1] is None:
+            os.environ.pop("SCHELLING_PROGRESS", None)
+        else:
+            os.environ["SCHELLING_PROGRESS"] = before[1]
+        warnings.showwarning = before[2]
+        warnings.filters[:] = before[3]
+
+    return undo
+
+
 def log_to_stderr(message: str) -> None:
-    """The log of long commands: stderr, so stdout holds only the command's result."""
-    print(message, file=sys.stderr)
+    """The log of long commands: stderr, so stdout holds only the command's result (silent with -q)."""
+    if _LOUDNESS["level"] >= 0:
+        print(message, file=sys.stderr)
 
 
 def installed_version() -> str:
