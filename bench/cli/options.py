@@ -117,7 +117,8 @@ def build_config(args):
     return RunConfig(methods=methods, dataset=canonical_dataset(args.dataset), calibration=calibration,
                      data_root=str(Path(args.data_root).resolve()) if args.data_root else None,
                      n_shapes=args.n_shapes, data_seed=args.data_seed, split_seed=args.split_seed,
-                     tuning_fraction=args.tuning_fraction, seeds=tuple(args.seed), profile=args.profile, device=args.device, limit=args.limit,
+                     tuning_fraction=args.tuning_fraction, seeds=tuple(args.seed), profile=args.profile,
+                     device=args.device, limit=args.limit,
                      method_options=options, eval=eval_params)
 
 
@@ -164,7 +165,8 @@ def add_run_options(run: argparse.ArgumentParser, *, executor: bool = True) -> N
     run.add_argument("--profile", default="quick", choices=LEARNING_PROFILES,
                      help="training profile of learned methods (default: %(default)s)")
     run.add_argument("--device", default="auto", help="auto, cpu or cuda")
-    run.add_argument("--jobs", type=V.nonnegative_int, default=0, help="worker processes for per-mesh work (0: one per core)")
+    run.add_argument("--jobs", type=V.nonnegative_int, default=0,
+                     help="worker processes for per-mesh work (0: one per core)")
     run.add_argument("--tolerance", type=V.positive, default=0.05, help="matching tolerance r (normalised)")
     run.add_argument("--normalize", default="sqrt_area", choices=("sqrt_area", "diameter"),
                      help="what the tolerance and d are fractions of: sqrt(surface area), or the geodesic diameter")
