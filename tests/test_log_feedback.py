@@ -104,7 +104,8 @@ def _bench(args, tmp_path, **env_extra):
 def test_quiet_and_verbose(tmp_path):
     """-q: the results and warnings only; -v: warnings in Python's own form with their source;
     either before or after the subcommand."""
-    common = ["--methods", "random", "--dataset", "synthetic-v1", "--n-shapes", "12", "--cache-dir", str(tmp_path / "c")]
+    common = ["--methods", "random", "--dataset", "synthetic-v1", "--n-shapes", "12",
+              "--cache-dir", str(tmp_path / "c")]
     normal = _bench(["run", *common, "--out", "a"], tmp_path)
     quiet = _bench(["-q", "run", *common, "--out", "b"], tmp_path)
     quiet_after = _bench(["run", "-q", *common, "--out", "c"], tmp_path)
