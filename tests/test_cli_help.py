@@ -23,7 +23,8 @@ IDS = [" ".join(p) + " " + (a.option_strings[-1] if a.option_strings else a.dest
 
 
 def test_every_subcommand_is_covered():
-    assert {p[1] for p, _, _ in OPTIONS} >= {"run", "train", "report", "predict", "evaluate", "datasets", "profile"}
+    covered = {p[1] for p, _, _ in OPTIONS if len(p) > 1}
+    assert covered >= {"run", "train", "report", "predict", "evaluate", "datasets", "profile"}
 
 
 @pytest.mark.parametrize("where, parser, action", OPTIONS, ids=IDS)

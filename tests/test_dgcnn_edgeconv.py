@@ -85,9 +85,9 @@ def test_pointwise_edgeconv_is_the_per_edge_definition(dtype, channels, training
     (got * weights).sum().backward()
     _close(got, expected, dtype)
     _close(x_new.grad, x_ref.grad, dtype)
-    for (name, p_ref), (_, p_new) in zip(reference.named_parameters(), pointwise.named_parameters()):
+    for (_, p_ref), (_, p_new) in zip(reference.named_parameters(), pointwise.named_parameters(), strict=True):
         _close(p_new.grad, p_ref.grad, dtype)
-    for (name, b_ref), (_, b_new) in zip(reference.named_buffers(), pointwise.named_buffers()):
+    for (name, b_ref), (_, b_new) in zip(reference.named_buffers(), pointwise.named_buffers(), strict=True):
         assert b_new.dtype == b_ref.dtype, name
         _close(b_new.double(), b_ref.double(), dtype)
     if training:
@@ -111,7 +111,7 @@ def test_nothing_per_edge_is_kept_for_the_backward_pass():
         layer = EdgeConv(c, channels).train()
         sizes: list[int] = []
 
-        def pack(t):
+        def pack(t, sizes=sizes):
             sizes.append(t.numel())
             return t
 
@@ -159,9 +159,10 @@ def test_dgcnn_with_either_edgeconv_is_the_same_network(training):
     expected.square().sum().backward()
     got.square().sum().backward()
     assert torch.allclose(got, expected, rtol=1e-10, atol=1e-10)
-    for (name, p_ref), (_, p_new) in zip(reference.named_parameters(), pointwise.named_parameters()):
+    for (name, p_ref), (_, p_new) in zip(reference.named_parameters(), pointwise.named_parameters(), strict=True):
         assert torch.allclose(p_new.grad, p_ref.grad, rtol=1e-9, atol=1e-9), name
-    for (name, b_ref), (_, b_new) in zip(reference.state_dict().items(), pointwise.state_dict().items()):
+    for (name, b_ref), (_, b_new) in zip(reference.state_dict().items(), pointwise.state_dict().items(),
+                                         strict=True):
         assert torch.allclose(b_new.double(), b_ref.double(), rtol=1e-10, atol=1e-10), name
 
 

@@ -102,7 +102,7 @@ def dynamic_knn(x: torch.Tensor, k: int, offsets, chunk: int | None = None) -> t
     """
     starts = [0, *offsets[:-1]]
     one = knn_exhaustive if chunk is None else (lambda f, kk: knn_chunked(f, kk, chunk=chunk))
-    parts = [one(x[s:e].detach(), k) + s for s, e in zip(starts, offsets)]
+    parts = [one(x[s:e].detach(), k) + s for s, e in zip(starts, offsets, strict=True)]
     return torch.cat(parts, 0)
 
 
