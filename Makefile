@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup bench test test-fast benchmarks mutants golden clean
+.PHONY: setup bench lint test test-fast benchmarks mutants golden clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -21,8 +21,15 @@ bench: $(STAMP)
 	$(VENV)/bin/bench run --methods all --dataset synthetic --out runs/main
 	$(VENV)/bin/bench report runs/main
 
+# Lint (ruff: rules, import order), the import-layer contracts (docs/architecture.md) and a type
+# check of geometry/, metrics/ and the run-folder store; `make test` runs it first.
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
+
 # The browser test of the report page needs Debian's chromium; without root or a registry it is skipped.
-test: $(STAMP)
+test: lint
 	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
 		apt-get install -y -qq chromium >/dev/null 2>&1) || echo "chromium could not be installed: the browser test is skipped"
 	$(PY) -m pytest -q
