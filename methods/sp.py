@@ -50,34 +50,10 @@ What the paper leaves open, and what this module does [suite choices, all parame
   Even so the filter moves vertices little (2 to 8 full-mesh vertices per ball on the 10k
   rocker-arm): the variant follows the paper as read, and `eps_fraction` is exposed.
 
-Behaviour worth knowing: the constant eigenvector (lambda_0 := 1 gives R(0) = 2.5 - 3.0 on
-real meshes, against R < 1 and a median of 5e-4 elsewhere) contributes exp(R(0)) / n * W_ij
-to every edge, so s is close to a multiple of the weighted degree D_ii = sum_j W_ij (rank
-correlation 0.98 - 0.99 on homer, spot, cow, rocker-arm, fandisk): SP marks where the
-simplified mesh has short edges, i.e. where the quadric simplifier kept detail. That is the
-method as published; it is why sliver edges from the simplifier must be avoided (QSlim leaves
-none on the real test meshes: shortest edge 0.13 - 0.21 of the mean; fast-simplification's
-default leaves edges of 0.004 of the mean, which then dominate the map), and why on an
-undecimated, near-uniform mesh SP finds little.
-
-Cost: one dense symmetric eigen-decomposition of n x n per map, 80% of SP's time at n = 3,000
-(profiled on a 15k-vertex synthetic fish: eigh 2.9 s of 3.5 s, edge entries 0.35 s, QSlim
-0.27 s); about 4.3 s per map on one BLAS thread in float64. Divide and conquer (LAPACK
-syevd, `eigen_driver="evd"`) stays the solver: MRRR (syevr, `eigen_driver="evr"`) took 29.0 s
-against 27.1 s on 8 synthetic v2 meshes on one thread, with maps equal to 3e-12 of their
-maximum; a banded solver after a reverse Cuthill-McKee ordering took 8.5 s (bandwidth 105: the
-eigenvectors still cost n^3).
-
-[suite choice] `eigen_precision="single"` is the method's default: float32 eigenvectors
-(ssyevd, about 2x faster than dsyevd at n = 3,000) with float64 Rayleigh-quotient
-eigenvalues (`laplacian_eigenpairs`). Stated tolerance: the map within 1e-3 of its maximum
-of the float64 one (measured at most 3.2e-4 on 8 synthetic v2 meshes; 1.1e-3 and 1.3e-3 on an
-icosphere and a UV capsule, whose near-degenerate spectra make SP itself that sensitive: a
-1e-9 jitter of the vertices moves the float64 map by 4.6e-4 and 9.4e-2 of its maximum). On the
-synthetic v2 test split (64 meshes) both precisions choose the same (t, d) and the paired F1
-difference is -0.00005 [-0.0007, +0.0007] (5 meshes differ); the 112 maps of a run took 174 s
-against 231 s over two workers. `eigen_precision="double"` reproduces the float64 maps.
-The multi-scale variant needs 2 decompositions per scale.
+[suite choice] `eigen_precision="single"` is the method's default: float32 eigenvectors with
+float64 Rayleigh-quotient eigenvalues (`laplacian_eigenpairs`); stated tolerance: the map within
+1e-3 of its maximum of the float64 one. What SP's map follows on real meshes, its cost, the
+choice of eigen-solver and the precision measurements are in docs/sp.md, with their commands.
 """
 from __future__ import annotations
 

@@ -41,7 +41,8 @@ One training protocol for every network [suite choices, every profile]:
 - Every network gets the same input: `max_points` = 1,024 FPS-sampled points (faces for
   SchellingFormer, vertices otherwise); at 1,024 points an optimizer step costs (batch 4,
   one thread, median of 5) 0.21 s for SchellingFormer, 0.08 s for PointNet++, 0.34 s for
-  DGCNN; at 2,048 points 0.38 s, 0.16 s and 0.74 s.
+  DGCNN with per-edge EdgeConv (about 1.3x less with the pointwise EdgeConv, now the default:
+  tests/benchmarks/test_dgcnn_edgeconv_step.py); at 2,048 points 0.38 s, 0.16 s and 0.74 s.
 - One torch thread (`num_threads`): two threads on the two cores gave 0.19 s against 0.21 s
   per SchellingFormer step, 0.30 s against 0.34 s per DGCNN step (10-15%), while one
   thread leaves the other core to the run's per-mesh evaluation.
