@@ -46,7 +46,9 @@ mutants: $(STAMP)
 	$(PY) -m pytest -q tests/test_mutants.py
 
 # Explicitly rewrite the golden numbers of tests/test_golden.py (commit the result with a reason).
+# from a fresh folder: units finished by older code must not be kept into a new golden file
 golden: $(STAMP)
+	rm -rf runs/golden-tiny
 	$(PY) -m tests.golden_run --out runs/golden-tiny --update
 
 clean:
