@@ -66,6 +66,19 @@ def principal_box_diagonal(vertices: np.ndarray) -> float:
     return bbox_diagonal(local)
 
 
+DIAGONALS = ("principal", "axis_aligned")
+
+
+def box_diagonal(vertices: np.ndarray, kind: str = "principal") -> float:
+    """The size of a point set (N, 3): its bounding-box diagonal in the principal frame
+    ("principal", rotation-invariant) or along the coordinate axes ("axis_aligned", literal)."""
+    if kind == "principal":
+        return principal_box_diagonal(vertices)
+    if kind == "axis_aligned":
+        return bbox_diagonal(np.asarray(vertices, dtype=np.float64))
+    raise ValueError(f"diagonal must be one of {DIAGONALS}, got {kind!r}")
+
+
 def _target_faces(mesh: Mesh, target_vertices: int) -> int:
     """Face count to ask the face-driven simplifier for, keeping the mesh's F/V ratio."""
     return max(4, int(round(target_vertices * mesh.n_faces / mesh.n_vertices)))

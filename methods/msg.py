@@ -48,24 +48,14 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from geometry.decimation import principal_box_diagonal
+from geometry.decimation import DIAGONALS, box_diagonal
 from geometry.mean_curvature import mean_curvature
 from geometry.mesh import Mesh
 from geometry.smoothing import vertex_adjacency
 from methods.base import ClassicalMethod, floats, option
 
-DIAGONALS = ("principal", "axis_aligned")
 PAIR_BLOCK_POINTS = 4096  # points per block of neighbour pairs when they are generated in blocks
 MAX_PAIR_BYTES = 1 << 30  # neighbour pairs (and their temporaries) held at once, at most
-
-
-def mesh_diagonal(mesh: Mesh, kind: str = "principal") -> float:
-    """Bounding-box diagonal: "principal" (rotation-invariant) or "axis_aligned" (literal)."""
-    if kind == "principal":
-        return principal_box_diagonal(mesh.vertices)
-    if kind == "axis_aligned":
-        return mesh.bbox_diagonal
-    raise ValueError(f"diagonal must be one of {DIAGONALS}, got {kind!r}")
 
 
 def neighbour_pairs(points: np.ndarray, radius: float) -> np.ndarray:
@@ -278,7 +268,7 @@ class MeshSaliency(ClassicalMethod):
 
     def size(self, mesh: Mesh) -> float:
         """The bounding-box diagonal that eps is a fraction of."""
-        return mesh_diagonal(mesh, self.diagonal)
+        return box_diagonal(mesh.vertices, self.diagonal)
 
     def curvature(self, mesh: Mesh) -> np.ndarray:
         """(V,) the field C that is averaged."""

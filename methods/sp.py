@@ -64,20 +64,23 @@ import scipy.linalg
 import scipy.sparse
 from scipy.spatial import cKDTree
 
-from geometry.decimation import BACKENDS, barycentric_transfer, nearest_vertex_map, principal_box_diagonal, simplify
+from geometry.decimation import (
+    BACKENDS,
+    DIAGONALS,
+    barycentric_transfer,
+    box_diagonal,
+    nearest_vertex_map,
+    simplify,
+)
+from geometry.measure import unique_edges
 from geometry.mesh import Mesh
 from methods.base import ClassicalMethod, floats, option, optional
-from methods.msg import DIAGONALS, mesh_diagonal
 
 TRANSFERS = ("barycentric", "nearest")
 EIGEN_DRIVERS = ("evd", "evr")
 EIGEN_PRECISIONS = ("double", "single")
 
 
-def unique_edges(faces: np.ndarray) -> np.ndarray:
-    """(E, 2) int64 undirected edges (i < j) of the triangles, each once."""
-    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    return np.unique(edges, axis=0)
 
 
 def scale_normalised(vertices: np.ndarray, diagonal: str = "principal") -> np.ndarray:
@@ -88,13 +91,7 @@ def scale_normalised(vertices: np.ndarray, diagonal: str = "principal") -> np.nd
         diagonal: "principal" (`principal_box_diagonal`) or "axis_aligned".
     """
     vertices = np.asarray(vertices, dtype=np.float64)
-    if diagonal == "principal":
-        size = principal_box_diagonal(vertices)
-    elif diagonal == "axis_aligned":
-        size = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
-    else:
-        raise ValueError(f"diagonal must be one of {DIAGONALS}, got {diagonal!r}")
-    return (vertices - vertices.mean(axis=0)) / (size or 1.0)
+    return (vertices - vertices.mean(axis=0)) / (box_diagonal(vertices, diagonal) or 1.0)
 
 
 def edge_weights(vertices: np.ndarray, edges: np.ndarray, *, floor: float = 1e-12) -> np.ndarray:
@@ -215,7 +212,7 @@ def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
     if normalise_scale:
         vertices = scale_normalised(vertices, diagonal)
     n = len(vertices)
-    edges = unique_edges(np.asarray(faces, dtype=np.int64))
+    edges = unique_edges(np.asarray(faces, dtype=np.int64))[0]
     weights = edge_weights(vertices, edges)
     eigenvalues, basis = laplacian_eigenpairs(n, edges, weights, driver=eigen_driver, precision=eigen_precision)
     gain = spectral_gain(eigenvalues, taps=taps, zero_tolerance=zero_tolerance,
@@ -354,8 +351,8 @@ class SpectralSaliency(ClassicalMethod):
 
     def multiscale_saliency(self, coarse: Mesh, full: Mesh) -> np.ndarray:
         """(V_s,) sum over scales of |s(M_kt) - s(M_t)| on the coarse mesh (module docstring)."""
-        eps = self.eps_fraction * mesh_diagonal(full, self.diagonal)
-        k = adaptive_factor(coarse.vertices, unique_edges(coarse.faces))
+        eps = self.eps_fraction * box_diagonal(full.vertices, self.diagonal)
+        k = adaptive_factor(coarse.vertices, coarse.edges)
         total = np.zeros(coarse.n_vertices, dtype=np.float64)
         for scale in self.scales:
             t = scale * eps**2

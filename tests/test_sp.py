@@ -27,7 +27,6 @@ from methods.sp import (
     moving_average,
     scale_normalised,
     spectral_saliency,
-    unique_edges,
 )
 from tests import method_checks as checks
 from tests.conftest import noisy_ellipsoid, rigidly_moved, spiky_sphere
@@ -127,7 +126,7 @@ def test_single_precision_eigenvectors_with_rayleigh_quotients():
     mesh = noisy_ellipsoid(4)
     coarse = SpectralSaliency().coarse_mesh(mesh)
     vertices = scale_normalised(coarse.vertices)
-    edges = unique_edges(coarse.faces)
+    edges = coarse.edges
     weights = edge_weights(vertices, edges)
     n = len(vertices)
     exact_values, _ = laplacian_eigenpairs(n, edges, weights)
@@ -152,7 +151,7 @@ def test_single_precision_eigenvectors_with_rayleigh_quotients():
 
 def test_adaptive_factor_matches_loop():
     mesh = noisy_ellipsoid(1)
-    edges = unique_edges(mesh.faces)
+    edges = mesh.edges
     lengths = {tuple(e): np.linalg.norm(mesh.vertices[e[0]] - mesh.vertices[e[1]]) for e in edges}
     c = np.mean(list(lengths.values()))
     expected = [c / np.mean([length for e, length in lengths.items() if v in e]) + 1.0 for v in range(mesh.n_vertices)]
