@@ -111,6 +111,25 @@ def check_points(path: Path, values: np.ndarray, sample: Sample) -> tuple[np.nda
     return ids, snap
 
 
+def _shape_index(mesh_id: str) -> int | None:
+    tail = mesh_id.rsplit("-", 1)[-1]
+    return int(tail) if tail.isdigit() else None
+
+
+def _size_hint(files: dict, missing: list[str]) -> str:
+    """"; your files name synthetic shapes 0..29: pass --n-shapes 30" when the files are the shapes
+    of a smaller synthetic set: every missing mesh lies past the largest index they name."""
+    given = [_shape_index(m) for m in files]
+    absent = [_shape_index(m) for m in missing]
+    if not given or None in given or None in absent:
+        return ""
+    largest = max(given)
+    if all(index > largest for index in absent):
+        return (f"; your files name synthetic shapes 0..{largest}: pass --n-shapes {largest + 1} (and the data "
+                f"seed they were made with)")
+    return ""
+
+
 def read_predictions(folder: Path, kind: str, data: PreparedData, every: dict[str, Sample]) -> dict:
     """Checked predictions {mesh id: array} for the meshes `kind` needs; nothing is written."""
     files = prediction_files(folder)
@@ -123,7 +142,8 @@ def read_predictions(folder: Path, kind: str, data: PreparedData, every: dict[st
     if missing:
         split = "tuning and test" if kind == "saliency" else "test"
         raise PredictionError(f"--predictions {folder}: no file for {len(missing)} of the {len(needed)} {split} "
-                              f"meshes, e.g. {', '.join(missing[:5])} (files are <mesh id>.npy or .txt)")
+                              f"meshes, e.g. {', '.join(missing[:5])} (files are <mesh id>.npy or .txt)"
+                              + _size_hint(files, missing))
     out = {}
     for sample in needed:
         path = files[sample.mesh_id]

@@ -168,3 +168,13 @@ def test_exported_meshes_keep_the_vertex_order(tiny, tmp_path):
         mesh = trimesh.load(path, process=False)
         np.testing.assert_array_equal(mesh.faces, samples[path.stem].mesh.faces)
         np.testing.assert_allclose(mesh.vertices, samples[path.stem].mesh.vertices, rtol=0, atol=1e-15)
+
+
+def test_files_of_a_smaller_synthetic_set_get_the_size_to_pass(tmp_path):
+    from bench.external import _size_hint
+
+    files = {f"star-{i:04d}": None for i in range(30)}
+    assert _size_hint(files, ["cup-0031", "star-0397"]) == (
+        "; your files name synthetic shapes 0..29: pass --n-shapes 30 (and the data seed they were made with)")
+    assert _size_hint(files, ["cup-0012", "star-0397"]) == ""  # one missing inside the range: a real gap
+    assert _size_hint({"bunny": None}, ["cow"]) == ""  # not synthetic ids
