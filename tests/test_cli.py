@@ -210,6 +210,8 @@ def test_tuning_fraction_is_validated(tmp_path, capsys):
     (["calibrate", "--calibration", "x.json"], "--calibration"),
     (["run", "--tolerance", "-1"], "--tolerance"),
     (["run", "--methods", "nosuch"], "nosuch"),
+    (["run", "--profile", "tin"], "--profile"),
+    (["run", "--methods", "msg[foo=1]"], "foo"),
 ])
 def test_one_error_form_and_exit_code_for_bad_input(argv, names, tmp_path, capsys):
     """Every bad value or option: one line starting "bench: error:" (argparse's own say "bench
