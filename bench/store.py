@@ -150,13 +150,9 @@ class RunStore:
         return record
 
     def append_history(self, entry: dict) -> None:
-        """Add one command's entry (``bench.provenance.command_entry``) to run.json's history; a
-        folder without run.json yet keeps it for the record its command writes first."""
-        if self.record_path.exists():
-            self.update_record(lambda record: record.setdefault("history", []).append(entry))
-        else:
-            self.root.mkdir(parents=True, exist_ok=True)
-            atomic_write_json(self.record_path, {"status": "starting", "history": [entry]})
+        """Add one command's entry (``bench.provenance.command_entry``) to run.json's history (each
+        command appends once its record is written)."""
+        self.update_record(lambda record: record.setdefault("history", []).append(entry))
 
     @staticmethod
     def unit_name(method: str, seed: int) -> str:

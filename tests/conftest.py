@@ -96,6 +96,17 @@ def rigidly_moved(mesh: Mesh, scale: float = 3.7) -> Mesh:
     return Mesh(scale * mesh.vertices @ rotation.T + np.array([5.0, -2.0, 1.5]), mesh.faces)
 
 
+@pytest.fixture()
+def one_torch_thread():
+    """torch on one intra-op thread for the test (exact comparisons and stable timings), restored after."""
+    import torch  # here, not at module level: the classical tests never import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
 @pytest.fixture(scope="session")
 def sphere_mesh() -> Mesh:
     return icosphere(3)

@@ -18,12 +18,7 @@ TOLERANCE = {torch.float64: 1e-10, torch.float32: 1e-5}
 ERRORS: dict = {}  # measured relative errors, by dtype
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def per_edge_definition(layer: EdgeConv, x: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:

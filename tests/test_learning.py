@@ -28,12 +28,7 @@ KINDS = {"schellingformer": ("schellingformer", "region"), "pointnet2": ("pointn
          "dgcnn": ("dgcnn", "bce"), "pointnet2-sphm": ("pointnet2", "region"), "dgcnn-sphm": ("dgcnn", "region")}
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
