@@ -10,7 +10,7 @@ from functools import cached_property
 
 import numpy as np
 
-from geometry.geodesic import GeodesicSolver
+from geometry.geodesic import FIELD_CACHE_BYTES, GeodesicSolver
 from metrics.detection import DetectionScores, detection_scores, tolerance_curve
 from metrics.extraction import extract_for_grid, extract_points, normalise_saliency
 from metrics.iou import IOU_THRESHOLDS
@@ -57,9 +57,10 @@ class MeshEvaluator:
     Args:
         sample: the sample (its gt_points define the GT).
         params: metric parameters.
+        field_cache_bytes: memory for the solver's stored distance fields.
     """
 
-    def __init__(self, sample: Sample, params: EvalParams) -> None:
+    def __init__(self, sample: Sample, params: EvalParams, *, field_cache_bytes: int = FIELD_CACHE_BYTES) -> None:
         if params.normalize not in NORMALISERS:
             raise ValueError(f"unknown normaliser {params.normalize!r}; choose from {NORMALISERS}")
         self.sample = sample
@@ -68,7 +69,7 @@ class MeshEvaluator:
             self.scale = float(np.sqrt(sample.mesh.area))
         else:
             self.scale = GeodesicSolver(sample.mesh, backend=params.geodesic).diameter()
-        self.solver = GeodesicSolver(sample.mesh, backend=params.geodesic,
+        self.solver = GeodesicSolver(sample.mesh, backend=params.geodesic, cache_bytes=field_cache_bytes,
                                      exact_radius=params.largest_threshold() * self.scale * TRUNCATION_MARGIN)
         self._gt_fields = self.solver.from_sources(
             sample.gt_points, radius=params.largest_tolerance() * self.scale) / self.scale  # (G, V)
@@ -89,11 +90,8 @@ class MeshEvaluator:
 
     def grid_f1(self, saliency: np.ndarray, *, top_percents=None, separations=None) -> dict[tuple[float, float], float]:
         """{(t, d): F1} over the extraction grid (the run's, or the given axes) at the run's tolerance."""
-        grid = extract_for_grid(saliency=saliency, distance_from=self.distance_from,
-                                top_percents=self.params.top_percents if top_percents is None else top_percents,
-                                min_separations=self.params.separations if separations is None else separations)
-        return {cell: detection_scores(distances=self.pred_gt_distances(points), tolerance=self.params.tolerance).f1
-                for cell, points in grid.items()}
+        return grid_f1(saliency, distance_from=self.distance_from, pred_gt_distances=self.pred_gt_distances,
+                       params=self.params, top_percents=top_percents, separations=separations)
 
     def score(self, saliency: np.ndarray, *, top_percent: float, min_separation: float,
               clean_points: np.ndarray | None = None) -> MeshResult:
@@ -169,6 +167,22 @@ class MeshEvaluator:
         """The backend this mesh's distances came from, as recorded per unit."""
         t_coef = self.solver.t_coef_used
         return self.solver.backend_used if t_coef in (None, 1.0) else f"heat(t_coef={t_coef:g})"
+
+
+def grid_f1(saliency: np.ndarray, *, distance_from, pred_gt_distances, params: EvalParams, top_percents=None,
+            separations=None) -> dict[tuple[float, float], float]:
+    """{(t, d): F1} of a (V,) saliency map over the extraction grid (`params`' axes, or the given
+    ones) at `params.tolerance`.
+
+    Args:
+        distance_from: (vertex, within) -> (V,) normalised geodesic distances (`DistanceField`).
+        pred_gt_distances: (P,) vertex ids -> (P, G) normalised distances to the GT points.
+    """
+    grid = extract_for_grid(saliency=saliency, distance_from=distance_from,
+                            top_percents=params.top_percents if top_percents is None else top_percents,
+                            min_separations=params.separations if separations is None else separations)
+    return {cell: detection_scores(distances=pred_gt_distances(points), tolerance=params.tolerance).f1
+            for cell, points in grid.items()}
 
 
 @dataclass(frozen=True)

@@ -8,12 +8,11 @@ time (the memory bound is one evaluator, measured in `bench profile` and docs/ge
 and maps never travel through the pool.
 
 Training-time validation (learned methods select their checkpoint on tuning-split F1)
-happens before the maps exist, inside the training process; it keeps its evaluators in
-`evaluator_for`'s cache, bounded in bytes (`EVALUATOR_CACHE_BYTES`) rather than in count.
+happens before the maps exist, inside the training process, through the views of
+`bench.validation_views`, kept for every round.
 """
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,35 +20,6 @@ from bench.evaluate import EvalParams, MeshEvaluator, MeshResult
 from bench.executors import parallel_map
 from bench.store import RunStore
 from shapes.sample import Sample
-
-# [suite choice] memory for the evaluators kept between validation rounds of a training
-# process: an evaluator counts its cached fields, GT fields and Steiner graph, plus
-# FACTOR_BYTES_PER_VERTEX for the heat factorisation (measured: 2.8 KiB per vertex at 17k
-# vertices, 3.3 KiB at 28k: resident memory before and after building three solvers)
-EVALUATOR_CACHE_BYTES = 1536 * 2 ** 20
-FACTOR_BYTES_PER_VERTEX = 3500
-
-_EVALUATORS: OrderedDict = OrderedDict()
-
-
-def evaluator_bytes(evaluator: MeshEvaluator) -> int:
-    """Approximate memory held by one evaluator."""
-    return (evaluator.solver.nbytes + evaluator.gt_fields_nbytes
-            + FACTOR_BYTES_PER_VERTEX * evaluator.sample.mesh.n_vertices)
-
-
-def evaluator_for(sample: Sample, params: EvalParams) -> MeshEvaluator:
-    """A cached per-process evaluator (geodesic factorisation + GT fields) for a sample;
-    least recently used ones are dropped once the cache holds EVALUATOR_CACHE_BYTES."""
-    key = (sample.mesh_id, sample.mesh.content_hash, tuple(sample.gt_points.tolist()), params)
-    hit = _EVALUATORS.get(key)
-    if hit is not None:
-        _EVALUATORS.move_to_end(key)
-        return hit
-    hit = _EVALUATORS[key] = MeshEvaluator(sample, params)
-    while len(_EVALUATORS) > 1 and sum(evaluator_bytes(e) for e in _EVALUATORS.values()) > EVALUATOR_CACHE_BYTES:
-        _EVALUATORS.popitem(last=False)
-    return hit
 
 
 @dataclass(frozen=True)

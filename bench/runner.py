@@ -27,10 +27,11 @@ from bench.cache import GeometryCache
 from bench.config import RunConfig, flatten_dict
 from bench.evaluate import EvalParams, point_records, unit_rows
 from bench.executors import parallel_imap, parallel_map
-from bench.mesh_major import UnitRef, evaluator_for, grids_per_unit, scores_per_unit
+from bench.mesh_major import UnitRef, grids_per_unit, scores_per_unit
 from bench.progress import progress
 from bench.provenance import command_entry, provenance
 from bench.store import RunStore
+from bench.validation_views import validation_view, view_counts
 from methods.registry import create_method, get_spec
 from metrics.tuning import MAX_EXTENSIONS, choose_extraction, extended_axes, on_hard_bound
 from shapes.catalog import load_samples
@@ -190,22 +191,30 @@ class TunedF1Score:
     """maps (one (V,) saliency per sample) -> mean F1 at the best (t, d) cell of the grid: the
     validation metric of learned methods, the same number the tuning step maximises.
 
-    Decomposable for data-parallel training: `per_mesh` scores one validation map (its (t, d)
-    grid), `combine` turns every mesh's grid into the number, so each rank scores its share.
+    Each tuning mesh is scored through its `bench.validation_views.ValidationView`, built once
+    per process and kept for every round. Decomposable for data-parallel training: `per_mesh`
+    scores one validation map (its (t, d) grid), `combine` turns every mesh's grid into the
+    number, so each rank scores its share.
     """
 
     def __init__(self, samples: list[Sample], params: EvalParams) -> None:
         self.samples, self.params = samples, params
+        self._counts_before = view_counts()
 
     def per_mesh(self, index: int, saliency: np.ndarray) -> dict:
-        sample = self.samples[index]
-        return evaluator_for(sample, self.params).grid_f1(np.asarray(saliency, np.float32).astype(np.float64))
+        view = validation_view(self.samples[index], self.params)
+        return view.grid_f1(np.asarray(saliency, np.float32).astype(np.float64))
 
     def combine(self, grids: list[dict]) -> float:
         return choose_extraction(f1_per_mesh=grids).tuned_f1
 
     def __call__(self, maps: list[np.ndarray]) -> float:
         return self.combine([self.per_mesh(i, m) for i, m in enumerate(maps)])
+
+    def counts(self) -> dict:
+        """Distance fields kept / solved and solvers built by this score's rounds, in this process."""
+        now = view_counts()
+        return {k: now[k] - self._counts_before[k] for k in now}
 
 
 def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int,
@@ -234,7 +243,7 @@ def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: s
     if summary:
         training = {k: summary.get(k) for k in ("steps", "max_steps", "best_step", "best_metric", "stop_reason",
                                                 "lr_drops", "n_train", "n_val", "first_losses",
-                                                "first_grad_norms", "in_region_share")}
+                                                "first_grad_norms", "in_region_share", "validation")}
         training["best_val_f1"] = training.pop("best_metric")
         work["training"] = training
     return work

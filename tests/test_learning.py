@@ -373,7 +373,8 @@ def test_resume_continues_with_more_epochs(samples, tmp_path):
         rows = list(csv.DictReader(fh))
     assert [int(r["step"]) for r in rows] == [2, 4, 6, 8]
     assert [float(r["epoch"]) for r in rows] == [1, 2, 3, 4]
-    assert tuple(rows[0]) == ("step", "epoch", "train_loss", "val_loss", "val_f1", "lr", "seconds")
+    assert tuple(rows[0]) == ("step", "epoch", "train_loss", "val_loss", "val_f1", "lr", "seconds", "val_seconds")
+    assert all(0 <= float(r["val_seconds"]) <= float(r["seconds"]) for r in rows)
     ck = torch.load(tmp_path / "last.pt", weights_only=True)
     assert ck["state"]["step"] == 8 and ck["config"]["epochs"] == 4 and "optimizer" in ck
     # a different config refuses the workdir instead of mixing runs
@@ -646,3 +647,17 @@ def test_tensorboard_curves_match_the_training_log_and_resume_without_doubling(s
         scalars = events.Scalars(f"dgcnn-sphm/{key}")
         assert [s.step for s in scalars] == [int(r["step"]) for r in rows] == [2, 4, 6, 8]
         np.testing.assert_allclose([s.value for s in scalars], [float(r[key]) for r in rows], rtol=1e-6)
+
+
+def test_a_log_of_fewer_columns_is_resumed_with_the_new_ones(tmp_path):
+    from methods.learning.checkpoints import LOG_FIELDS, append_log, truncate_log
+
+    log = tmp_path / "train_log.csv"
+    log.write_text("step,epoch,train_loss,val_loss,val_f1,lr,seconds\n2,1,0.5,0.4,,0.1,3\n4,2,0.4,0.3,,0.1,3\n")
+    truncate_log(log, 2)
+    append_log(log, {"step": 4, "epoch": 2, "train_loss": 0.3, "val_loss": 0.2, "val_f1": 0.5, "lr": 0.1,
+                     "seconds": 3.0, "val_seconds": 1.0})
+    with log.open() as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == LOG_FIELDS and [len(r) for r in rows] == [len(LOG_FIELDS)] * 3
+    assert rows[1][0] == "2" and rows[1][-1] == "" and rows[2][-1] == "1"

@@ -18,7 +18,7 @@ import torch
 
 from methods.learning.config import RUNTIME_FIELDS, LearnConfig
 
-LOG_FIELDS = ("step", "epoch", "train_loss", "val_loss", "val_f1", "lr", "seconds")
+LOG_FIELDS = ("step", "epoch", "train_loss", "val_loss", "val_f1", "lr", "seconds", "val_seconds")
 
 
 def incompatible_fields(saved: dict, cfg: LearnConfig) -> list[str]:
@@ -64,7 +64,11 @@ def truncate_log(path: Path, last_step: int) -> None:
     if not rows or rows[0][:1] != ["step"]:  # a log of an older format: start it afresh
         path.unlink()
         return
-    kept = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) <= last_step]
-    if len(kept) != len(rows):
+    header = rows[0]
+    kept = [r for r in rows[1:] if r and int(r[0]) <= last_step]
+    if tuple(header) != LOG_FIELDS and LOG_FIELDS[:len(header)] == tuple(header):  # columns added since
+        header, kept = list(LOG_FIELDS), [r + [""] * (len(LOG_FIELDS) - len(r)) for r in kept]
+    kept = [header] + kept
+    if kept != rows:
         with path.open("w", newline="") as fh:
             csv.writer(fh).writerows(kept)

@@ -39,7 +39,7 @@ from methods.learning import distributed
 from methods.learning.checkpoints import append_log, atomic_save, data_digest, incompatible_fields, truncate_log
 from methods.learning.config import LearnConfig, pick_device, show_progress, torch_threads
 from methods.learning.data import draw_augmentations, in_region_share, make_batch, prepare_samples, to_device
-from methods.learning.network import build_model, compute_loss, predict_prepared
+from methods.learning.network import build_model, compute_loss, saliency_from_output
 from methods.learning.schedule import FIRST_LOSS_STEPS, LoopState, Schedule
 from methods.learning.tensorboard_log import TensorBoardLog
 from methods.learning.workdir import BEST_CHECKPOINT, LAST_CHECKPOINT, TENSORBOARD, TRAIN_LOG, TRAINER_FILES
@@ -221,13 +221,16 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
                 f"loss_scale {cfg.loss_scale:g}, grad_clip {cfg.grad_clip}); lower the lr (--option {name}.lr=...) "
                 f"or the gradient clip (--option {name}.grad_clip=...)")
         state.step = end
+        t_validation = time.perf_counter()
         scored = net
         if cfg.bn_recalibrate:
             scored = copy.deepcopy(net)
             recalibrate_batchnorm(cfg, scored, recal_items, device)
-        val_loss = mean_loss(cfg, scored, val_items, device) if val_items else float("nan")
-        val_f1 = (_validation_f1(cfg, scored, val_set, val_items, device, val_score) if selecting_on_f1
-                  else float("nan"))
+        if selecting_on_f1:
+            val_loss, val_f1 = _validation_f1(cfg, scored, val_set, val_items, device, val_score)
+        else:
+            val_loss, val_f1 = mean_loss(cfg, scored, val_items, device) if val_items else float("nan"), float("nan")
+        validation_seconds = time.perf_counter() - t_validation
         metric = val_f1 if selecting_on_f1 else -(val_loss if val_items else train_loss)
         if schedule.observe(cfg, state, metric, relative=not selecting_on_f1) or best_state is None:
             best_state = copy.deepcopy(scored.state_dict())
@@ -237,7 +240,8 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
                             workdir / BEST_CHECKPOINT)
         del scored
         row = {"step": state.step, "epoch": state.step / n_batches, "train_loss": train_loss, "val_loss": val_loss,
-               "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round}
+               "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round,
+               "val_seconds": validation_seconds}
         if workdir is not None and world.is_main:
             append_log(workdir / TRAIN_LOG, row)
             if curves is not None:
@@ -251,24 +255,45 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     net.load_state_dict(best_state)
     distributed.barrier()  # best.pt is complete before any rank goes on to use it
     summary.update(_budget(state, schedule))
+    summary["validation"] = _validation_record(summary.get("rounds", []), val_score if selecting_on_f1 else None)
     return net, summary
 
 
+def _validation_record(rounds: list[dict], val_score) -> dict:
+    """The rounds' validation seconds and their share of the rounds' time (this fit's rounds
+    only, a resumed fit's earlier ones aside), with the score's own counts when it keeps any."""
+    seconds = float(sum(r["val_seconds"] for r in rounds))
+    total = float(sum(r["seconds"] for r in rounds))
+    record = {"rounds": len(rounds), "seconds": seconds, "share": seconds / total if total > 0 else None}
+    counts = getattr(val_score, "counts", None)
+    return {**record, **counts()} if callable(counts) else record
+
+
+@torch.no_grad()
 def _validation_f1(cfg: LearnConfig, net: torch.nn.Module, val_set: Sequence, val_items: Sequence[dict], device,
-                   val_score: ValidationScore) -> float:
-    """`val_score` of the validation maps. Under data-parallel training each rank predicts its
-    share; a decomposable score (`per_mesh(index, map)` and `combine(parts)`, as the harness's
-    tuned F1) is also scored per mesh on each rank, else rank 0 scores all maps. Every rank
-    gets the number."""
+                   val_score: ValidationScore) -> tuple[float, float]:
+    """(validation loss, `val_score` of the validation maps), both from one eval forward per
+    validation mesh: its output gives the mesh's loss and its map (`saliency_from_output`,
+    the very numbers `predict_prepared` gives). The loss is the mean per-mesh loss, as
+    `mean_loss`'s. Under data-parallel training each rank predicts its share; a decomposable
+    score (`per_mesh(index, map)` and `combine(parts)`, as the harness's tuned F1) is also
+    scored per mesh on each rank, else rank 0 scores all maps. Every rank gets the numbers."""
+    net.eval()
     indices = _my_share(range(len(val_items)))
-    maps = [predict_prepared(cfg, net, val_set[i].mesh, val_items[i], device) for i in indices]
+    total, maps = 0.0, []
+    for i in indices:
+        batch = make_batch(cfg, [val_items[i]], device)
+        output = net(batch)
+        total += float(compute_loss(cfg, output, batch))
+        maps.append(saliency_from_output(cfg, val_set[i].mesh, val_items[i], output))
+    total, count = distributed.all_reduce_sum([total, len(indices)])
     if hasattr(val_score, "per_mesh") and hasattr(val_score, "combine"):
         parts = distributed.gather_to_main([val_score.per_mesh(i, m) for i, m in zip(indices, maps, strict=True)])
         score = float(val_score.combine(parts)) if parts is not None else None
     else:
         everything = distributed.gather_to_main(maps)
         score = float(val_score(everything)) if everything is not None else None
-    return distributed.broadcast(score)
+    return total / max(count, 1), distributed.broadcast(score)
 
 
 def _budget(state: LoopState, schedule: Schedule) -> dict:

@@ -47,17 +47,24 @@ def compute_loss(cfg: LearnConfig, output: torch.Tensor, batch: dict) -> torch.T
 @torch.no_grad()
 def predict_prepared(cfg: LearnConfig, model: torch.nn.Module, mesh: Mesh, item: dict,
                      device: torch.device | None = None) -> np.ndarray:
-    """(V,) float64 saliency in [0, 1] of a mesh from its `prepare`d item: the network on the
-    subset, 3-NN interpolation to every face / vertex (`data.prepare`), (faces: min-max,
-    one-ring mean to vertices), min-max over the mesh.
+    """(V,) float64 saliency in [0, 1] of a mesh from its `prepare`d item (`saliency_from_output`
+    of the network's output on it, in eval mode).
 
     Raises FloatingPointError naming the mesh when the network outputs NaN or inf."""
     device = device or next(model.parameters()).device
     model.eval()
-    out = model(make_batch(cfg, [item], device))
+    return saliency_from_output(cfg, mesh, item, model(make_batch(cfg, [item], device)))
+
+
+def saliency_from_output(cfg: LearnConfig, mesh: Mesh, item: dict, output: torch.Tensor) -> np.ndarray:
+    """(V,) float64 saliency in [0, 1] from the network's (n,) output on one prepared mesh:
+    (BCE: sigmoid), 3-NN interpolation to every face / vertex (`data.prepare`), (faces:
+    min-max, one-ring mean to vertices), min-max over the mesh.
+
+    Raises FloatingPointError naming the mesh when the output holds NaN or inf."""
     if cfg.loss == "bce":
-        out = torch.sigmoid(out)
-    kept = out.double().cpu().numpy()
+        output = torch.sigmoid(output)
+    kept = output.detach().double().cpu().numpy()
     bad = int((~np.isfinite(kept)).sum())
     if bad:
         raise FloatingPointError(f"{cfg.model}: {bad} of {len(kept)} network outputs are NaN or inf on mesh "

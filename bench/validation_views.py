@@ -1,0 +1,171 @@
+"""Training-time validation: what a tuning mesh's tuned F1 needs, built once and kept.
+
+A learned unit selects its checkpoint on the tuned F1 of its tuning-split maps
+(`bench.runner.TunedF1Score`), scored after every round (docs/protocol.md section 5). The
+weights change the map; nothing else does. So each tuning mesh gets one `ValidationView`
+per process, kept for every round and every unit the process trains:
+
+- the normalisation scale and the GT distance fields (G, V), which score predicted points;
+- the distance field of every vertex the greedy extraction has accepted before, kept only
+  below the largest separation of the grid, as (index, distance) pairs. That is all the greedy
+  ever compares (a pair beyond it is at least the separation whichever value it holds), and
+  it costs about a tenth of a dense field;
+- the geodesic solver (its factorisation), resident for the meshes that fit in
+  `RESIDENT_SOLVER_BYTES`. The solver of any other mesh is rebuilt only in a round that needs
+  a field that is not kept, and dropped after that mesh.
+
+Both stores admit first come, first kept; they never evict the least recently used. Validation
+visits the same meshes in the same order every round, and on such a cycle LRU misses on every
+access once the split outgrows the budget. (That is what the per-round evaluator cache this
+replaced did on 57 real-size meshes: every round rebuilt every factorisation and every field.)
+
+The numbers are those of `MeshEvaluator.grid_f1`, bit for bit (tests/test_validation_views.py).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bench.evaluate import EvalParams, MeshEvaluator, grid_f1
+from geometry.geodesic import GeodesicSolver
+from shapes.sample import Sample
+
+# [suite choice] memory per training process for resident geodesic solvers, counted as
+# FACTOR_BYTES_PER_VERTEX per vertex (the heat factorisation, measured: 2.8 KiB per vertex at
+# 17k vertices, 3.3 KiB at 28k, resident memory before and after building three solvers) plus
+# a Steiner graph where the mesh fell back to one. 1.5 GiB holds about 30 of the 57 tuning
+# meshes of a real-size collection (median 16k vertices); the rest rebuild on a miss.
+RESIDENT_SOLVER_BYTES = 1536 * 2 ** 20
+FACTOR_BYTES_PER_VERTEX = 3500
+# [suite choice] memory per training process for kept truncated distance fields; measured on
+# the 58 real-size tuning meshes: about 3 MiB per mesh after 15 rounds.
+KEPT_FIELD_BYTES = 768 * 2 ** 20
+
+
+def solver_bytes(solver: GeodesicSolver) -> int:
+    """Approximate memory of a solver without its field cache: factorisation and Steiner graph."""
+    return FACTOR_BYTES_PER_VERTEX * solver.mesh.n_vertices + solver.nbytes
+
+
+@dataclass
+class ViewCounts:
+    """What the views of one process have done: fields read from the store or solved, and
+    solvers built (the first build of each view included)."""
+
+    fields_kept: int = 0
+    fields_solved: int = 0
+    solvers_built: int = 0
+
+    def as_dict(self) -> dict:
+        return {"fields_kept": self.fields_kept, "fields_solved": self.fields_solved,
+                "solvers_built": self.solvers_built}
+
+
+@dataclass
+class _Budget:
+    resident_bytes: int = RESIDENT_SOLVER_BYTES
+    field_bytes: int = KEPT_FIELD_BYTES
+    resident_used: int = 0
+    field_used: int = 0
+    counts: ViewCounts = field(default_factory=ViewCounts)
+
+
+class ValidationView:
+    """One tuning mesh's weight-independent state for `grid_f1` (see the module docstring).
+
+    Args:
+        sample: the tuning mesh and its GT points.
+        params: the run's metric parameters (grid, tolerance, normaliser, geodesic backend).
+        budget: the process's memory budgets and counters (shared by its views).
+    """
+
+    def __init__(self, sample: Sample, params: EvalParams, budget: _Budget) -> None:
+        evaluator = MeshEvaluator(sample, params, field_cache_bytes=0)
+        budget.counts.solvers_built += 1
+        self.sample, self.params, self._budget = sample, params, budget
+        self.scale = evaluator.scale
+        self.gt_fields = evaluator._gt_fields  # (G, V) normalised
+        self.radius = float(max(params.separations))  # normalised; the fields are kept below it
+        self._backend = evaluator.solver.backend_used
+        self._exact_radius = evaluator.solver.exact_radius
+        self._fields: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # vertex -> ((K,) int32 ids, (K,) distances)
+        self._solver: GeodesicSolver | None = evaluator.solver
+        cost = solver_bytes(evaluator.solver)
+        self.resident = budget.resident_used + cost <= budget.resident_bytes
+        if self.resident:
+            budget.resident_used += cost
+
+    @property
+    def nbytes(self) -> int:
+        """Memory of the GT fields and the kept fields (the solver is counted apart)."""
+        return int(self.gt_fields.nbytes + sum(i.nbytes + d.nbytes for i, d in self._fields.values()))
+
+    def _solver_now(self) -> GeodesicSolver:
+        if self._solver is None:
+            # the backend the first build's guard chose, so no guard again
+            self._solver = GeodesicSolver(self.sample.mesh, backend=self._backend, guard=False, cache_bytes=0,
+                                          exact_radius=self._exact_radius)
+            self._budget.counts.solvers_built += 1
+        return self._solver
+
+    def distance_from(self, vertex: int, within: float | None = None) -> np.ndarray:
+        """(V,) normalised distances from a vertex, exact below `within` (<= the grid's largest
+        separation) and >= `within` or inf beyond: `MeshEvaluator.distance_from`'s contract."""
+        vertex = int(vertex)
+        kept = self._fields.get(vertex)
+        n = self.sample.mesh.n_vertices
+        if kept is not None:
+            self._budget.counts.fields_kept += 1
+            dense = np.full(n, np.inf)
+            dense[kept[0]] = kept[1]
+            return dense
+        wide = self.radius if within is None else max(float(within), self.radius)
+        dense = self._solver_now().from_source(vertex, wide * self.scale) / self.scale
+        self._budget.counts.fields_solved += 1
+        if within is None or within <= self.radius:
+            near = np.flatnonzero(dense < self.radius).astype(np.int32)
+            values = dense[near]
+            cost = near.nbytes + values.nbytes
+            if self._budget.field_used + cost <= self._budget.field_bytes:
+                self._fields[vertex] = (near, values)
+                self._budget.field_used += cost
+        return dense
+
+    def pred_gt_distances(self, points: np.ndarray) -> np.ndarray:
+        """(P, G) normalised distances between predicted and GT points."""
+        return self.gt_fields[:, np.asarray(points, dtype=np.int64)].T
+
+    def grid_f1(self, saliency: np.ndarray) -> dict[tuple[float, float], float]:
+        """{(t, d): F1} over the run's grid; a non-resident solver is dropped afterwards."""
+        try:
+            return grid_f1(saliency, distance_from=self.distance_from, pred_gt_distances=self.pred_gt_distances,
+                           params=self.params)
+        finally:
+            if not self.resident:
+                self._solver = None
+
+
+_VIEWS: dict = {}
+_BUDGET = _Budget()
+
+
+def validation_view(sample: Sample, params: EvalParams) -> ValidationView:
+    """The process's view of a tuning mesh, built on first use."""
+    key = (sample.mesh_id, sample.mesh.content_hash, tuple(sample.gt_points.tolist()), params)
+    view = _VIEWS.get(key)
+    if view is None:
+        view = _VIEWS[key] = ValidationView(sample, params, _BUDGET)
+    return view
+
+
+def view_counts() -> dict:
+    """The process's counters so far (`ViewCounts.as_dict`)."""
+    return _BUDGET.counts.as_dict()
+
+
+def reset_views(*, resident_bytes: int = RESIDENT_SOLVER_BYTES, field_bytes: int = KEPT_FIELD_BYTES) -> None:
+    """Forget every view and set the budgets (tests and benchmarks)."""
+    global _BUDGET
+    _VIEWS.clear()
+    _BUDGET = _Budget(resident_bytes=resident_bytes, field_bytes=field_bytes)
