@@ -14,6 +14,8 @@ Layout of RUN_DIR:
 - ``saliency/<method>/seed<k>/<mesh_id>.npy``: each predicted saliency map (float32),
   reused on resume and by the reports;
 - ``models/<method>/seed<k>/``: checkpoints and training logs of learned methods.
+- ``display/<mesh_id>.f<faces>.npz``: the report's display meshes (`reports.display`), a cache
+  of simplified test meshes keyed by each mesh's content hash; removing it costs only time.
 - ``summary.json``: per method mean, CI, n, seeds and chosen (t, d), and the paired differences,
   rebuilt from results.csv by each `bench run`, `bench evaluate` and `bench rescore` (`reports.run_summary`).
 """
@@ -254,6 +256,11 @@ class RunStore:
         buffer = io.BytesIO()
         np.save(buffer, np.asarray(saliency, dtype=np.float32))
         atomic_write_bytes(self.saliency_path(method, seed, mesh_id), buffer.getvalue())
+
+    @property
+    def display_dir(self) -> Path:
+        """The report's cache of display meshes (`reports.display`)."""
+        return self.root / "display"
 
     def model_dir(self, method: str, seed: int) -> Path:
         """The work folder of a learned unit (its files: `methods.learning.workdir`)."""

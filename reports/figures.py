@@ -35,12 +35,19 @@ from matplotlib.lines import Line2D  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from bench.store import RunStore  # noqa: E402
+from reports.display import RunMeshes  # noqa: E402
 from reports.tables import RunData, load_run, method_display_order  # noqa: E402
 
 DPI = 120
 _CURVE = re.compile(r"^f1@r=([0-9.]+)$")
 VIEW = {"elev": 22.0, "azim": -60.0}
-
+# [suite choice] each mesh panel draws at most this many faces (`reports.display`; None in
+# `saliency_grid` draws whole meshes). Measured on real-size meshes in a 2.9-inch panel at
+# DPI 120 (348 px): 0.035 s per panel at 3,000 faces against 0.27 s for the whole 51,522-face
+# mesh, the largest of the first 60 of the 380-mesh real-size collection, with the same
+# silhouette and shading at that size; equal to the page's DISPLAY_FACES, so both share one
+# cached display mesh.
+FIGURE_FACES = 3000
 
 
 def _save(fig, out_path) -> Path:
@@ -129,37 +136,36 @@ def choose_meshes(data: RunData, n_meshes: int = 3) -> list[tuple[str, str]]:
     return chosen[:n_meshes]
 
 
-def load_meshes(data: RunData, mesh_ids: list[str], *, cache_dir: str | Path | None = None) -> dict:
-    """{mesh_id: Sample} rebuilt from the run's dataset (no method is run)."""
-    from bench.cache import GeometryCache
-    from shapes.catalog import load_samples, recorded_dataset
-
-    cfg = data.config
-    cache = GeometryCache(cache_dir) if cache_dir else GeometryCache()
-    samples = load_samples(recorded_dataset(cfg["dataset"]), data_root=cfg.get("data_root"),
-                           n_shapes=cfg.get("n_shapes", 400), seed=cfg.get("data_seed", 0), cache=cache)
-    wanted = set(mesh_ids)
-    return {s.mesh_id: s for s in samples if s.mesh_id in wanted}
-
-
 def _unit_points(data: RunData, method: str, seed: int) -> dict:
     store = RunStore(data.root)
     return (store.read_unit(store.unit_name(method, seed)) or {}).get("predicted_points", {})
 
 
-def _pca_frame(vertices: np.ndarray) -> np.ndarray:
-    centred = vertices - vertices.mean(axis=0)
+def pca_view(vertices: np.ndarray):
+    """The view frame of a mesh from its vertices (V, 3): a function taking points (k, 3) to
+    (k, 3) in the mesh's PCA frame, largest spread on z (up), second on x, smallest on y
+    (towards the camera), each axis signed so that its heaviest tail is positive."""
+    vertices = np.asarray(vertices, np.float64)
+    centre = vertices.mean(axis=0)
+    centred = vertices - centre
     _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    out = centred @ vt.T
-    # fix the sign of each axis deterministically (heaviest tail positive)
-    signs = np.sign((out ** 3).sum(axis=0))
+    signs = np.sign(((centred @ vt.T) ** 3).sum(axis=0))
     signs[signs == 0] = 1
-    # largest spread on z (up), second on x, smallest on y (towards the camera)
-    out = out * signs
-    return out[:, [1, 2, 0]]
+    rotation = (vt.T * signs)[:, [1, 2, 0]]
+    return lambda points: (np.asarray(points, np.float64).reshape(-1, 3) - centre) @ rotation
+
+
+def draw_shown(ax, sample_mesh, shown, saliency, gt, pred, cmap) -> None:
+    """Draw display mesh `shown` (`reports.display.DisplayMesh` of `sample_mesh`) in the mesh's
+    PCA frame: `saliency` (V,) min-max normalised per original vertex, GT and predicted original
+    vertex ids (k,) at their points on the drawn surface."""
+    view = pca_view(sample_mesh.vertices)
+    _draw_mesh(ax, view(shown.vertices), shown.faces, shown.field(saliency),
+               view(shown.surface_points(sample_mesh, gt)), view(shown.surface_points(sample_mesh, pred)), cmap)
 
 
 def _draw_mesh(ax, vertices, faces, saliency, gt, pred, cmap) -> None:
+    """vertices (n, 3), faces (m, 3), saliency (n,) in [0, 1]; gt and pred: (k, 3) positions."""
     tri = vertices[faces]
     face_val = saliency[faces].mean(axis=1)
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -171,11 +177,11 @@ def _draw_mesh(ax, vertices, faces, saliency, gt, pred, cmap) -> None:
     colours[:, :3] *= shade[:, None]
     ax.add_collection3d(Poly3DCollection(tri, facecolors=colours, edgecolors="none", linewidths=0))
     if len(gt):
-        p = vertices[gt]
+        p = np.asarray(gt, np.float64).reshape(-1, 3)
         ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=42, c="red", marker="o", edgecolors="white", linewidths=0.8,
                    depthshade=False, zorder=5)
     if len(pred):
-        p = vertices[pred]
+        p = np.asarray(pred, np.float64).reshape(-1, 3)
         ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=55, c="cyan", marker="x", linewidths=1.8, depthshade=False,
                    zorder=6)
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
@@ -188,15 +194,21 @@ def _draw_mesh(ax, vertices, faces, saliency, gt, pred, cmap) -> None:
 
 
 def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict | None = None,
-                  cache_dir: str | Path | None = None, max_methods: int = 12) -> Path | None:
-    """Grid figure (rows meshes, columns methods) of stored saliency; None when nothing to draw."""
+                  cache_dir: str | Path | None = None, max_methods: int = 12, max_faces: int | None = FIGURE_FACES,
+                  meshes: RunMeshes | None = None) -> Path | None:
+    """Grid figure (rows meshes, columns methods) of stored saliency; None when nothing to draw.
+
+    Each mesh is drawn within `max_faces` faces (`reports.display`; None: whole), from `meshes`
+    (the report's shared meshes and display cache) or else rebuilt here."""
     data = _as_data(run)
     methods = [m for m in method_display_order(data) if RunStore(data.root).has_maps(m)][:max_methods]
     chosen = choose_meshes(data, n_meshes)
     if not methods or not chosen:
         return None
+    if meshes is None:
+        meshes = RunMeshes(data, cache_dir=cache_dir)
     if samples is None:
-        samples = load_meshes(data, [m for m, _ in chosen], cache_dir=cache_dir)
+        samples = meshes.samples([m for m, _ in chosen])
     chosen = [(m, c) for m, c in chosen if m in samples]
     if not chosen:
         return None
@@ -205,8 +217,7 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
     fig = plt.figure(figsize=(2.9 * len(methods) + 0.8, 2.9 * len(chosen) + 0.9))
     for i, (mesh_id, category) in enumerate(chosen):
         sample = samples[mesh_id]
-        vertices = _pca_frame(np.asarray(sample.mesh.vertices, dtype=np.float64))
-        faces = np.asarray(sample.mesh.faces)
+        shown = meshes.display(mesh_id, sample.mesh, max_faces)
         for j, method in enumerate(methods):
             ax = fig.add_subplot(len(chosen), len(methods), i * len(methods) + j + 1, projection="3d")
             path = RunStore(data.root).saliency_path(method, seeds[method], mesh_id)
@@ -214,14 +225,14 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
                 sal = np.load(path).astype(np.float64)
             except (OSError, ValueError):
                 sal = None
-            if sal is None or sal.shape != (len(vertices),) or not np.isfinite(sal).all():
+            if sal is None or sal.shape != (sample.mesh.n_vertices,) or not np.isfinite(sal).all():
                 ax.set_axis_off()
                 ax.set_title(f"{method}\n(no saliency stored)", fontsize=8)
                 continue
             span = sal.max() - sal.min()
             sal = (sal - sal.min()) / span if span > 0 else np.zeros_like(sal)
             pred = np.asarray(_unit_points(data, method, seeds[method]).get(mesh_id, []), dtype=np.int64)
-            _draw_mesh(ax, vertices, faces, sal, np.asarray(sample.gt_points, dtype=np.int64), pred, cmap)
+            draw_shown(ax, sample.mesh, shown, sal, np.asarray(sample.gt_points, dtype=np.int64), pred, cmap)
             title = f"{method} | {mesh_id}" if i == 0 else mesh_id
             ax.set_title(f"{title}\nGT {len(sample.gt_points)}, predicted {len(pred)}", fontsize=8)
             if j == 0:

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from reports.display import RunMeshes
 from reports.html_payload import DISPLAY_FACES, mesh_records, per_mesh_scores, shown_seeds, table_payload
 from reports.run_history import history, seeds_shown, seeds_text
 from reports.table_model import Table
@@ -82,21 +83,22 @@ def provenance_payload(data) -> dict:
 
 
 def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[PageFigure], *, cache_dir=None,
-                 log=print, display_faces: int = DISPLAY_FACES) -> dict:
-    """Everything the page shows, as one JSON-able dict."""
-    from reports.figures import load_meshes
-
+                 log=print, display_faces: int = DISPLAY_FACES, meshes: RunMeshes | None = None) -> dict:
+    """Everything the page shows, as one JSON-able dict; the test meshes and their display
+    meshes come from `meshes` (the report's, shared with its figures) or are rebuilt here."""
     seeds = shown_seeds(data.results)
     test_ids = sorted(set(data.results["mesh_id"].astype(str)))
-    meshes, note = [], ""
+    run_meshes = meshes or RunMeshes(data, cache_dir=cache_dir, mesh_ids=test_ids)
+    meshes_shown: list = []
+    note = ""
     try:
-        samples = load_meshes(data, test_ids, cache_dir=cache_dir)
+        samples = run_meshes.samples(test_ids)
     except Exception as exc:  # the dataset may be gone (a copied run folder): the rest of the page stands
         samples = {}
         note = f"The test meshes could not be rebuilt from the run's dataset ({type(exc).__name__}: {exc})."
     if samples:
-        meshes = mesh_records(data.root, samples, data.methods, seeds, per_mesh_scores(data.results, seeds), log,
-                              display_faces)
+        meshes_shown = mesh_records(data.root, samples, data.methods, seeds, per_mesh_scores(data.results, seeds),
+                                    log, display_faces, run_meshes.displays)
     elif not note:
         note = "No test mesh of this run could be rebuilt from its dataset."
     return {"title": f"Report: {data.root.name}",
@@ -106,14 +108,15 @@ def page_payload(data, tables: list[tuple[Table, list[str]]], figures: list[Page
             "tables": [table_payload(t, intro, data.methods) for t, intro in tables],
             "figures": [{"src": f.src, "title": f.title, "caption": f.caption,
                          **figure_size(data.root / "report" / f.src)} for f in figures],
-            "run": provenance_payload(data), "meshes": meshes, "meshes_note": note,
+            "run": provenance_payload(data), "meshes": meshes_shown, "meshes_note": note,
             "display": {"display_faces": display_faces, "positions": "uint16 per axis over the bounding box",
                         "saliency": "uint8 of the min-max normalised map", "seed": "lowest per method"},
             "display_note": (f"Drag to turn, scroll to zoom. Colour: the method's stored saliency (min-max "
                              f"normalised); circles: GT points, matched (green) or missed (red) at the run's "
                              f"tolerance; diamonds: the method's predicted points at its chosen (t, d), matched, "
                              f"orange squares: unmatched. Meshes above {display_faces:,} faces are simplified for "
-                             f"display only; markers sit at their exact vertices, lifted slightly along the normal. "
+                             f"display only; markers sit on the shown surface nearest their exact vertices, lifted "
+                             f"slightly along the normal. "
                              f"Each method's lowest seed is shown.")}
 
 
@@ -166,9 +169,10 @@ value per column; intervals: 95% bootstrap CIs over test meshes.</p></section>
 
 
 def write_page(data, tables: list[tuple[Table, list[str]]], figures: list[PageFigure], out: Path, *,
-               cache_dir=None, log=print, display_faces: int = DISPLAY_FACES) -> Path:
+               cache_dir=None, log=print, display_faces: int = DISPLAY_FACES, meshes: RunMeshes | None = None) -> Path:
     """Write `out`/index.html (and plotly.js beside it); returns the page's path."""
-    payload = page_payload(data, tables, figures, cache_dir=cache_dir, log=log, display_faces=display_faces)
+    payload = page_payload(data, tables, figures, cache_dir=cache_dir, log=log, display_faces=display_faces,
+                           meshes=meshes)
     plotly_name = plotly_script(out)
     target = out / "index.html"
     tmp = target.with_suffix(".tmp")

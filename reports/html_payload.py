@@ -2,15 +2,17 @@
 meshes of the 3D browser, from the stored results of a run folder only.
 
 [suite choices] that keep the page small, each recorded in the payload's `display` entry:
-- a test mesh with more than `DISPLAY_FACES` faces is simplified for display only (QSlim,
-  `geometry.decimation.simplify`); each display vertex shows the saliency of its nearest
-  original vertex, and GT and predicted points are drawn at their original vertices;
+- a test mesh with more than `DISPLAY_FACES` faces is simplified for display only, to at most
+  that many faces (`reports.display`: QSlim, cached in the run folder); each display vertex
+  shows the saliency of its nearest original vertex, and GT and predicted points are drawn at
+  the closest point of the shown surface to their original vertex (the vertex itself on a
+  mesh shown whole);
 - positions are quantised to 16 bits per axis over the mesh's bounding box, saliency (min-max
   normalised per map, as the extraction sees it) to 8 bits; arrays travel as base64 of
   little-endian bytes;
 - the browser shows each method's lowest seed (its saliency, points and scores);
 - GT and predicted markers sit `MARKER_LIFT` of the bounding-box diagonal off the surface along
-  the vertex normal, so that the surface does not hide half of each.
+  their original vertex's normal, so that the surface does not hide half of each.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from reports.display import DisplayMesh, DisplayMeshes, shown_mesh
 from reports.table_model import Table
 
 DISPLAY_FACES = 3000
@@ -55,27 +58,13 @@ def encode(array: np.ndarray, dtype: str) -> str:
     return base64.b64encode(np.ascontiguousarray(array, dtype=np.dtype(dtype)).tobytes()).decode("ascii")
 
 
-def display_mesh(mesh, max_faces: int = DISPLAY_FACES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(vertices (n, 3), faces (m, 3), original vertex of each display vertex (n,)) of a mesh,
-    simplified for display when it has more than `max_faces` faces."""
-    if mesh.n_faces <= max_faces:
-        return mesh.vertices, mesh.faces, np.arange(mesh.n_vertices)
-    from scipy.spatial import cKDTree
-
-    from geometry.decimation import simplify
-
-    small = simplify(mesh, max(4, max_faces // 2))
-    nearest = cKDTree(mesh.vertices).query(small.vertices, k=1)[1]
-    return np.asarray(small.vertices), np.asarray(small.faces), np.asarray(nearest, np.int64)
-
-
 def _minmax(values: np.ndarray) -> np.ndarray:
     lo, hi = float(values.min()), float(values.max())
     return (values - lo) / (hi - lo) if hi > lo else np.zeros_like(values)
 
 
 def mesh_payload(sample, maps: dict[str, np.ndarray], points: dict[str, tuple[list, list]],
-                 scores: dict[str, dict], max_faces: int = DISPLAY_FACES) -> dict:
+                 scores: dict[str, dict], max_faces: int = DISPLAY_FACES, shown: DisplayMesh | None = None) -> dict:
     """One test mesh of the browser.
 
     Args:
@@ -84,19 +73,23 @@ def mesh_payload(sample, maps: dict[str, np.ndarray], points: dict[str, tuple[li
         points: {method: (predicted vertex ids, matched (pred index, GT index) pairs, or None
             when the run did not store them)}.
         scores: {method: {metric: value}} of this mesh.
-        max_faces: display size (see `display_mesh`).
+        max_faces: display size (see `reports.display`).
+        shown: the display mesh of `sample` within `max_faces` (made here when None).
     """
     mesh = sample.mesh
-    vertices, faces, origin = display_mesh(mesh, max_faces)
+    if shown is None:
+        shown = shown_mesh(mesh, max_faces)
+    vertices, faces, origin = shown.vertices, shown.faces, shown.origin
     lo = vertices.min(axis=0)
     span = np.maximum(vertices.max(axis=0) - lo, 1e-12)
     quantised = np.rint((vertices - lo) / span * 65535)
     face_type = "<u2" if len(vertices) <= 65536 else "<u4"
     gt = np.asarray(sample.gt_points, np.int64)
-    lifted = mesh.vertices + MARKER_LIFT * mesh.bbox_diagonal * mesh.vertex_normals
+    lift = MARKER_LIFT * mesh.bbox_diagonal * mesh.vertex_normals
 
     def xyz(ids) -> list:
-        return np.round(lifted[np.asarray(ids, np.int64)], 5).tolist()
+        ids = np.asarray(ids, np.int64).reshape(-1)
+        return np.round(shown.surface_points(mesh, ids) + lift[ids], 5).tolist()
 
     methods = {}
     for method in dict.fromkeys(list(maps) + list(points) + list(scores)):
@@ -153,14 +146,16 @@ def unit_records(run_root: Path, methods: list[str], seeds: dict[str, int]) -> d
 
 
 def mesh_records(run_root: Path, samples: dict, methods: list[str], seeds: dict[str, int], scores: dict,
-                 log, max_faces: int = DISPLAY_FACES) -> list[dict]:
+                 log, max_faces: int = DISPLAY_FACES, displays: DisplayMeshes | None = None) -> list[dict]:
     """Every test mesh of `samples` (sorted by category, then id) with each method's stored
-    map, points and scores. A unit without stored pairs (a run evaluated before they were
-    recorded) has its points drawn without the matched / unmatched distinction, and is named
-    once in the log."""
+    map, points and scores, each mesh within `max_faces` faces from `displays` (the run
+    folder's display cache when None). A unit without stored pairs (a run evaluated before they
+    were recorded) has its points drawn without the matched / unmatched distinction, and is
+    named once in the log."""
     from bench.store import RunStore
 
     store = RunStore(run_root)
+    displays = displays or DisplayMeshes(run_root)
     units = unit_records(run_root, methods, seeds)
     out, unpaired = [], set()
     for mesh_id, sample in sorted(samples.items(), key=lambda kv: (kv[1].category, kv[0])):
@@ -178,7 +173,8 @@ def mesh_records(run_root: Path, samples: dict, methods: list[str], seeds: dict[
                 if pairs is None:
                     unpaired.add(method)
                 points[method] = (predicted, pairs)
-        out.append(mesh_payload(sample, maps, points, scores.get(mesh_id, {}), max_faces))
+        out.append(mesh_payload(sample, maps, points, scores.get(mesh_id, {}), max_faces,
+                                displays.get(mesh_id, sample.mesh, max_faces)))
     if unpaired:
         log(f"report: {', '.join(sorted(unpaired))}: no matched pairs stored (evaluated by an older version); "
             f"their points are drawn without the matched / unmatched distinction (rerun the run to store them)")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from bench.store import RunStore
 from reports import figures
+from reports.display import RunMeshes
 from reports.protocol_tables import (
     iou_vs_threshold,
     keypointnet_map_table,
@@ -130,7 +131,8 @@ def _figure(draw, what: str, log):
         return None
 
 
-def _robustness_section(data, out: Path, cache_dir, log, parts: PageParts) -> list[str]:
+def _robustness_section(data, out: Path, meshes: RunMeshes, figure_faces: int | None, log,
+                        parts: PageParts) -> list[str]:
     """Summary and per-level tables, GT transfer, F1-vs-strength figure and the perturbation
     grid; nothing when the run holds no perturbed rows (`bench robustness`)."""
     from bench.summary import load_results
@@ -167,7 +169,8 @@ def _robustness_section(data, out: Path, cache_dir, log, parts: PageParts) -> li
                                                                          **data.bootstrap)),
                        ("repeatability.png", lambda p: repeatability_curves(results, p, methods=data.methods,
                                                                             tolerance=tolerance)),
-                       ("perturbation_grid.png", lambda p: perturbation_grid(data, results, p, cache_dir=cache_dir))):
+                       ("perturbation_grid.png", lambda p: perturbation_grid(data, results, p, meshes=meshes,
+                                                                             max_faces=figure_faces))):
         path = _figure(partial(draw, out / name), name, log)
         if path:
             lines += [f"![{name[:-4].replace('_', ' ')}]({path.name})", ""]
@@ -176,8 +179,13 @@ def _robustness_section(data, out: Path, cache_dir, log, parts: PageParts) -> li
 
 
 def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_meshes: int = 3,
-                 log=None, html: bool = True, display_faces: int | None = None) -> Path:
+                 log=None, html: bool = True, display_faces: int | None = None,
+                 figure_faces: int | None = figures.FIGURE_FACES, display_cache: bool = True) -> Path:
     """Write RUN_DIR/report/ and return the path of report.md.
+
+    The test meshes are rebuilt from the run's dataset once and shared by the figures and the
+    page; their display meshes are made once per mesh and face budget and kept in the run
+    folder (`reports.display`), so a later report reuses them.
 
     Args:
         run_dir: a run folder (run.json, results.csv, saliency/, units/, models/).
@@ -188,12 +196,18 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
         html: also write report/index.html (`reports.html_page`).
         display_faces: the page shows meshes above this many faces simplified (None: the default,
             `reports.html_payload.DISPLAY_FACES`).
+        figure_faces: the mesh figures draw each mesh within this many faces (None: whole meshes).
+        display_cache: read and write the run folder's display meshes (False: make them anew,
+            in memory only).
     """
     log = log or (lambda m: print(m, file=sys.stderr))
     run_dir = Path(run_dir)
     out = run_dir / "report"
     out.mkdir(parents=True, exist_ok=True)
     data = load_run(run_dir)
+    shown_ids = (sorted(set(data.results["mesh_id"].astype(str))) if html
+                 else [m for m, _ in figures.choose_meshes(data, n_meshes)])
+    meshes = RunMeshes(data, cache_dir=cache_dir, mesh_ids=shown_ids, display_cache=display_cache)
     lines = [f"# Report: {run_dir.name}", "",
              f"Dataset **{data.dataset}**, {data.results['mesh_id'].nunique()} test meshes, "
              f"methods: {', '.join(data.methods) or 'none'}. Generated from the stored results of `{run_dir}` "
@@ -238,7 +252,7 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
     else:
         lines += ["## Other benchmarks' protocols", "", "This run holds no such rows (written before they existed): "
                   f"`bench rescore {run_dir}` adds them from the stored maps.", ""]
-    lines += _robustness_section(data, out, cache_dir, log, parts)
+    lines += _robustness_section(data, out, meshes, figure_faces, log, parts)
 
     lines += ["## Figures", ""]
     path = _figure(lambda: figures.f1_vs_tolerance(data, out / "f1_vs_tolerance.png"), "F1-vs-r figure", log)
@@ -246,12 +260,14 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
               ""]
     parts.figure(path, "F1 against the tolerance r")
     path = _figure(lambda: figures.saliency_grid(data, out / "saliency_grid.png", n_meshes=n_meshes,
-                                                 cache_dir=cache_dir), "saliency figure", log)
+                                                 meshes=meshes, max_faces=figure_faces), "saliency figure", log)
     if path:
         chosen = figures.choose_meshes(data, n_meshes)
         lines += [f"Stored saliency (min-max normalised) on test meshes {', '.join(m for m, _ in chosen)} (the "
                   "first test mesh of each category, sorted); red circles: ground truth, cyan crosses: "
-                  "predicted points at the method's chosen (t, d).", "",
+                  "predicted points at the method's chosen (t, d)"
+                  + (f"; meshes above {figure_faces:,} faces are drawn simplified (display only), each point on "
+                     "the drawn surface nearest its vertex" if figure_faces else "") + ".", "",
                   f"![saliency on test meshes]({path.name})", ""]
         parts.figure(path, "Stored saliency on test meshes", "red circles: GT; cyan crosses: predicted points")
     else:
@@ -291,6 +307,6 @@ def write_report(run_dir: str | Path, *, cache_dir: str | Path | None = None, n_
         from reports.html_page import write_page
         from reports.html_payload import DISPLAY_FACES
 
-        write_page(data, parts.tables, parts.figures, out, cache_dir=cache_dir, log=log,
-                   display_faces=display_faces or DISPLAY_FACES)
+        write_page(data, parts.tables, parts.figures, out, log=log, display_faces=display_faces or DISPLAY_FACES,
+                   meshes=meshes)
     return target

@@ -16,7 +16,8 @@ import numpy as np
 import pandas as pd
 
 from bench.store import RunStore
-from reports.figures import _draw_mesh, _pca_frame, _save, choose_meshes, load_meshes, method_colours, plt
+from reports.display import RunMeshes
+from reports.figures import FIGURE_FACES, _save, choose_meshes, draw_shown, method_colours, plt
 from reports.robustness import CLEAN, level_stats, perturbation_order
 from shapes.perturb import KINDS, SEPARATOR, Perturbation
 
@@ -85,8 +86,11 @@ def _points(root: Path, unit: str, mesh_id: str) -> np.ndarray:
 
 
 def perturbation_grid(data, results: pd.DataFrame, out_path: str | Path, *, cache_dir=None,
-                      max_methods: int = 10) -> Path | None:
-    """Rows methods, columns clean + the strongest level of each kind, on one test mesh."""
+                      max_methods: int = 10, max_faces: int | None = FIGURE_FACES,
+                      meshes: RunMeshes | None = None) -> Path | None:
+    """Rows methods, columns clean + the strongest level of each kind, on one test mesh; each
+    mesh drawn within `max_faces` faces (`reports.display`; None: whole), from `meshes` (the
+    report's shared meshes and display cache) or else rebuilt here."""
     from bench.cache import GeometryCache
     from shapes.perturb import perturb_sample
 
@@ -95,7 +99,8 @@ def perturbation_grid(data, results: pd.DataFrame, out_path: str | Path, *, cach
     if not labels or not chosen:
         return None
     mesh_id = chosen[0][0]
-    samples = load_meshes(data, [mesh_id], cache_dir=cache_dir)
+    meshes = meshes or RunMeshes(data, cache_dir=cache_dir)
+    samples = meshes.samples([mesh_id])
     if mesh_id not in samples:
         return None
     cache = GeometryCache(cache_dir) if cache_dir else GeometryCache()
@@ -123,7 +128,7 @@ def perturbation_grid(data, results: pd.DataFrame, out_path: str | Path, *, cach
                 continue
             span = sal.max() - sal.min()
             sal = (sal - sal.min()) / span if span > 0 else np.zeros_like(sal)
-            _draw_mesh(ax, _pca_frame(np.asarray(sample.mesh.vertices)), np.asarray(sample.mesh.faces), sal,
+            draw_shown(ax, sample.mesh, meshes.display(stored_id, sample.mesh, max_faces), sal,
                        np.asarray(sample.gt_points, dtype=np.int64), _points(data.root, unit, mesh_id), cmap)
             ax.set_title(f"{label}" if i == 0 else "", fontsize=8)
             if j == 0:

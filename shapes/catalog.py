@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import difflib
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -109,8 +109,9 @@ def recorded_dataset(ref: str) -> str:
 
 
 def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: int = 400, seed: int = 0,
-                 cache=None, progress: Callable | None = None, map_fn: Callable | None = None) -> list[Sample]:
-    """All samples of a dataset.
+                 cache=None, progress: Callable | None = None, map_fn: Callable | None = None,
+                 mesh_ids: Collection[str] | None = None) -> list[Sample]:
+    """All samples of a dataset, or those of `mesh_ids`.
 
     Args:
         name: a key of DATASETS, "synthetic" (DEFAULT_SYNTHETIC), or synthetic-v2 with options
@@ -121,7 +122,21 @@ def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: in
         cache: optional object with `get_or_compute(key: dict, compute)` (see bench.cache).
         progress: optional tqdm-like wrapper for long loops.
         map_fn: optional `map_fn(fn, items) -> list` for generated datasets (worker processes).
+        mesh_ids: optional collection of mesh ids: only those samples are returned (in dataset
+            order; ids the dataset lacks are left out). The datasets of one file per mesh
+            (schelling2012, folder) then read only those files; the others load everything and
+            filter.
     """
+    if mesh_ids is not None:
+        wanted = {str(m) for m in mesh_ids}
+        samples = _load(name, data_root=data_root, n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
+                        map_fn=map_fn, wanted=wanted)
+        return [s for s in samples if s.mesh_id in wanted]
+    return _load(name, data_root=data_root, n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
+                 map_fn=map_fn, wanted=None)
+
+
+def _load(name: str, *, data_root, n_shapes: int, seed: int, cache, progress, map_fn, wanted) -> list[Sample]:
     name, options = parse_dataset_ref(name)
     if DATASETS[name].needs_root and data_root is None:
         raise DatasetError(f"dataset {name!r} needs --data-root DIR")
@@ -133,7 +148,7 @@ def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: in
     if name == "schelling2012":
         from shapes.chen2012 import load_chen2012
 
-        return load_chen2012(data_root, progress=progress)
+        return load_chen2012(data_root, progress=progress, mesh_ids=wanted)
     if name == "shrec07-bim":
         from shapes.shrec07_bim import load_shrec07_bim
 
@@ -149,4 +164,4 @@ def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: in
         return load_teethland(data_root, progress=progress)
     from shapes.mesh_folder import load_mesh_folder
 
-    return load_mesh_folder(data_root, progress=progress)
+    return load_mesh_folder(data_root, progress=progress, mesh_ids=wanted)

@@ -126,12 +126,17 @@ def load_mesh_checked(path: Path):
         raise DatasetError(str(exc)) from None
 
 
-def load_chen2012(root: str | Path, *, use_distributions: bool = True, progress=None) -> list[Sample]:
-    """All meshes of the Chen 2012 data under `root`, with points and (optionally) heat maps."""
+def load_chen2012(root: str | Path, *, use_distributions: bool = True, progress=None,
+                  mesh_ids=None) -> list[Sample]:
+    """All meshes of the Chen 2012 data under `root`, with points and (optionally) heat maps;
+    only those whose id is in `mesh_ids` when it is given (the other files are not read)."""
     base = find_root(Path(root), "Points")
     samples = []
     files = mesh_files(base)
     items = sorted(files.items())
+    if mesh_ids is not None:
+        wanted = {str(m) for m in mesh_ids}
+        items = [(number, path) for number, path in items if str(number) in wanted]
     for number, path in (progress(items, desc="load schelling2012") if progress else items):
         loaded = load_mesh_checked(path)
         n_file = len(loaded.vertex_map)

@@ -18,7 +18,9 @@ from shapes.errors import DatasetError
 from shapes.sample import Sample
 
 
-def load_mesh_folder(root: str | Path, *, progress=None) -> list[Sample]:
+def load_mesh_folder(root: str | Path, *, progress=None, mesh_ids=None) -> list[Sample]:
+    """Every mesh of the folder as a Sample; only those whose id is in `mesh_ids` when it is
+    given (the other files are not read; ids are resolved over the whole folder)."""
     root = Path(root)
     if not root.is_dir():
         raise DatasetError(f"{root}: not a folder")
@@ -32,6 +34,9 @@ def load_mesh_folder(root: str | Path, *, progress=None) -> list[Sample]:
             names = ", ".join(p.name for p in paths if p.stem == stem)
             raise DatasetError(f"{shared}: ambiguous, {names} share the stem {stem!r}; name it after one "
                                f"mesh file ({stem}{paths[0].suffix}.pid)")
+    if mesh_ids is not None:
+        wanted = {str(m) for m in mesh_ids}
+        paths = [p for p in paths if (p.stem if stems[p.stem] == 1 else p.name) in wanted]
     samples = []
     for path in (progress(paths, desc="load folder") if progress else paths):
         loaded = load_mesh_checked(path)

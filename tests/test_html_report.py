@@ -14,7 +14,8 @@ import pandas as pd
 import pytest
 
 from bench.cli import main as bench_main
-from reports.html_payload import DISPLAY_FACES, display_mesh, sort_key
+from reports.display import display_mesh
+from reports.html_payload import DISPLAY_FACES, sort_key
 from tests.conftest import icosphere
 
 
@@ -96,12 +97,12 @@ def test_mesh_arrays_decode_to_the_mesh(payload):
 
 def test_large_meshes_are_simplified_for_display_only():
     mesh = icosphere(5)  # 20,480 faces
-    vertices, faces, origin = display_mesh(mesh)
-    assert len(faces) <= 1.1 * DISPLAY_FACES and origin.max() < mesh.n_vertices
+    vertices, faces, origin = display_mesh(mesh, DISPLAY_FACES)
+    assert len(faces) <= DISPLAY_FACES and origin.shape == (len(vertices),) and origin.max() < mesh.n_vertices
     # every display vertex shows a nearby original vertex
     assert np.linalg.norm(vertices - mesh.vertices[origin], axis=1).max() < 0.1
     small = icosphere(2)
-    assert display_mesh(small)[1] is small.faces
+    assert display_mesh(small, DISPLAY_FACES)[1] is small.faces
 
 
 def test_sort_keys_read_the_displayed_number():
