@@ -319,18 +319,31 @@ def evaluate_units(config: RunConfig, data: PreparedData, store: RunStore, works
     return records
 
 
+# Seconds per optimizer step of each network at the quick profile (1,024 points, batch 4, one
+# thread; methods/learning/config.py): only the order in which trainings start depends on them
+STEP_SECONDS = {"schellingformer": 0.21, "dgcnn": 0.26, "pointnet2": 0.08}
+
+
+def longest_first(units: list[tuple[str, int]]) -> list[tuple[str, int]]:
+    """Learned units in the order their trainings start: the costliest network first (ties in
+    the given order), so that the last training to start is a short one and no worker idles
+    while another finishes a long one. Each unit trains alone in its process: the order
+    changes no number."""
+    return sorted(units, key=lambda unit: -STEP_SECONDS.get(get_spec(unit[0]).architecture or "", 0.0))
+
+
 def produce_all_maps(config: RunConfig, data: PreparedData, store: RunStore, pending: list[tuple[str, int]], *,
                      jobs: int, cache: GeometryCache | None, log=print) -> tuple[list[dict], list[dict]]:
     """Maps of every pending unit: classical ones in turn (their meshes over `jobs` workers),
-    then the learned ones, up to `jobs` trainings at once, one process and one torch thread
-    each (so each trains exactly as it would alone). Returns (works, failures)."""
+    then the learned ones, up to `jobs` trainings at once (`longest_first`), one process and one
+    torch thread each (so each trains exactly as it would alone). Returns (works, failures)."""
     works, failures = [], []
     for name, seed in pending:
         if not get_spec(name).learned:
             start = time.perf_counter()
             works.append(produce_maps(config, data, store, name, seed, jobs, cache))
             log(f"{store.unit_name(name, seed)}: maps in {time.perf_counter() - start:.1f} s")
-    learned = [(name, seed) for name, seed in pending if get_spec(name).learned]
+    learned = longest_first([(name, seed) for name, seed in pending if get_spec(name).learned])
     tasks = [(config, data, store.root, name, seed) for name, seed in learned]
     for work in parallel_imap(_learned_unit_task, tasks, jobs=min(jobs, len(tasks)), chunksize=1,
                               desc=f"train {len(tasks)} learned unit(s), {min(jobs, len(tasks))} at a time",
