@@ -31,7 +31,7 @@ from bench.mesh_major import UnitRef, grids_per_unit, scores_per_unit
 from bench.progress import progress
 from bench.provenance import command_entry, provenance
 from bench.store import RunStore
-from bench.validation_views import validation_view, view_counts
+from bench.validation_views import counts_since, validation_view, view_counts
 from methods.registry import create_method, get_spec
 from metrics.tuning import MAX_EXTENSIONS, choose_extraction, extended_axes, on_hard_bound
 from shapes.catalog import load_samples
@@ -212,9 +212,9 @@ class TunedF1Score:
         return self.combine([self.per_mesh(i, m) for i, m in enumerate(maps)])
 
     def counts(self) -> dict:
-        """Distance fields kept / solved and solvers built by this score's rounds, in this process."""
-        now = view_counts()
-        return {k: now[k] - self._counts_before[k] for k in now}
+        """Distance fields read from the views / solved and solvers built by this score's rounds,
+        in this process, and the memory of the kept fields at the end."""
+        return counts_since(self._counts_before, view_counts())
 
 
 def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: str, seed: int, jobs: int,

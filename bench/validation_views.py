@@ -9,7 +9,8 @@ per process, kept for every round and every unit the process trains:
 - the distance field of every vertex the greedy extraction has accepted before, kept only
   below the largest separation of the grid, as (index, distance) pairs. That is all the greedy
   ever compares (a pair beyond it is at least the separation whichever value it holds), and
-  it costs about a tenth of a dense field;
+  it costs about a tenth of a dense field. Once `KEPT_FIELD_BYTES` are held, each mesh drops
+  after its round the fields that round did not read;
 - the geodesic solver (its factorisation), resident for the meshes that fit in
   `RESIDENT_SOLVER_BYTES`. The solver of any other mesh is rebuilt only in a round that needs
   a field that is not kept, and dropped after that mesh.
@@ -34,12 +35,13 @@ from shapes.sample import Sample
 # [suite choice] memory per training process for resident geodesic solvers, counted as
 # FACTOR_BYTES_PER_VERTEX per vertex (the heat factorisation, measured: 2.8 KiB per vertex at
 # 17k vertices, 3.3 KiB at 28k, resident memory before and after building three solvers) plus
-# a Steiner graph where the mesh fell back to one. 1.5 GiB holds about 30 of the 57 tuning
-# meshes of a real-size collection (median 16k vertices); the rest rebuild on a miss.
-RESIDENT_SOLVER_BYTES = 1536 * 2 ** 20
+# a Steiner graph where the mesh fell back to one. 2.5 GiB holds all 58 tuning meshes of the
+# real-size collection of docs/validation.md (658k vertices, about 2.2 GiB); at 1.5 GiB, 15 of
+# them rebuilt their solver in every round (0.1-0.3 s each). A larger split rebuilds the rest.
+RESIDENT_SOLVER_BYTES = 2560 * 2 ** 20
 FACTOR_BYTES_PER_VERTEX = 3500
-# [suite choice] memory per training process for kept truncated distance fields; measured on
-# the 58 real-size tuning meshes: about 3 MiB per mesh after 15 rounds.
+# [suite choice] memory per training process for kept truncated distance fields. Past it, a
+# mesh drops after its round the fields that round did not read (points no longer accepted).
 KEPT_FIELD_BYTES = 768 * 2 ** 20
 
 
@@ -60,6 +62,11 @@ class ViewCounts:
     def as_dict(self) -> dict:
         return {"fields_kept": self.fields_kept, "fields_solved": self.fields_solved,
                 "solvers_built": self.solvers_built}
+
+
+def counts_since(before: dict, now: dict) -> dict:
+    """What the views did between two `view_counts()`, with the kept-field memory now."""
+    return {**{k: now[k] - before[k] for k in ViewCounts().as_dict()}, "kept_field_bytes": now["kept_field_bytes"]}
 
 
 @dataclass
@@ -90,6 +97,7 @@ class ValidationView:
         self._backend = evaluator.solver.backend_used
         self._exact_radius = evaluator.solver.exact_radius
         self._fields: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # vertex -> ((K,) int32 ids, (K,) distances)
+        self._read: set[int] = set()  # the vertices whose fields the current round asked for
         self._solver: GeodesicSolver | None = evaluator.solver
         cost = solver_bytes(evaluator.solver)
         self.resident = budget.resident_used + cost <= budget.resident_bytes
@@ -113,6 +121,7 @@ class ValidationView:
         """(V,) normalised distances from a vertex, exact below `within` (<= the grid's largest
         separation) and >= `within` or inf beyond: `MeshEvaluator.distance_from`'s contract."""
         vertex = int(vertex)
+        self._read.add(vertex)
         kept = self._fields.get(vertex)
         n = self.sample.mesh.n_vertices
         if kept is not None:
@@ -137,13 +146,19 @@ class ValidationView:
         return self.gt_fields[:, np.asarray(points, dtype=np.int64)].T
 
     def grid_f1(self, saliency: np.ndarray) -> dict[tuple[float, float], float]:
-        """{(t, d): F1} over the run's grid; a non-resident solver is dropped afterwards."""
+        """{(t, d): F1} over the run's grid; a non-resident solver is dropped afterwards, and so
+        are the fields this round did not read once the field budget is full."""
+        self._read = set()
         try:
             return grid_f1(saliency, distance_from=self.distance_from, pred_gt_distances=self.pred_gt_distances,
                            params=self.params)
         finally:
             if not self.resident:
                 self._solver = None
+            if self._budget.field_used >= self._budget.field_bytes:
+                for vertex in [v for v in self._fields if v not in self._read]:
+                    ids, values = self._fields.pop(vertex)
+                    self._budget.field_used -= ids.nbytes + values.nbytes
 
 
 _VIEWS: dict = {}
@@ -160,8 +175,8 @@ def validation_view(sample: Sample, params: EvalParams) -> ValidationView:
 
 
 def view_counts() -> dict:
-    """The process's counters so far (`ViewCounts.as_dict`)."""
-    return _BUDGET.counts.as_dict()
+    """The process's counters so far (`ViewCounts.as_dict`) and the memory of its kept fields."""
+    return {**_BUDGET.counts.as_dict(), "kept_field_bytes": _BUDGET.field_used}
 
 
 def reset_views(*, resident_bytes: int = RESIDENT_SOLVER_BYTES, field_bytes: int = KEPT_FIELD_BYTES) -> None:

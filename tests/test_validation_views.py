@@ -86,6 +86,26 @@ def test_tuned_f1_score_counts_its_own_rounds():
     TunedF1Score(samples, params)(maps)
     score = TunedF1Score(samples, params)  # a second unit in the same process
     value = score(maps)
-    assert score.counts() == {"fields_kept": score.counts()["fields_kept"], "fields_solved": 0, "solvers_built": 0}
+    counts = score.counts()
+    assert counts["fields_kept"] > 0 and counts["fields_solved"] == 0 and counts["solvers_built"] == 0
+    assert counts["kept_field_bytes"] == view_counts()["kept_field_bytes"] > 0
     grids = [MeshEvaluator(s, params).grid_f1(m) for s, m in zip(samples, maps, strict=True)]
     assert value == score.combine(grids)
+
+
+def test_a_full_field_budget_drops_only_the_fields_a_round_did_not_read():
+    params, sample = EvalParams(), bumpy_sphere(2, subdivisions=3)
+    first = _maps(sample, 2, seed=8)[0]
+    view = validation_view(sample, params)
+    view.grid_f1(first)
+    used = view_counts()["kept_field_bytes"]
+    reset_views(field_bytes=used)  # full after one round
+    view = validation_view(sample, params)
+    view.grid_f1(first)
+    kept_after_first = set(view._fields)
+    second = -first
+    expected = MeshEvaluator(sample, params).grid_f1(second)
+    assert view.grid_f1(second) == expected
+    read = view._read
+    assert set(view._fields) <= read and view_counts()["kept_field_bytes"] <= used + 1
+    assert kept_after_first - read, "the second map reads other points"
