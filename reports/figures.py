@@ -7,7 +7,9 @@
   for every method; GT points and predicted points (``units/<unit>.json``) marked.
   Meshes: the first test mesh (sorted id) of each category, categories in sorted order, at
   most `n_meshes`; each mesh is turned into its PCA frame so the fixed camera sees its widest
-  side. The lowest seed of each method is shown.
+  side, and drawn within `FIGURE_FACES` faces (`reports.display`: simplified for display,
+  cached in the run folder; each point at the drawn surface's nearest point to its vertex).
+  The lowest seed of each method is shown.
 - `loss_curves`: train/val loss of learned methods from ``models/<method>/seed<k>/train_log.csv``,
   one panel per method; None when the run has none.
 - `learning_curves`: validation F1 of every learned method in one axes, one colour per method
@@ -213,6 +215,7 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
     if not chosen:
         return None
     seeds = {m: int(data.results[data.results["method"] == m]["seed"].min()) for m in methods}
+    unit_points = {m: _unit_points(data, m, seeds[m]) for m in methods}
     cmap = plt.get_cmap("viridis")
     fig = plt.figure(figsize=(2.9 * len(methods) + 0.8, 2.9 * len(chosen) + 0.9))
     for i, (mesh_id, category) in enumerate(chosen):
@@ -231,7 +234,7 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
                 continue
             span = sal.max() - sal.min()
             sal = (sal - sal.min()) / span if span > 0 else np.zeros_like(sal)
-            pred = np.asarray(_unit_points(data, method, seeds[method]).get(mesh_id, []), dtype=np.int64)
+            pred = np.asarray(unit_points[method].get(mesh_id, []), dtype=np.int64)
             draw_shown(ax, sample.mesh, shown, sal, np.asarray(sample.gt_points, dtype=np.int64), pred, cmap)
             title = f"{method} | {mesh_id}" if i == 0 else mesh_id
             ax.set_title(f"{title}\nGT {len(sample.gt_points)}, predicted {len(pred)}", fontsize=8)

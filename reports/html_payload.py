@@ -85,11 +85,13 @@ def mesh_payload(sample, maps: dict[str, np.ndarray], points: dict[str, tuple[li
     quantised = np.rint((vertices - lo) / span * 65535)
     face_type = "<u2" if len(vertices) <= 65536 else "<u4"
     gt = np.asarray(sample.gt_points, np.int64)
-    lift = MARKER_LIFT * mesh.bbox_diagonal * mesh.vertex_normals
+    # every marked vertex of the mesh placed once: on the shown surface, lifted along its normal
+    marked = np.unique(np.concatenate([gt, *(np.asarray(pred, np.int64).reshape(-1) for pred, _ in points.values())]))
+    placed = np.round(shown.surface_points(mesh, marked)
+                      + MARKER_LIFT * mesh.bbox_diagonal * mesh.vertex_normals[marked], 5)
 
     def xyz(ids) -> list:
-        ids = np.asarray(ids, np.int64).reshape(-1)
-        return np.round(shown.surface_points(mesh, ids) + lift[ids], 5).tolist()
+        return placed[np.searchsorted(marked, np.asarray(ids, np.int64).reshape(-1))].tolist()
 
     methods = {}
     for method in dict.fromkeys(list(maps) + list(points) + list(scores)):
