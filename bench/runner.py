@@ -31,7 +31,7 @@ from bench.mesh_major import UnitRef, grids_per_unit, scores_per_unit
 from bench.progress import progress
 from bench.provenance import command_entry, provenance
 from bench.store import RunStore
-from bench.validation_views import counts_since, validation_view, view_counts
+from bench.validation_views import counts_since, resident_budget, set_resident_budget, validation_view, view_counts
 from methods.registry import create_method, get_spec
 from metrics.tuning import MAX_EXTENSIONS, choose_extraction, extended_axes, on_hard_bound
 from shapes.catalog import load_samples
@@ -252,7 +252,8 @@ def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: s
 def _learned_unit_task(args) -> dict:
     """`produce_maps` of one learned unit in a worker process; a failure comes back as a value
     so that the other units still finish."""
-    config, data, root, name, seed = args
+    config, data, root, name, seed, trainings = args
+    set_resident_budget(resident_budget(trainings))
     try:
         return produce_maps(config, data, RunStore(root), name, seed, jobs=1)
     except Exception as exc:  # noqa: BLE001 - reported by the parent, naming the unit
@@ -344,7 +345,8 @@ def produce_all_maps(config: RunConfig, data: PreparedData, store: RunStore, pen
             works.append(produce_maps(config, data, store, name, seed, jobs, cache))
             log(f"{store.unit_name(name, seed)}: maps in {time.perf_counter() - start:.1f} s")
     learned = longest_first([(name, seed) for name, seed in pending if get_spec(name).learned])
-    tasks = [(config, data, store.root, name, seed) for name, seed in learned]
+    at_once = max(1, min(jobs, len(learned)))
+    tasks = [(config, data, store.root, name, seed, at_once) for name, seed in learned]
     for work in parallel_imap(_learned_unit_task, tasks, jobs=min(jobs, len(tasks)), chunksize=1,
                               desc=f"train {len(tasks)} learned unit(s), {min(jobs, len(tasks))} at a time",
                               resources={"gpu": config.device == "cuda"}):

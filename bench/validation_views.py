@@ -11,9 +11,10 @@ per process, kept for every round and every unit the process trains:
   ever compares (a pair beyond it is at least the separation whichever value it holds), and
   it costs about a tenth of a dense field. Once `KEPT_FIELD_BYTES` are held, each mesh drops
   after its round the fields that round did not read;
-- the geodesic solver (its factorisation), resident for the meshes that fit in
-  `RESIDENT_SOLVER_BYTES`. The solver of any other mesh is rebuilt only in a round that needs
-  a field that is not kept, and dropped after that mesh.
+- the geodesic solver (its factorisation), resident for the meshes that fit in the process's
+  budget (`resident_budget`: `RESIDENT_SOLVER_BYTES`, or less where a quarter of the machine's
+  memory split between the trainings that run at once is less). The solver of any other mesh
+  is rebuilt only in a round that needs a field that is not kept, and dropped after that mesh.
 
 Both stores admit first come, first kept; they never evict the least recently used. Validation
 visits the same meshes in the same order every round, and on such a cycle LRU misses on every
@@ -39,10 +40,34 @@ from shapes.sample import Sample
 # real-size collection of docs/validation.md (658k vertices, about 2.2 GiB); at 1.5 GiB, 15 of
 # them rebuilt their solver in every round (0.1-0.3 s each). A larger split rebuilds the rest.
 RESIDENT_SOLVER_BYTES = 2560 * 2 ** 20
+# [suite choice] the resident solvers of all the trainings that run at once take at most this
+# share of the machine's memory: a process's budget is the smaller of RESIDENT_SOLVER_BYTES and
+# its part of the share (2 trainings on 24 GiB: 3 GiB each, so 2.5 GiB; 16 on 64 GiB: 1 GiB)
+RESIDENT_MEMORY_SHARE = 0.25
 FACTOR_BYTES_PER_VERTEX = 3500
 # [suite choice] memory per training process for kept truncated distance fields. Past it, a
 # mesh drops after its round the fields that round did not read (points no longer accepted).
 KEPT_FIELD_BYTES = 768 * 2 ** 20
+
+
+def physical_memory_bytes() -> int | None:
+    """The machine's physical memory, or None where the platform does not say."""
+    import os
+
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def resident_budget(processes: int, memory_bytes: int | None = None) -> int:
+    """Bytes of resident solvers for one of `processes` trainings running at once
+    (`RESIDENT_MEMORY_SHARE` of `memory_bytes`, the machine's by default, split between them,
+    at most `RESIDENT_SOLVER_BYTES`)."""
+    memory = physical_memory_bytes() if memory_bytes is None else memory_bytes
+    if memory is None:
+        return RESIDENT_SOLVER_BYTES
+    return min(RESIDENT_SOLVER_BYTES, int(RESIDENT_MEMORY_SHARE * memory / max(1, int(processes))))
 
 
 def solver_bytes(solver: GeodesicSolver) -> int:
@@ -177,6 +202,11 @@ def validation_view(sample: Sample, params: EvalParams) -> ValidationView:
 def view_counts() -> dict:
     """The process's counters so far (`ViewCounts.as_dict`) and the memory of its kept fields."""
     return {**_BUDGET.counts.as_dict(), "kept_field_bytes": _BUDGET.field_used}
+
+
+def set_resident_budget(resident_bytes: int) -> None:
+    """The budget of solvers admitted from now on (views kept so far keep theirs)."""
+    _BUDGET.resident_bytes = int(resident_bytes)
 
 
 def reset_views(*, resident_bytes: int = RESIDENT_SOLVER_BYTES, field_bytes: int = KEPT_FIELD_BYTES) -> None:

@@ -109,3 +109,26 @@ def test_a_full_field_budget_drops_only_the_fields_a_round_did_not_read():
     read = view._read
     assert set(view._fields) <= read and view_counts()["kept_field_bytes"] <= used + 1
     assert kept_after_first - read, "the second map reads other points"
+
+
+def test_the_resident_budget_shares_a_quarter_of_the_memory_between_the_trainings():
+    from bench.validation_views import RESIDENT_SOLVER_BYTES, resident_budget
+
+    gib = 2 ** 30
+    assert resident_budget(2, memory_bytes=24 * gib) == RESIDENT_SOLVER_BYTES  # 3 GiB each: capped
+    assert resident_budget(16, memory_bytes=64 * gib) == gib
+    assert resident_budget(0, memory_bytes=4 * gib) == gib  # at least one training
+    assert 0 < resident_budget(2) <= RESIDENT_SOLVER_BYTES  # this machine's memory
+
+
+def test_a_lower_resident_budget_admits_no_more_solvers_and_changes_no_number():
+    from bench.validation_views import set_resident_budget
+
+    params = EvalParams()
+    first, second = bumpy_sphere(0), bumpy_sphere(1, subdivisions=3)
+    assert validation_view(first, params).resident
+    set_resident_budget(0)
+    view = validation_view(second, params)
+    assert validation_view(first, params).resident and not view.resident
+    saliency = _maps(second, 1)[0]
+    assert view.grid_f1(saliency) == MeshEvaluator(second, params).grid_f1(saliency)
