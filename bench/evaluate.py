@@ -75,6 +75,11 @@ class MeshEvaluator:
             sample.gt_points, radius=params.largest_tolerance() * self.scale) / self.scale  # (G, V)
 
     @property
+    def gt_fields(self) -> np.ndarray:
+        """(G, V) normalised distances from each GT point, exact up to the largest tolerance."""
+        return self._gt_fields
+
+    @property
     def gt_fields_nbytes(self) -> int:
         return int(self._gt_fields.nbytes)
 

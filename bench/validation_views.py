@@ -117,7 +117,7 @@ class ValidationView:
         budget.counts.solvers_built += 1
         self.sample, self.params, self._budget = sample, params, budget
         self.scale = evaluator.scale
-        self.gt_fields = evaluator._gt_fields  # (G, V) normalised
+        self.gt_fields = evaluator.gt_fields  # (G, V) normalised
         self.radius = float(max(params.separations))  # normalised; the fields are kept below it
         self._backend = evaluator.solver.backend_used
         self._exact_radius = evaluator.solver.exact_radius

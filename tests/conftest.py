@@ -18,6 +18,16 @@ SHARED_MESHES = Path(os.environ.get("SCHELLING_SHARED_MESHES", REPO.parent / "sh
 TINY = ["--dataset", "synthetic-v1", "--n-shapes", "12", "--seed", "0"]
 
 
+def tiny_run(work: Path, methods: str) -> Path:
+    """`bench run` of `methods` on the TINY dataset into work/run (its geometry cache in
+    work/cache); returns the run folder."""
+    from bench.cli import main
+
+    out = work / "run"
+    assert main(["run", "--methods", methods, *TINY, "--out", str(out), "--cache-dir", str(work / "cache")]) == 0
+    return out
+
+
 def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:
     sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
     return Mesh(sphere.vertices, sphere.faces, name=f"icosphere{subdivisions}")

@@ -16,16 +16,13 @@ import pytest
 from bench.cli import main as bench_main
 from reports.display import display_mesh
 from reports.html_payload import DISPLAY_FACES, sort_key
-from tests.conftest import icosphere
+from tests.conftest import icosphere, tiny_run
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp("html")
-    out = work / "run"
-    rc = bench_main(["run", "--methods", "random,curvature,msg", "--dataset", "synthetic-v1", "--n-shapes", "12",
-                     "--out", str(out), "--cache-dir", str(work / "cache")])
-    assert rc == 0
+    out = tiny_run(work, "random,curvature,msg")
     assert bench_main(["report", str(out), "--cache-dir", str(work / "cache")]) == 0
     return out
 

@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.cli import main as bench_main
 from bench.store import DamagedFileWarning
 from geometry.mesh import Mesh
 from reports import display
 from reports.display import DisplayMeshes, display_mesh, shown_mesh
 from shapes.poor_meshes import real_size
+from tests.conftest import tiny_run
 
 BUDGET = 1500
 
@@ -148,12 +148,7 @@ def test_a_changed_mesh_is_rebuilt_quietly(big, tmp_path):
 # ----------------------------------------------------------------------------- in a report
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
-    work = tmp_path_factory.mktemp("display")
-    out = work / "run"
-    rc = bench_main(["run", "--methods", "random,curvature", "--dataset", "synthetic-v1", "--n-shapes", "12",
-                     "--out", str(out), "--cache-dir", str(work / "cache")])
-    assert rc == 0
-    return out
+    return tiny_run(tmp_path_factory.mktemp("display"), "random,curvature")
 
 
 def test_a_second_report_reuses_every_display_mesh(run_dir, monkeypatch):
