@@ -33,22 +33,48 @@ from bench.provenance import provenance
 from bench.store import atomic_write_json, read_json
 from methods.registry import get_spec, method_names
 
-# [suite choice] stages per loss: (option, values tried). "sum" as a scale is the paper's
-# per-mesh sum (Eq. 11) read literally: loss_reduction "sum", loss_scale 1.
+# [suite choice] stages per loss: (option, values tried), walked with every network of the loss
+# sharing the options. "sum" as a scale is the paper's per-mesh sum (Eq. 11) read literally
+# (loss_reduction "sum", loss_scale 1); a number is the per-mesh mean times it. The region target's
+# width (`heat_sigma_factor`) is tried with the threshold moved to it (tau', `tau_reference_sigma`).
 CALIBRATION_GRID: dict[str, tuple[tuple[str, tuple], ...]] = {
-    "region": (("loss_scale", (1.0, 10.0, 100.0, "sum")), ("tau_reference_sigma", (0.01, None))),
+    "region": (("loss_scale", (1.0, 10.0, 100.0, "sum")), ("tau_reference_sigma", (0.01, None)),
+               ("heat_sigma_factor", (0.03, 0.02, 0.01))),
     "bce": (("loss_scale", (1.0, 10.0, 100.0)), ("pos_weight", (3.0, 10.0, 30.0)), ("bce_dilate", (0, 1))),
 }
+# [suite choice] the last stage of every loss: the optimizer and its step size, tried for every
+# network with the loss's options, each span 30x. SGD is the recipe (lr 0.05 its value); AdamW's
+# update does not grow with the loss's scale, so no loss can win by the size of its gradient.
+STEP_GRID: tuple[tuple[str, float], ...] = (
+    *(("sgd", lr) for lr in (0.01, 0.02, 0.05, 0.1, 0.3)),
+    *(("adamw", lr) for lr in (1e-4, 3e-4, 1e-3, 3e-3)),
+)
+STEP_OPTION = "step"
 DEFAULT_STEPS = 300  # [suite choice] a fifth of quick's 1,500-step budget
 VALIDATIONS = 3
 CALIBRATION_SEED = 0
+CHOICES = ("per-loss", "per-network")
 
 
 def cell_options(option: str, value: Any) -> dict:
-    """The LearnConfig fields one grid value sets."""
-    if option == "loss_scale" and value == "sum":
-        return {"loss_reduction": "sum", "loss_scale": 1.0}
+    """The LearnConfig fields one grid value sets, the reduction always explicit."""
+    if option == "loss_scale":
+        if value == "sum":
+            return {"loss_reduction": "sum", "loss_scale": 1.0}
+        return {"loss_reduction": "mean", "loss_scale": float(value)}
+    if option == STEP_OPTION:
+        optimizer, lr = value
+        return {"optimizer": optimizer, "lr": float(lr)}
     return {option: value}
+
+
+def value_label(option: str, value: Any) -> str:
+    """How a grid value reads in the tables: "sum (Eq. 11 as written)", "mean x 10", "adamw lr 0.001"."""
+    if option == "loss_scale":
+        return "sum (Eq. 11 as written)" if value == "sum" else f"mean x {value:g}"
+    if option == STEP_OPTION:
+        return f"{value[0]} lr {value[1]:g}"
+    return str(value)
 
 
 def config_key(method_config: dict) -> str:
@@ -80,15 +106,25 @@ class CellTask:
     steps: int
 
 
-def _train_cell(task: CellTask) -> dict:
-    """Train one method with one set of options on the fit split; its best tuning-split F1."""
-    from bench.runner import TunedF1Score
+def cell_method(task: CellTask):
+    """The method one cell trains: resolved from the UNcalibrated profile (`calibration={}`), so
+    that the cell's options are the whole of what it changes (mean x 1 is the profile's own
+    loss, not the built-in choice), with the calibration's budget."""
     from methods.registry import create_method
 
     budget = {"max_steps": task.steps, "eval_every": max(1, task.steps // VALIDATIONS)}
-    method = create_method(task.method, seed=CALIBRATION_SEED, profile=task.config.profile,
-                           device=task.config.device, **{**task.options, **budget})
-    path = Path(task.root) / "cells" / task.method / f"{config_key(method.config())}.json"
+    return create_method(task.method, seed=CALIBRATION_SEED, profile=task.config.profile,
+                         device=task.config.device, calibration={}, **{**task.options, **budget})
+
+
+def _train_cell(task: CellTask) -> dict:
+    """Train one method with one set of options on the fit split; its best tuning-split F1,
+    the resolved config it trained and its gradient record."""
+    from bench.runner import TunedF1Score
+
+    method = cell_method(task)
+    resolved = method.config()
+    path = Path(task.root) / "cells" / task.method / f"{config_key(resolved)}.json"
     if path.exists():  # the same training: an earlier stage's cell, or a resumed calibration
         return {**read_json(path, fix="delete it to train the cell again"), "options": task.options}
     start = time.perf_counter()
@@ -102,7 +138,8 @@ def _train_cell(task: CellTask) -> dict:
         result = {"method": task.method, "options": task.options, "best_val_f1": summary.get("best_metric"),
                   "best_step": summary.get("best_step"), "steps": summary.get("steps"),
                   "first_grad_norms": summary.get("first_grad_norms"),
-                  "in_region_share": summary.get("in_region_share")}
+                  "gradients": summary.get("gradients"), "in_region_share": summary.get("in_region_share")}
+    result["config"] = resolved
     result["fit_s"] = time.perf_counter() - start
     atomic_write_json(path, result)
     return result
@@ -113,9 +150,16 @@ def cell_score(results: list[dict]) -> float:
     return sum(r["best_val_f1"] or 0.0 for r in results) / max(1, len(results))
 
 
+def _best(scores: list[float]) -> int:
+    """The index of the highest score, the first on ties."""
+    return max(range(len(scores)), key=lambda i: (scores[i], -i))
+
+
 def calibrate(config: RunConfig, out: str | Path, *, steps: int = DEFAULT_STEPS, jobs: int = 1, cache=None,
-              grid: dict | None = None, log=print) -> dict:
-    """Walk the grid for every loss of `config.methods`; writes and returns calibration.json."""
+              grid: dict | None = None, step_grid: tuple | None = STEP_GRID, log=print) -> dict:
+    """Walk the grid for every loss of `config.methods`, then the step stage (`step_grid`; None:
+    none); writes and returns calibration.json with the choice per loss (`chosen`) and per
+    network (`chosen_per_method`: each network's best cell of all it trained)."""
     from bench.runner import prepare_data
 
     grid = CALIBRATION_GRID if grid is None else grid
@@ -129,38 +173,58 @@ def calibrate(config: RunConfig, out: str | Path, *, steps: int = DEFAULT_STEPS,
     chosen: dict[str, dict] = {loss: {} for loss in groups}
     cells = []
     for loss, names in groups.items():
-        for stage, (option, values) in enumerate(grid.get(loss, ())):
+        stages = list(grid.get(loss, ()))
+        if step_grid:
+            stages.append((STEP_OPTION, tuple(step_grid)))
+        for stage, (option, values) in enumerate(stages):
             candidates = [{**chosen[loss], **cell_options(option, value)} for value in values]
             tasks = [CellTask(config, data, str(root), name, options, steps) for options in candidates
                      for name in names]
             results = list(parallel_imap(_train_cell, tasks, jobs=jobs, desc=f"calibrate {loss} {option}",
                                          chunksize=1))
-            scores = []
+            stage_cells = []
             for i, (value, options) in enumerate(zip(values, candidates, strict=True)):
                 mine = results[i * len(names):(i + 1) * len(names)]
-                score = cell_score(mine)
-                scores.append(score)
-                cells.append({"loss": loss, "stage": stage, "option": option, "value": value, "options": options,
-                              "score": score, "per_method": mine})
-                log(f"  {loss} {option}={value}: mean tuning F1 {score:.4f} ("
+                cell = {"loss": loss, "stage": stage, "option": option,
+                        "value": list(value) if isinstance(value, tuple) else value,
+                        "label": value_label(option, value), "options": options, "score": cell_score(mine),
+                        "per_method": mine}
+                stage_cells.append(cell)
+                log(f"  {loss} {option}={cell['label']}: mean tuning F1 {cell['score']:.4f} ("
                     + ", ".join(f"{r['method']} {r['best_val_f1'] if r['best_val_f1'] is not None else 'diverged'}"
                                 for r in mine) + ")")
-            best = max(range(len(values)), key=lambda i: (scores[i], -i))
+            best = _best([c["score"] for c in stage_cells])
             chosen[loss] = candidates[best]
-            for i, cell in enumerate(cells[-len(values):]):
+            for i, cell in enumerate(stage_cells):
                 cell["kept"] = i == best
-            log(f"  {loss}: {option} = {values[best]} kept")
+            cells.extend(stage_cells)
+            log(f"  {loss}: {option} = {stage_cells[best]['label']} kept")
     record = {"dataset": config.dataset, "profile": config.profile, "steps": steps, "seed": CALIBRATION_SEED,
               "methods": groups, "grid": {k: [[o, list(v)] for o, v in stages] for k, stages in grid.items()},
+              "step_grid": [list(v) for v in step_grid or ()],
               "split": data.split_record, "config": config.as_dict(), "cells": cells, "chosen": chosen,
+              "chosen_per_method": per_method_choice(cells),
               "provenance": {**started, "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}}
     atomic_write_json(root / "calibration.json", record)
     return record
 
 
-def load_calibration(path: str | Path, profile: str) -> dict:
-    """{"file", "sha256", "chosen"} of a calibration.json; ValueError naming the file when it
-    is unreadable, not a calibration or made for another profile."""
+def per_method_choice(cells: list[dict]) -> dict[str, dict]:
+    """{method: options of the cell in which it reached its own best validation F1}, the first
+    such cell on ties (a diverged training counts 0)."""
+    best: dict[str, tuple[float, dict]] = {}
+    for cell in cells:
+        for result in cell["per_method"]:
+            score = result["best_val_f1"] or 0.0
+            if result["method"] not in best or score > best[result["method"]][0]:
+                best[result["method"]] = (score, cell["options"])
+    return {name: dict(options) for name, (_, options) in best.items()}
+
+
+def load_calibration(path: str | Path, profile: str, choice: str = "per-loss") -> dict:
+    """{"file", "sha256", "dataset", "steps", "chosen", "choice", "chosen_per_method"} of a
+    calibration.json, to be applied per loss or per network (`choice`); ValueError naming the
+    file when it is unreadable, not a calibration or made for another profile."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"--calibration {path}: no such file")
@@ -170,21 +234,16 @@ def load_calibration(path: str | Path, profile: str) -> dict:
     if record.get("profile") != profile:
         raise ValueError(f"--calibration {path}: made for profile {record.get('profile')!r}, this run uses "
                          f"{profile!r}")
+    if choice not in CHOICES:
+        raise ValueError(f"--calibration-choice {choice!r}: choose from {', '.join(CHOICES)}")
+    if choice == "per-network" and not isinstance(record.get("chosen_per_method"), dict):
+        raise ValueError(f"--calibration {path}: holds no per-network choice (made before it was recorded); "
+                         f"use --calibration-choice per-loss or calibrate again")
     return {"file": str(path.resolve()), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-            "dataset": record.get("dataset"), "steps": record.get("steps"), "chosen": record["chosen"]}
+            "dataset": record.get("dataset"), "steps": record.get("steps"), "chosen": record["chosen"],
+            "choice": choice, "chosen_per_method": record.get("chosen_per_method", {})}
 
 
 def learned_methods() -> list[str]:
     """The learned methods of `--methods all`."""
     return [name for name in method_names() if get_spec(name).learned]
-
-
-def markdown_table(record: dict) -> str:
-    """The calibration as a Markdown table: loss, option, value, mean and per-network F1, kept."""
-    lines = ["| loss | option | value | mean tuning F1 | per network | kept |", "|---|---|---|---:|---|---|"]
-    for cell in record["cells"]:
-        per = ", ".join(f"{r['method']} {r['best_val_f1']:.3f}" if r["best_val_f1"] is not None
-                        else f"{r['method']} diverged" for r in cell["per_method"])
-        lines.append(f"| {cell['loss']} | {cell['option']} | {cell['value']} | {cell['score']:.4f} | {per} | "
-                     f"{'yes' if cell.get('kept') else ''} |")
-    return "\n".join(lines)

@@ -28,10 +28,23 @@ class RunConfig:
     device: str = "auto"
     limit: int | None = None  # at most this many meshes per split (category-balanced), for smoke runs
     method_options: dict = field(default_factory=dict)  # {method: {option: value}}
-    # `bench calibrate`'s choice in use ({"file", "sha256", "dataset", "steps", "chosen": {loss: options}}),
-    # None: the built-in `methods.learning.config.CALIBRATED`
+    # `bench calibrate`'s choice in use ({"file", "sha256", "dataset", "steps", "chosen": {loss: options},
+    # "choice": "per-loss" | "per-network", "chosen_per_method": {method: options}}), None: the
+    # built-in `methods.learning.config.CALIBRATED`
     calibration: dict | None = None
     eval: EvalParams = field(default_factory=EvalParams)
+
+    def calibrated_options(self, name: str, loss: str) -> dict:
+        """The options this run's calibration gives the learned method `name` of `loss`: its
+        loss's shared cell, or with the per-network choice its own best cell (the loss's cell
+        for a network the calibration did not train); {} without a calibration file."""
+        if not self.calibration:
+            return {}
+        if self.calibration.get("choice") == "per-network":
+            own = self.calibration.get("chosen_per_method", {}).get(name)
+            if own is not None:
+                return dict(own)
+        return dict(self.calibration.get("chosen", {}).get(loss, {}))
 
     def as_dict(self) -> dict:
         out = asdict(self)

@@ -149,10 +149,11 @@ def prepare_data(config: RunConfig, cache: GeometryCache | None = None, jobs: in
 
 
 def method_options(config: RunConfig, name: str, seed: int) -> dict:
-    """A unit's options: its seed, the calibrated options of its loss (`bench.calibrate`, when
-    the run has a calibration file), then its --option values."""
+    """A unit's options: its seed, the calibrated options of its loss or, with the per-network
+    choice, its own (`bench.calibrate`, when the run has a calibration file), then its
+    --option values."""
     spec = get_spec(name)
-    calibrated = (config.calibration or {}).get("chosen", {}).get(spec.loss, {}) if spec.learned else {}
+    calibrated = config.calibrated_options(spec.name, spec.loss) if spec.learned else {}
     options = {"seed": seed, **calibrated, **config.method_options.get(name, {})}
     if spec.learned:
         options.setdefault("profile", config.profile)

@@ -13,13 +13,14 @@ from bench.config import RunConfig  # noqa: E402
 from bench.runner import method_options  # noqa: E402
 
 GRID = {"region": (("loss_scale", (1.0, "sum")),), "bce": (("pos_weight", (3.0, 10.0)), ("bce_dilate", (0, 1)))}
+STEPS = (("sgd", 0.05), ("adamw", 1e-3))
 
 
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
     out = tmp_path_factory.mktemp("calibrate")
     config = RunConfig(methods=("schellingformer", "pointnet2"), dataset="synthetic-v1", n_shapes=12, profile="tiny")
-    record = calibrate(config, out, steps=2, grid=GRID, log=lambda m: None)
+    record = calibrate(config, out, steps=2, grid=GRID, step_grid=STEPS, log=lambda m: None)
     return out, config, record
 
 
@@ -28,9 +29,9 @@ def test_each_loss_keeps_its_best_cell(calibrated):
     assert json.loads((out / "calibration.json").read_text())["chosen"] == record["chosen"]
     for loss, stages in GRID.items():
         chosen = {}
-        for stage, (_, values) in enumerate(stages):
+        for stage, (_, values) in enumerate((*stages, ("step", STEPS))):
             cells = [c for c in record["cells"] if c["loss"] == loss and c["stage"] == stage]
-            assert [c["value"] for c in cells] == list(values)
+            assert [c["value"] for c in cells] == [list(v) if isinstance(v, tuple) else v for v in values]
             assert all(c["score"] == cell_score(c["per_method"]) for c in cells)
             best = max(cells, key=lambda c: c["score"])  # ties: the first
             assert [c["kept"] for c in cells] == [c is best for c in cells]
@@ -45,10 +46,11 @@ def test_each_loss_keeps_its_best_cell(calibrated):
 
 def test_a_rerun_trains_nothing_again(calibrated):
     out, config, record = calibrated
-    again = calibrate(config, out, steps=2, grid=GRID, log=lambda m: None)
+    again = calibrate(config, out, steps=2, grid=GRID, step_grid=STEPS, log=lambda m: None)
     assert [c["per_method"] for c in again["cells"]] == [c["per_method"] for c in record["cells"]]
-    # the bce_dilate stage repeats the pos_weight stage's kept cell: one training, stored once
-    assert len(list((out / "cells" / "pointnet2").glob("*.json"))) == 3
+    # the bce_dilate stage repeats the pos_weight stage's kept cell, and the step stage's sgd lr 0.05
+    # the kept cell of bce_dilate: one training each, stored once
+    assert len(list((out / "cells" / "pointnet2").glob("*.json"))) == 4
 
 
 def test_run_applies_the_calibration_under_explicit_options(calibrated):
@@ -75,3 +77,66 @@ def test_bad_calibration_files_are_one_line_errors(tmp_path, capsys):
                  "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no such file" in err[0]
+
+
+def test_cells_train_the_config_their_options_say(calibrated):
+    """Cells resolve from the uncalibrated profile: the mean x 1 cell is the profile's own mean
+    loss, not the built-in choice (the summed loss), and so a cell of its own."""
+    from methods.learning.config import CALIBRATED, resolve_config
+
+    out, _, record = calibrated
+    region = {c["value"]: c for c in record["cells"] if c["loss"] == "region" and c["option"] == "loss_scale"}
+    mean1 = region[1.0]["per_method"][0]["config"]
+    summed = region["sum"]["per_method"][0]["config"]
+    assert CALIBRATED["region"]["loss_reduction"] == "sum"  # what a calibrated resolve would have given
+    assert (mean1["loss_reduction"], mean1["loss_scale"]) == ("mean", 1.0)
+    assert (summed["loss_reduction"], summed["loss_scale"]) == ("sum", 1.0)
+    assert {k: v for k, v in mean1.items() if k not in ("max_steps", "eval_every", "seed", "progress")} == {
+        "method": "schellingformer",
+        **{k: v for k, v in resolve_config("schellingformer", "region", "tiny", calibration={}).to_dict().items()
+           if k not in ("max_steps", "eval_every", "seed", "progress")}}
+    bce_first = [c for c in record["cells"] if c["loss"] == "bce"][0]["per_method"][0]["config"]
+    assert bce_first["pos_weight"] == 3.0 and bce_first["loss_scale"] == 1.0  # not CALIBRATED's scale 10
+    stored = {p.stem for p in (out / "cells" / "schellingformer").glob("*.json")}
+    assert len(stored) == 1 + 1 + len(STEPS) - 1  # mean x 1, sum, and adamw (sgd 0.05 is the sum cell)
+    step = [c for c in record["cells"] if c["loss"] == "region" and c["option"] == "step"]
+    assert [c["per_method"][0]["config"]["optimizer"] for c in step] == ["sgd", "adamw"]
+
+
+def test_each_network_also_gets_its_own_best_cell(calibrated):
+    _, _, record = calibrated
+    for loss, methods in record["methods"].items():
+        for method in methods:
+            results = [(r["best_val_f1"] or 0.0, c["options"]) for c in record["cells"] if c["loss"] == loss
+                       for r in c["per_method"] if r["method"] == method]
+            top = max(score for score, _ in results)
+            assert record["chosen_per_method"][method] == next(o for score, o in results if score == top)
+
+
+def test_run_applies_the_per_network_choice(calibrated):
+    out, _, record = calibrated
+    calibration = load_calibration(out / "calibration.json", "tiny", "per-network")
+    config = RunConfig(methods=("schellingformer", "pointnet2"), profile="tiny", calibration=calibration)
+    for name in config.methods:
+        options = {k: v for k, v in method_options(config, name, 0).items() if k not in {"seed", "profile", "device"}}
+        assert options == record["chosen_per_method"][name]
+    with pytest.raises(ValueError, match="choose from per-loss, per-network"):
+        load_calibration(out / "calibration.json", "tiny", "per-mesh")
+
+
+def test_the_tables_go_into_the_doc_block(calibrated, tmp_path):
+    from reports.calibration_tables import BEGIN, END, calibration_markdown, write_doc_block
+
+    _, _, record = calibrated
+    doc = tmp_path / "calibration.md"
+    doc.write_text(f"# Calibration\n\n{BEGIN}\nSTALE TABLE\n{END}\n\nafter\n")
+    text = calibration_markdown(record)
+    write_doc_block(doc, text)
+    written = doc.read_text()
+    assert "STALE TABLE" not in written and text in written and written.endswith("after\n")
+    assert "sgd lr 0.05" in text and "adamw lr 0.001" in text and "CPU minutes" in text
+    write_doc_block(doc, text)
+    assert doc.read_text() == written  # regenerating is idempotent
+    (tmp_path / "plain.md").write_text("no block\n")
+    with pytest.raises(ValueError, match="no block between"):
+        write_doc_block(tmp_path / "plain.md", text)

@@ -373,7 +373,8 @@ def test_resume_continues_with_more_epochs(samples, tmp_path):
         rows = list(csv.DictReader(fh))
     assert [int(r["step"]) for r in rows] == [2, 4, 6, 8]
     assert [float(r["epoch"]) for r in rows] == [1, 2, 3, 4]
-    assert tuple(rows[0]) == ("step", "epoch", "train_loss", "val_loss", "val_f1", "lr", "seconds", "val_seconds")
+    assert tuple(rows[0]) == ("step", "epoch", "train_loss", "val_loss", "val_f1", "lr", "seconds", "val_seconds",
+                              "grad_norm_median", "grad_norm_max", "clipped_steps")
     assert all(0 <= float(r["val_seconds"]) <= float(r["seconds"]) for r in rows)
     ck = torch.load(tmp_path / "last.pt", weights_only=True)
     assert ck["state"]["step"] == 8 and ck["config"]["epochs"] == 4 and "optimizer" in ck
@@ -401,6 +402,8 @@ def test_resume_after_kill_equals_uninterrupted_run(samples, tmp_path, monkeypat
     assert resumed.training_summary["resumed_from_step"] == 4
     with open(tmp_path / "killed" / "train_log.csv") as fh:
         assert [int(r["step"]) for r in csv.DictReader(fh)] == [2, 4, 6, 8]  # epoch 3 logged once
+    with open(tmp_path / "killed" / "step_log.csv") as fh:
+        assert [int(r["step"]) for r in csv.DictReader(fh)] == list(range(1, 9))  # every step once
     straight = create_method("dgcnn-sphm", profile="tiny", epochs=4)
     straight.fit(samples, seed=0, workdir=tmp_path / "straight")
     assert np.array_equal(resumed.predict(samples[1].mesh), straight.predict(samples[1].mesh))
@@ -656,8 +659,67 @@ def test_a_log_of_fewer_columns_is_resumed_with_the_new_ones(tmp_path):
     log.write_text("step,epoch,train_loss,val_loss,val_f1,lr,seconds\n2,1,0.5,0.4,,0.1,3\n4,2,0.4,0.3,,0.1,3\n")
     truncate_log(log, 2)
     append_log(log, {"step": 4, "epoch": 2, "train_loss": 0.3, "val_loss": 0.2, "val_f1": 0.5, "lr": 0.1,
-                     "seconds": 3.0, "val_seconds": 1.0})
+                     "seconds": 3.0, "val_seconds": 1.0, "grad_norm_median": 3.0, "grad_norm_max": 5.0,
+                     "clipped_steps": 2})
     with log.open() as fh:
         rows = list(csv.reader(fh))
     assert tuple(rows[0]) == LOG_FIELDS and [len(r) for r in rows] == [len(LOG_FIELDS)] * 3
-    assert rows[1][0] == "2" and rows[1][-1] == "" and rows[2][-1] == "1"
+    assert rows[1][0] == "2" and rows[1][-1] == "" and rows[2][-1] == "2"
+
+
+@pytest.mark.parametrize("name", ["pointnet2", "schellingformer"])
+def test_every_step_logs_its_gradient_norm_before_the_clip(samples, tmp_path, name):
+    """step_log.csv: one row per step, the pre-clip global norm and whether the clip shortened it;
+    train_log's round columns and run.json's clipped share follow from it."""
+    method = create_method(name, profile="tiny", epochs=3, grad_clip=0.5)
+    method.fit(samples, seed=0, workdir=tmp_path)
+    with open(tmp_path / "step_log.csv") as fh:
+        steps = list(csv.DictReader(fh))
+    with open(tmp_path / "train_log.csv") as fh:
+        rounds = list(csv.DictReader(fh))
+    norms = np.array([float(r["grad_norm"]) for r in steps])
+    assert [int(r["step"]) for r in steps] == list(range(1, 7)) and (norms > 0).all()
+    assert [int(r["clipped"]) for r in steps] == [int(n > 0.5) for n in norms]
+    np.testing.assert_allclose(norms[:3], method.training_summary["first_grad_norms"], rtol=1e-5)
+    per_round = norms.reshape(3, 2)
+    np.testing.assert_allclose([float(r["grad_norm_median"]) for r in rounds], np.median(per_round, 1), rtol=1e-5)
+    np.testing.assert_allclose([float(r["grad_norm_max"]) for r in rounds], per_round.max(1), rtol=1e-5)
+    assert [int(r["clipped_steps"]) for r in rounds] == [int((row > 0.5).sum()) for row in per_round]
+    gradients = method.training_summary["gradients"]
+    assert gradients["steps"] == 6 and gradients["clipped_steps"] == int((norms > 0.5).sum())
+    assert gradients["clipped_share"] == pytest.approx(gradients["clipped_steps"] / 6)
+
+
+def test_no_clip_logs_the_norm_and_never_a_clipped_step(samples, tmp_path):
+    method = create_method("pointnet2", profile="tiny", epochs=1, grad_clip=None)
+    method.fit(samples, seed=0, workdir=tmp_path)
+    with open(tmp_path / "step_log.csv") as fh:
+        assert [r["clipped"] for r in csv.DictReader(fh)] == ["0", "0"]
+    assert method.training_summary["gradients"]["clipped_share"] == 0.0
+
+
+def test_adamw_is_an_optimizer_option(samples, tmp_path):
+    """optimizer=adamw: AdamW with decoupled weight decay; its step does not grow with the loss's scale."""
+    from methods.learning.loop import make_optimizer
+    from methods.learning.network import build_model
+
+    method = create_method("dgcnn", profile="tiny", epochs=2, optimizer="adamw", lr=1e-3)
+    net = build_model(method._cfg)
+    optimizer = make_optimizer(method._cfg, net)
+    assert isinstance(optimizer, torch.optim.AdamW) and optimizer.defaults["weight_decay"] == 1e-4
+    method.fit(samples, seed=0, workdir=tmp_path)
+    assert np.isfinite(method.predict(samples[0].mesh)).all()
+    with pytest.raises(ValueError, match="unknown optimizer 'adam'"):
+        create_method("dgcnn", profile="tiny", optimizer="adam")
+    # the first AdamW update moves each weight by about lr, whatever the loss's scale
+    moved = []
+    for scale in (1.0, 1000.0):
+        torch.manual_seed(0)
+        layer = torch.nn.Linear(4, 1)
+        before = layer.weight.detach().clone()
+        cfg = create_method("dgcnn", profile="tiny", optimizer="adamw", lr=1e-3, weight_decay=0.0)._cfg
+        opt = make_optimizer(cfg, layer)
+        (scale * layer(torch.ones(2, 4)).sum()).backward()
+        opt.step()
+        moved.append((layer.weight.detach() - before).abs())
+    torch.testing.assert_close(moved[0], moved[1], rtol=1e-4, atol=1e-8)

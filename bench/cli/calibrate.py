@@ -17,16 +17,24 @@ def add_parser(subparsers):
     parser.add_argument("--methods", default="all", help="learned methods, comma-separated, or 'all' (its learned "
                                                          "ones)")
     parser.add_argument("--steps", type=V.positive_int, default=300, help="optimizer steps per network and cell")
+    parser.add_argument("--no-step-stage", action="store_true",
+                        help="leave out the last stage (optimizer and learning rate per network)")
+    parser.add_argument("--doc", default=None,
+                        help="a Markdown file whose generated block gets the calibration's tables "
+                             "(docs/calibration.md is made so)")
     add_run_options(parser)
     parser.set_defaults(out="runs/calibrate")
     return parser
 
 
 def run(args) -> int:
-    from bench.calibrate import calibrate, learned_methods, markdown_table
+    from bench.calibrate import STEP_GRID, calibrate, learned_methods
+    from reports.calibration_tables import calibration_markdown, write_doc_block
 
     if args.calibration:
         raise V.UsageError("--calibration: bench calibrate makes a calibration, it takes none")
+    if args.doc and not Path(args.doc).is_file():
+        raise V.UsageError(f"--doc {args.doc}: no such file")
     config = build_config(args)
     config = replace(config, methods=tuple(learned_methods()) if args.methods.strip() == "all" else config.methods)
     for name in config.methods:
@@ -34,8 +42,13 @@ def run(args) -> int:
             raise V.UsageError(f"--methods: {name!r} is not a learned method (bench ls)")
     cache, jobs = cache_and_jobs(args)
     with executor_scope(args, jobs):
-        record = calibrate(config, args.out, steps=args.steps, jobs=jobs, cache=cache, log=log_to_stderr)
-    print(markdown_table(record))
-    print(f"\nchosen: {json.dumps(record['chosen'])}\ncalibration: {Path(args.out) / 'calibration.json'} "
-          f"(bench run --calibration FILE applies it)")
+        record = calibrate(config, args.out, steps=args.steps, jobs=jobs, cache=cache, log=log_to_stderr,
+                           step_grid=None if args.no_step_stage else STEP_GRID)
+    tables = calibration_markdown(record)
+    print(tables)
+    if args.doc:
+        write_doc_block(args.doc, tables)
+    print(f"\nchosen per loss: {json.dumps(record['chosen'])}\nchosen per network: "
+          f"{json.dumps(record['chosen_per_method'])}\ncalibration: {Path(args.out) / 'calibration.json'} "
+          f"(bench run --calibration FILE [--calibration-choice per-network] applies it)")
     return 0

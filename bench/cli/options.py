@@ -113,7 +113,7 @@ def build_config(args):
     if getattr(args, "calibration", None):
         from bench.calibrate import load_calibration
 
-        calibration = load_calibration(args.calibration, args.profile)
+        calibration = load_calibration(args.calibration, args.profile, args.calibration_choice)
     return RunConfig(methods=methods, dataset=canonical_dataset(args.dataset), calibration=calibration,
                      data_root=str(Path(args.data_root).resolve()) if args.data_root else None,
                      n_shapes=args.n_shapes, data_seed=args.data_seed, split_seed=args.split_seed,
@@ -181,6 +181,9 @@ def add_run_options(run: argparse.ArgumentParser, *, executor: bool = True) -> N
     run.add_argument("--calibration", default=None,
                      help="calibration.json of bench calibrate: its loss options for every learned method of "
                           "each loss (default: the built-in ones, chosen on the synthetic default)")
+    run.add_argument("--calibration-choice", default="per-loss", choices=("per-loss", "per-network"),
+                     help="with --calibration: every network of a loss at the loss's shared cell (the "
+                          "like-for-like rows), or each network at its own best cell (default: %(default)s)")
     run.add_argument("--cache-dir", default=None, help="geometry cache folder (default ~/.cache/schelling-bench)")
     run.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     if executor:

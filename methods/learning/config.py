@@ -75,6 +75,7 @@ MODELS = ("schellingformer", "pointnet2", "dgcnn")
 LOSSES = ("region", "bce")
 HEAT_SOURCES = ("dataset", "points")
 SCHEDULES = ("multistep", "plateau")
+OPTIMIZERS = ("sgd", "adamw")
 
 
 @dataclass(frozen=True)
@@ -138,6 +139,9 @@ class LearnConfig:
     eval_every: int | None = None  # steps between validations; None: once per epoch
     batch_size: int = 8
     lr: float = 0.05
+    # sgd (the recipe: momentum, L2 weight decay) | adamw (Loshchilov & Hutter 2019: betas 0.9 / 0.999,
+    # decoupled weight decay `weight_decay`; its update does not scale with the loss, docs/calibration.md)
+    optimizer: str = "sgd"
     momentum: float = 0.9
     weight_decay: float = 1e-4
     lr_schedule: str = "multistep"  # multistep (milestones as fractions of the budget) | plateau
@@ -230,7 +234,7 @@ def validate_config(cfg: LearnConfig) -> None:
     feats.n_curvature_channels(cfg.features)
     choices = {"curv_squash": feats.SQUASH, "curv_boundary": BOUNDARY_RULES, "heat_source": HEAT_SOURCES,
                "subsample": ("fps", "random"), "aug_rotation": ("so3", "z", "none"), "lr_schedule": SCHEDULES,
-               "loss_reduction": ("mean", "sum")}
+               "loss_reduction": ("mean", "sum"), "optimizer": OPTIMIZERS}
     for name, allowed in choices.items():
         if getattr(cfg, name) not in allowed:
             raise ValueError(f"unknown {name} {getattr(cfg, name)!r}; choose from {tuple(allowed)}")
@@ -249,7 +253,7 @@ def validate_config(cfg: LearnConfig) -> None:
 
 
 # The value of each field for a config recorded before the field existed (a checkpoint loads as it was trained).
-LEGACY_FIELDS = {"curv_boundary": "deficit"}
+LEGACY_FIELDS = {"curv_boundary": "deficit", "optimizer": "sgd"}
 
 
 def config_from_dict(values: dict[str, Any]) -> LearnConfig:

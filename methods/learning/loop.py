@@ -36,13 +36,21 @@ import numpy as np
 import torch
 
 from methods.learning import distributed
-from methods.learning.checkpoints import append_log, atomic_save, data_digest, incompatible_fields, truncate_log
+from methods.learning.checkpoints import (
+    STEP_LOG_FIELDS,
+    append_log,
+    append_step_log,
+    atomic_save,
+    data_digest,
+    incompatible_fields,
+    truncate_log,
+)
 from methods.learning.config import LearnConfig, pick_device, show_progress, torch_threads
 from methods.learning.data import draw_augmentations, in_region_share, make_batch, prepare_samples, to_device
 from methods.learning.network import build_model, compute_loss, saliency_from_output
 from methods.learning.schedule import FIRST_LOSS_STEPS, LoopState, Schedule
 from methods.learning.tensorboard_log import TensorBoardLog
-from methods.learning.workdir import BEST_CHECKPOINT, LAST_CHECKPOINT, TENSORBOARD, TRAIN_LOG, TRAINER_FILES
+from methods.learning.workdir import BEST_CHECKPOINT, LAST_CHECKPOINT, STEP_LOG, TENSORBOARD, TRAIN_LOG, TRAINER_FILES
 
 # (V_i,) saliency per validation mesh, in order -> higher is better; optionally decomposable
 # (see `_validation_f1`)
@@ -117,7 +125,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     torch.manual_seed(seed)
     np.random.seed(seed % (2 ** 32))
     net = build_model(cfg).to(device)
-    optimizer = torch.optim.SGD(net.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+    optimizer = make_optimizer(cfg, net)
     state, best_state, finished = LoopState(), None, False
     workdir = Path(workdir) if workdir is not None else None
     if workdir is not None:
@@ -151,6 +159,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
                 finished = bool(best_ck.get("bn_recalibrated")) or not cfg.bn_recalibrate
             if world.is_main:
                 truncate_log(workdir / TRAIN_LOG, state.step)
+                truncate_log(workdir / STEP_LOG, state.step, fields=STEP_LOG_FIELDS)
     summary = {"resumed_from_step": state.step, "n_train": len(train_set), "n_val": len(val_set)}
     n_batches = (len(train_set) + cfg.batch_size - 1) // cfg.batch_size
     schedule = Schedule.for_config(cfg, n_batches)
@@ -184,6 +193,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
         end = min(state.step + schedule.eval_every, schedule.total_steps)
         model.train()
         running, seen = 0.0, 0
+        step_norms: list[torch.Tensor] = []  # pre-clip global gradient norm of each step of the round
         for step in range(state.step, end):
             lr = schedule.lr(cfg, state, step)
             for group in optimizer.param_groups:
@@ -201,12 +211,11 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
             weight = distributed.loss_weight(len(mine), len(chunk), world, idle)
             optimizer.zero_grad(set_to_none=True)
             (loss * weight if world.distributed else loss).backward()
+            grad_norm = clip_gradients(cfg, net)
+            step_norms.append(grad_norm)
             if step < FIRST_LOSS_STEPS and not world.distributed:
                 state.first_losses.append(float(loss.detach()))
-                state.first_grad_norms.append(float(torch.nn.utils.get_total_norm(
-                    [p.grad for p in net.parameters() if p.grad is not None])))
-            if cfg.grad_clip:
-                torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+                state.first_grad_norms.append(float(grad_norm))
             optimizer.step()
             if not idle:
                 running += float(loss.detach()) * len(mine)
@@ -215,6 +224,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
             bar.set_postfix(loss=f"{running / max(seen, 1):.5f}", lr=f"{lr:g}")
         running, seen = distributed.all_reduce_sum([running, seen])
         train_loss = running / max(seen, 1)
+        norms = torch.stack(step_norms).double().cpu().numpy() if step_norms else np.zeros(0)
         if not np.isfinite(train_loss):
             raise FloatingPointError(
                 f"{name}: training loss diverged before step {end} (lr {lr:g}, loss_reduction {cfg.loss_reduction}, "
@@ -241,9 +251,10 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
         del scored
         row = {"step": state.step, "epoch": state.step / n_batches, "train_loss": train_loss, "val_loss": val_loss,
                "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round,
-               "val_seconds": validation_seconds}
+               "val_seconds": validation_seconds, "round_steps": len(norms), **gradient_columns(cfg, norms)}
         if workdir is not None and world.is_main:
             append_log(workdir / TRAIN_LOG, row)
+            append_step_log(workdir / STEP_LOG, end - len(norms), norms, cfg.grad_clip)
             if curves is not None:
                 curves.round(row)
             atomic_save({"config": cfg.to_dict(), "model": net.state_dict(), "optimizer": optimizer.state_dict(),
@@ -255,8 +266,43 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     net.load_state_dict(best_state)
     distributed.barrier()  # best.pt is complete before any rank goes on to use it
     summary.update(_budget(state, schedule))
+    summary["gradients"] = gradient_record(summary.get("rounds", []))
     summary["validation"] = _validation_record(summary.get("rounds", []), val_score if selecting_on_f1 else None)
     return net, summary
+
+
+def make_optimizer(cfg: LearnConfig, net: torch.nn.Module) -> torch.optim.Optimizer:
+    """The recipe's SGD (momentum, L2 weight decay) or AdamW (decoupled weight decay): `cfg.optimizer`."""
+    if cfg.optimizer == "adamw":
+        return torch.optim.AdamW(net.parameters(), lr=cfg.lr, betas=(0.9, 0.999), weight_decay=cfg.weight_decay)
+    return torch.optim.SGD(net.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+
+
+def clip_gradients(cfg: LearnConfig, net: torch.nn.Module) -> torch.Tensor:
+    """The global gradient norm before clipping (a 0-d tensor), after clipping it to `grad_clip`."""
+    if cfg.grad_clip:
+        return torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip).detach()
+    return torch.nn.utils.get_total_norm([p.grad for p in net.parameters() if p.grad is not None]).detach()
+
+
+def gradient_columns(cfg: LearnConfig, norms: np.ndarray) -> dict:
+    """A round's train_log columns of its steps' pre-clip gradient norms (n_steps,): their
+    median and maximum, and how many steps the clip shortened."""
+    if not len(norms):
+        return {"grad_norm_median": None, "grad_norm_max": None, "clipped_steps": 0}
+    clipped = int(np.sum(norms > cfg.grad_clip)) if cfg.grad_clip else 0
+    return {"grad_norm_median": float(np.median(norms)), "grad_norm_max": float(norms.max()),
+            "clipped_steps": clipped}
+
+
+def gradient_record(rounds: list[dict]) -> dict:
+    """This fit's steps whose gradient the clip shortened, and their share (run.json `training.gradients`)."""
+    steps = sum(int(r["round_steps"]) for r in rounds)
+    clipped = sum(int(r.get("clipped_steps") or 0) for r in rounds)
+    medians = [r["grad_norm_median"] for r in rounds if r.get("grad_norm_median") is not None]
+    return {"steps": steps, "clipped_steps": clipped, "clipped_share": clipped / steps if steps else None,
+            "first_round_grad_norm_median": medians[0] if medians else None,
+            "last_round_grad_norm_median": medians[-1] if medians else None}
 
 
 def _validation_record(rounds: list[dict], val_score) -> dict:

@@ -39,11 +39,13 @@ class LearnedMethod:
     permutation_tolerance: ClassVar[float] = 1e-9
 
     def __init__(self, *, profile: str = "quick", device: str = "auto", seed: int = 0, loss: str | None = None,
-                 **overrides) -> None:
+                 calibration: dict | None = None, **overrides) -> None:
         """`loss` replaces the method's own loss (an ablation, e.g. SchellingFormer on the BCE
-        target of the plain baselines); any other keyword is a `LearnConfig` field."""
-        self._cfg = resolve_config(self.model_kind, loss or self.loss_kind, profile, device=device, seed=seed,
-                                   **overrides)
+        target of the plain baselines); `calibration` the built-in loss options
+        (`resolve_config`; {} resolves from the profile alone, as `bench calibrate`'s cells do);
+        any other keyword is a `LearnConfig` field."""
+        self._cfg = resolve_config(self.model_kind, loss or self.loss_kind, profile, calibration, device=device,
+                                   seed=seed, **overrides)
         self._model: torch.nn.Module | None = None
         self.training_summary: dict | None = None
 

@@ -6,5 +6,6 @@ from __future__ import annotations
 LAST_CHECKPOINT = "last.pt"  # after every validation round: model, optimizer, loop state
 BEST_CHECKPOINT = "best.pt"  # the weights with the best validation metric
 TRAIN_LOG = "train_log.csv"  # one row per validation round
+STEP_LOG = "step_log.csv"  # one row per optimizer step: loss-free gradient record (pre-clip norm, clipped)
 TENSORBOARD = "tensorboard"  # optional TensorBoard events (LearnConfig.tensorboard)
-TRAINER_FILES = (LAST_CHECKPOINT, BEST_CHECKPOINT, TRAIN_LOG)  # what a fresh start removes
+TRAINER_FILES = (LAST_CHECKPOINT, BEST_CHECKPOINT, TRAIN_LOG, STEP_LOG)  # what a fresh start removes
