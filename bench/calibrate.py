@@ -31,6 +31,7 @@ from bench.config import RunConfig
 from bench.executors import parallel_imap
 from bench.provenance import provenance
 from bench.store import atomic_write_json, read_json
+from bench.workers import kept_pool
 from methods.registry import get_spec, method_names
 
 # [suite choice] stages per loss: (option, values tried), walked with every network of the loss
@@ -172,33 +173,9 @@ def calibrate(config: RunConfig, out: str | Path, *, steps: int = DEFAULT_STEPS,
         f"{len(data.fit)} fitted / {len(data.tune)} tuning meshes, {steps} steps per cell -> {root}")
     chosen: dict[str, dict] = {loss: {} for loss in groups}
     cells = []
-    for loss, names in groups.items():
-        stages = list(grid.get(loss, ()))
-        if step_grid:
-            stages.append((STEP_OPTION, tuple(step_grid)))
-        for stage, (option, values) in enumerate(stages):
-            candidates = [{**chosen[loss], **cell_options(option, value)} for value in values]
-            tasks = [CellTask(config, data, str(root), name, options, steps) for options in candidates
-                     for name in names]
-            results = list(parallel_imap(_train_cell, tasks, jobs=jobs, desc=f"calibrate {loss} {option}",
-                                         chunksize=1))
-            stage_cells = []
-            for i, (value, options) in enumerate(zip(values, candidates, strict=True)):
-                mine = results[i * len(names):(i + 1) * len(names)]
-                cell = {"loss": loss, "stage": stage, "option": option,
-                        "value": list(value) if isinstance(value, tuple) else value,
-                        "label": value_label(option, value), "options": options, "score": cell_score(mine),
-                        "per_method": mine}
-                stage_cells.append(cell)
-                log(f"  {loss} {option}={cell['label']}: mean tuning F1 {cell['score']:.4f} ("
-                    + ", ".join(f"{r['method']} {r['best_val_f1'] if r['best_val_f1'] is not None else 'diverged'}"
-                                for r in mine) + ")")
-            best = _best([c["score"] for c in stage_cells])
-            chosen[loss] = candidates[best]
-            for i, cell in enumerate(stage_cells):
-                cell["kept"] = i == best
-            cells.extend(stage_cells)
-            log(f"  {loss}: {option} = {stage_cells[best]['label']} kept")
+    with kept_pool(jobs):  # one pool for every stage: its workers keep prepared meshes and validation views
+        for loss, names in groups.items():
+            cells += _walk_loss(config, data, root, loss, names, grid, step_grid, steps, jobs, chosen, log)
     record = {"dataset": config.dataset, "profile": config.profile, "steps": steps, "seed": CALIBRATION_SEED,
               "methods": groups, "grid": {k: [[o, list(v)] for o, v in stages] for k, stages in grid.items()},
               "step_grid": [list(v) for v in step_grid or ()],
@@ -207,6 +184,39 @@ def calibrate(config: RunConfig, out: str | Path, *, steps: int = DEFAULT_STEPS,
               "provenance": {**started, "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}}
     atomic_write_json(root / "calibration.json", record)
     return record
+
+
+def _walk_loss(config: RunConfig, data, root: Path, loss: str, names: list[str], grid: dict, step_grid, steps: int,
+               jobs: int, chosen: dict, log) -> list[dict]:
+    """The stages of one loss, one map of cells each; `chosen[loss]` follows the kept cells."""
+    cells = []
+    stages = list(grid.get(loss, ()))
+    if step_grid:
+        stages.append((STEP_OPTION, tuple(step_grid)))
+    for stage, (option, values) in enumerate(stages):
+        candidates = [{**chosen[loss], **cell_options(option, value)} for value in values]
+        tasks = [CellTask(config, data, str(root), name, options, steps) for options in candidates
+                 for name in names]
+        results = list(parallel_imap(_train_cell, tasks, jobs=jobs, desc=f"calibrate {loss} {option}",
+                                     chunksize=1))
+        stage_cells = []
+        for i, (value, options) in enumerate(zip(values, candidates, strict=True)):
+            mine = results[i * len(names):(i + 1) * len(names)]
+            cell = {"loss": loss, "stage": stage, "option": option,
+                    "value": list(value) if isinstance(value, tuple) else value,
+                    "label": value_label(option, value), "options": options, "score": cell_score(mine),
+                    "per_method": mine}
+            stage_cells.append(cell)
+            log(f"  {loss} {option}={cell['label']}: mean tuning F1 {cell['score']:.4f} ("
+                + ", ".join(f"{r['method']} {r['best_val_f1'] if r['best_val_f1'] is not None else 'diverged'}"
+                            for r in mine) + ")")
+        best = _best([c["score"] for c in stage_cells])
+        chosen[loss] = candidates[best]
+        for i, cell in enumerate(stage_cells):
+            cell["kept"] = i == best
+        cells.extend(stage_cells)
+        log(f"  {loss}: {option} = {stage_cells[best]['label']} kept")
+    return cells
 
 
 def per_method_choice(cells: list[dict]) -> dict[str, dict]:

@@ -244,7 +244,8 @@ def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: s
     if summary:
         training = {k: summary.get(k) for k in ("steps", "max_steps", "best_step", "best_metric", "stop_reason",
                                                 "lr_drops", "n_train", "n_val", "first_losses",
-                                                "first_grad_norms", "in_region_share", "validation")}
+                                                "first_grad_norms", "in_region_share", "validation",
+                                                "gradients", "capacity")}
         training["best_val_f1"] = training.pop("best_metric")
         work["training"] = training
     return work

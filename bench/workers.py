@@ -14,6 +14,7 @@ import threading
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 
 from bench.progress import progress
 
@@ -47,11 +48,35 @@ def init_worker(parent: int) -> None:
     _exit_with_parent(parent)
 
 
+_KEPT_POOL: dict = {}  # {"jobs": int, "pool": ProcessPoolExecutor} inside `kept_pool`
+
+
+@contextmanager
+def kept_pool(jobs: int):
+    """Every `local_imap` of `jobs` processes inside the block runs on one pool, so that what
+    its workers keep in memory (prepared training meshes, validation views) serves every map
+    of the block: `bench calibrate` walks its stages one map at a time. Outside a block, each
+    map has a pool of its own."""
+    if jobs <= 1 or _KEPT_POOL:
+        yield
+        return
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=init_worker, initargs=(os.getpid(),))
+    _KEPT_POOL.update(jobs=jobs, pool=pool)
+    try:
+        yield
+    finally:
+        _KEPT_POOL.clear()
+        pool.shutdown(cancel_futures=True)
+
+
 def local_imap(fn, items: Sequence, *, jobs: int, desc: str, chunksize: int | None = None):
     """Lazy `map` with a progress bar, over `jobs` local processes when jobs > 1 (order kept)."""
     if jobs <= 1 or len(items) < 2:
         yield from (fn(item) for item in progress(items, desc=desc))
         return
     chunksize = chunksize or max(1, len(items) // (4 * jobs))
+    if _KEPT_POOL.get("jobs") == jobs:
+        yield from progress(_KEPT_POOL["pool"].map(fn, items, chunksize=chunksize), total=len(items), desc=desc)
+        return
     with ProcessPoolExecutor(max_workers=jobs, initializer=init_worker, initargs=(os.getpid(),)) as pool:
         yield from progress(pool.map(fn, items, chunksize=chunksize), total=len(items), desc=desc)

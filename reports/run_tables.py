@@ -101,14 +101,22 @@ def training_table(data: RunData) -> Table | None:
         best_f1 = float(best_f1) if isinstance(best_f1, (int, float)) else None
         config = rec.get("method_config") or {}
         share = (training.get("in_region_share") or {}).get("mean")
+        capacity = training.get("capacity") or {}
+        clipped = (training.get("gradients") or {}).get("clipped_share")
         rows.append([Cell(str(rec.get("method", unit))), Cell(str(rec.get("seed", NA))),
                      Cell(_count(training.get("steps"))), Cell(_count(training.get("best_step"))),
                      Cell(fmt(best_f1, DIGITS["f1"])),
-                     Cell(str(training.get("stop_reason") or NA)), Cell(loss_options_text(config)),
-                     Cell(f"{100 * share:.1f}%" if isinstance(share, (int, float)) else NA)])
+                     Cell(str(training.get("stop_reason") or NA)), Cell(optimizer_text(config)),
+                     Cell(loss_options_text(config)),
+                     Cell(f"{100 * share:.1f}%" if isinstance(share, (int, float)) else NA),
+                     Cell(_percent(clipped)), Cell(_thousands(capacity.get("parameters"))),
+                     Cell(_giga(capacity.get("forward_flops")))])
         records.append({"unit": unit, "method": rec.get("method"), "seed": rec.get("seed"),
                         **{k: training.get(k) for k in TRAINING_KEYS},
-                        "loss_options": loss_options(config), "in_region_share": share})
+                        "optimizer": config.get("optimizer", "sgd" if config else None), "lr": config.get("lr"),
+                        "loss_options": loss_options(config), "in_region_share": share, "clipped_share": clipped,
+                        "parameters": capacity.get("parameters"), "forward_flops": capacity.get("forward_flops"),
+                        "flops_points": capacity.get("flops_points")})
     if not rows:
         return None
     notes = ["steps: optimizer steps done; best step: the step of the selected checkpoint (best validation F1); "
@@ -117,10 +125,34 @@ def training_table(data: RunData) -> Table | None:
              "loss options: the training loss and its options as the unit used them (gradient clip, reduction and "
              "scale; tau moved to the map width (tau ref) for the region loss; pos_weight and GT dilation for BCE); "
              "in region: mean share of the sampled training points the region loss weights as salient "
-             "(T > tau). " + calibration_note(data.info.get("config", {}).get("calibration"))]
+             "(T > tau). " + calibration_note(data.info.get("config", {}).get("calibration")),
+             "clipped: share of the optimizer steps whose global gradient norm exceeded the clip (the step then "
+             "has the clip's length whatever the loss's scale; every step in models/<method>/seed<k>/step_log.csv); "
+             "parameters: trainable parameters; GFLOP: one forward pass over one mesh at the profile's point count "
+             "(torch.utils.flop_counter: matrix products and convolutions, not gathers or neighbour searches)."]
     return Table(name="training_budget", title=f"Training budget on {data.dataset}",
-                 columns=["method", "seed", "steps", "best step", "best val F1", "stop reason", "loss options",
-                          "in region"], rows=rows, records=records, notes=notes)
+                 columns=["method", "seed", "steps", "best step", "best val F1", "stop reason", "optimizer",
+                          "loss options", "in region", "clipped", "parameters", "GFLOP"], rows=rows, records=records,
+                 notes=notes)
+
+
+def optimizer_text(method_config: dict) -> str:
+    """"sgd lr 0.05" (a config recorded before the optimizer option trained with SGD)."""
+    if not method_config or "lr" not in method_config:
+        return NA
+    return f"{method_config.get('optimizer', 'sgd')} lr {method_config['lr']:g}"
+
+
+def _percent(value) -> str:
+    return f"{100 * value:.0f}%" if isinstance(value, (int, float)) and math.isfinite(value) else NA
+
+
+def _thousands(value) -> str:
+    return f"{int(value):,}" if isinstance(value, (int, float)) else NA
+
+
+def _giga(value) -> str:
+    return f"{value / 1e9:.3f}" if isinstance(value, (int, float)) else NA
 
 
 LOSS_OPTION_KEYS = {"region": ("grad_clip", "loss_reduction", "loss_scale", "tau", "tau_reference_sigma"),

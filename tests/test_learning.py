@@ -723,3 +723,36 @@ def test_adamw_is_an_optimizer_option(samples, tmp_path):
         opt.step()
         moved.append((layer.weight.detach() - before).abs())
     torch.testing.assert_close(moved[0], moved[1], rtol=1e-4, atol=1e-8)
+
+
+def test_trainings_that_differ_only_in_the_optimizer_or_loss_weights_share_prepared_meshes(samples):
+    """`prepare_samples` reuses a list this process prepared for a config that differs only in
+    fields it never reads; the reused list equals a fresh preparation, and a field it reads
+    (the BCE dilation, the heat map's width) prepares afresh."""
+    from methods.learning import data as data_module
+
+    base = resolve_config("pointnet2", "bce", "tiny")
+    other = resolve_config("pointnet2", "bce", "tiny", lr=0.3, optimizer="adamw", loss_scale=7.0,
+                           loss_reduction="sum", pos_weight=30.0, max_steps=9, eval_every=3, seed=5, grad_clip=None)
+    assert data_module.prepared_key(base, samples) == data_module.prepared_key(other, samples)
+    assert data_module.prepared_key(base, samples) != data_module.prepared_key(
+        resolve_config("pointnet2", "bce", "tiny", bce_dilate=0), samples)
+    region = resolve_config("pointnet2", "region", "tiny")
+    assert data_module.prepared_key(region, samples) != data_module.prepared_key(
+        resolve_config("pointnet2", "region", "tiny", heat_sigma_factor=0.01), samples)
+    assert data_module.prepared_key(region, samples) != data_module.prepared_key(
+        resolve_config("pointnet2", "region", "tiny", tau_reference_sigma=None), samples)
+    data_module._PREPARED.clear()
+    first = data_module.prepare_samples(base, samples)
+    reused = data_module.prepare_samples(other, samples)
+    assert all(a is b for a, b in zip(first, reused, strict=True))
+    data_module._PREPARED.clear()
+    fresh = data_module.prepare_samples(other, samples)
+    for a, b in zip(reused, fresh, strict=True):
+        assert a.keys() == b.keys()
+        for key in ("pos", "extra", "nn_full", "up_idx", "up_w", "target"):
+            assert np.array_equal(a[key], b[key])
+        for la, lb in zip(a["plan"], b["plan"], strict=True):
+            assert la.keys() == lb.keys() and all(np.array_equal(la[k], lb[k]) for k in la)
+    for field_name in data_module.NOT_PREPARED_FIELDS:  # every exempt field is one prepare never reads
+        assert field_name in {f for f in base.to_dict()}, field_name

@@ -351,21 +351,26 @@ def test_training_budget_table(run_dir, workdir):
     info["units"]["curvature__seed0"]["training"] = {"steps": 1200, "best_step": 900, "best_val_f1": 0.4567,
                                                      "stop_reason": "plateau", "lr_drops": 2, "max_steps": 5000}
     (fake / "run.json").write_text(json.dumps(info))
-    info["units"]["random__seed0"]["training"] = {"steps": 300, "in_region_share": {"mean": 0.0362}}
+    info["units"]["random__seed0"]["training"] = {"steps": 300, "in_region_share": {"mean": 0.0362},
+                                                  "gradients": {"clipped_share": 0.25},
+                                                  "capacity": {"parameters": 1223145, "forward_flops": 195000000}}
     info["units"]["random__seed0"]["method_config"] = {"loss": "region", "grad_clip": 2.0, "loss_reduction": "mean",
                                                        "loss_scale": 10.0, "tau": 0.015, "tau_reference_sigma": 0.01,
-                                                       "pos_weight": 10.0}
+                                                       "pos_weight": 10.0, "lr": 0.05}
     (fake / "run.json").write_text(json.dumps(info))
     t = rt.training_table(tb.load_run(fake))
-    assert t.columns == ["method", "seed", "steps", "best step", "best val F1", "stop reason", "loss options",
-                         "in region"]
+    assert t.columns == ["method", "seed", "steps", "best step", "best val F1", "stop reason", "optimizer",
+                         "loss options", "in region", "clipped", "parameters", "GFLOP"]
     rows = {row[0].text: [c.text for c in row] for row in t.rows}
     assert rows["curvature"][:6] == ["curvature", "0", "1200", "900", "0.457", "plateau"]
-    assert rows["random"][6:] == ["region: grad_clip 2, loss_reduction mean, loss_scale 10, tau 0.015, "
-                                  "tau_reference_sigma 0.01", "3.6%"]  # pos_weight is not a region option
+    assert rows["random"][6:] == ["sgd lr 0.05",  # recorded before the optimizer option: SGD
+                                  "region: grad_clip 2, loss_reduction mean, loss_scale 10, tau 0.015, "
+                                  "tau_reference_sigma 0.01", "3.6%", "25%", "1,223,145", "0.195"]
+    assert rows["curvature"][9:] == [tb.NA, tb.NA, tb.NA]  # a unit without the records
     record = {r["method"]: r for r in t.records}["curvature"]
     assert record["max_steps"] == 5000 and record["lr_drops"] == 2
-    assert "built-in calibration" in t.notes[-1]
+    assert {r["method"]: r for r in t.records}["random"]["parameters"] == 1223145
+    assert "built-in calibration" in t.notes[1]
     assert not has_nan(all_text(t))
 
 

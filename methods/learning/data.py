@@ -146,16 +146,51 @@ def sample_region_threshold(cfg: LearnConfig, sample) -> float:
     return region_tau(cfg.tau, cfg.heat_sigma_factor if made_here else None, cfg.tau_reference_sigma)
 
 
+# LearnConfig fields that `prepare_samples` never reads (the optimizer, its budget and the loss's
+# weighting): trainings that differ only in them share their prepared meshes within a process
+# (`bench calibrate`'s cells). The seed is read only by random subsampling.
+NOT_PREPARED_FIELDS = frozenset({"lr", "optimizer", "momentum", "weight_decay", "loss_scale", "loss_reduction",
+                                 "pos_weight", "lam", "max_steps", "epochs", "eval_every", "grad_clip",
+                                 "progress", "device", "num_threads", "tensorboard"})
+_PREPARED: OrderedDict[tuple, list[dict]] = OrderedDict()
+PREPARED_LISTS_KEPT = 6  # prepared sample lists kept per process (a few hundred MB at quick on 288 meshes)
+
+
+def prepared_key(cfg: LearnConfig, samples: Sequence) -> tuple:
+    """What `prepare_samples(cfg, samples)` depends on: the config less `NOT_PREPARED_FIELDS`
+    (and less the seed under FPS) and each sample's geometry, GT points and shipped heat map."""
+    import hashlib
+
+    fields = {k: v for k, v in cfg.to_dict().items() if k not in NOT_PREPARED_FIELDS
+              and not (k == "seed" and cfg.subsample == "fps")}
+    h = hashlib.sha256(repr(sorted(fields.items())).encode())
+    for s in samples:
+        h.update(s.mesh.content_hash.encode())
+        h.update(np.asarray(s.gt_points, np.int64).tobytes())
+        heat = shipped_heatmap(cfg, s)
+        h.update(b"-" if heat is None else np.ascontiguousarray(heat, np.float64).tobytes())
+    return (h.hexdigest(), len(samples))
+
+
 def prepare_samples(cfg: LearnConfig, samples: Sequence, desc: str = "prepare") -> list[dict]:
-    """`prepare` with training targets for every sample (a progress bar on a terminal)."""
+    """`prepare` with training targets for every sample (a progress bar on a terminal); the
+    same list again when this process prepared it before (`prepared_key`; items are read only
+    by the trainer, never written)."""
     from tqdm import tqdm
 
+    key = prepared_key(cfg, samples)
+    if key in _PREPARED:
+        _PREPARED.move_to_end(key)
+        return list(_PREPARED[key])
     out = []
     for s in tqdm(samples, desc=desc, disable=not show_progress(cfg), leave=False):
         target = vertex_target(cfg, s.mesh, s.gt_points, shipped_heatmap(cfg, s))
         threshold = sample_region_threshold(cfg, s) if cfg.loss == "region" else None
         out.append(prepare(cfg, s.mesh, target_vertex=target, fps_start=cfg.fps_start, region_threshold=threshold))
-    return out
+    _PREPARED[key] = out
+    while len(_PREPARED) > PREPARED_LISTS_KEPT:
+        _PREPARED.popitem(last=False)
+    return list(out)
 
 
 def in_region_share(items: Sequence[dict]) -> dict | None:

@@ -36,6 +36,7 @@ import numpy as np
 import torch
 
 from methods.learning import distributed
+from methods.learning.capacity import capacity_record
 from methods.learning.checkpoints import (
     STEP_LOG_FIELDS,
     append_log,
@@ -169,7 +170,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
         state.stop_reason = "budget"  # a resume with a smaller budget
     if state.stop_reason is not None and best_state is not None and finished:
         net.load_state_dict(best_state)
-        return net, {**summary, **_budget(state, schedule)}
+        return net, {**summary, **_budget(state, schedule), "capacity": capacity_record(cfg, net, [], device)}
     t0 = time.perf_counter()
     train_items = prepare_samples(cfg, train_set, f"{name} prepare train")
     val_items = prepare_samples(cfg, val_set, f"{name} prepare val")
@@ -180,6 +181,7 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     if share is not None:
         summary["in_region_share"] = share
     recal_items = recalibration_items(cfg, train_items)
+    summary["capacity"] = capacity_record(cfg, net, train_items, device)
     if world.distributed:
         summary["world_size"] = world.size
     model = distributed.wrap(net, device)
