@@ -194,9 +194,34 @@ def check_method_options(ref: str, options: dict, *, source: str = "--option") -
                                      f"{params[key]!r}")
 
 
+# [suite choice] the capacity-matched group (`--methods capacity`, or `all,capacity`): at the quick
+# profile SchellingFormer has 1,223,145 parameters, PointNet++ 243,201 and DGCNN 155,713. Width 0.22
+# gives SchellingFormer 243,737 (PointNet++'s size); PointNet++ at width 1.13 has 1,227,671 and DGCNN
+# at width 1.6 with a 512-wide embedding 1,230,965 (SchellingFormer's size). The paired table's
+# "architecture at equal capacity" group compares them (reports.significance).
+CAPACITY_METHODS = (
+    "schellingformer-bce[width=0.22]", "pointnet2[width=1.13]", "dgcnn[width=1.6,dgcnn_emb=512]",
+    "schellingformer[width=0.22]", "pointnet2-sphm[width=1.13]", "dgcnn-sphm[width=1.6,dgcnn_emb=512]",
+)
+# the options a capacity variant may set (a variant setting only these is the same network, resized)
+CAPACITY_OPTIONS = frozenset({"width", "dgcnn_emb"})
+
+
+def method_groups() -> dict[str, list[str]]:
+    """Names that stand for several methods in a --methods list: "all" (every method of
+    `--methods all`) and "capacity" (the plain learned networks and `CAPACITY_METHODS`)."""
+    plain = [s.name for s in _SPECS if s.learned and s.in_all]
+    return {"all": method_names(), "capacity": [*plain, *CAPACITY_METHODS]}
+
+
 def resolve_method_list(text: str) -> list[str]:
-    """Parse "all" or a comma-separated list into validated names."""
-    names = method_names() if text.strip() == "all" else _split_top_level(text)
+    """Parse a comma-separated list of names, variants and groups (`method_groups`: "all",
+    "capacity") into validated names, each once, in order."""
+    groups = method_groups()
+    names: list[str] = []
+    for part in _split_top_level(text):
+        names.extend(groups.get(part, [part]))
+    names = list(dict.fromkeys(names))
     for name in names:
         get_spec(name)
     return names

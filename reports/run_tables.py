@@ -16,7 +16,7 @@ import math
 
 from reports import significance as sig
 from reports.table_model import DASH, NA, Cell, Table, fmt
-from reports.tables import DIGITS, RunData
+from reports.tables import DIGITS, PAIRED_MARK, RunData, options_note, seed_note
 
 # ---------------------------------------------------------------- paired differences
 
@@ -30,6 +30,9 @@ GROUP_NOTES = {
                                        "(the architecture question)",
     sig.ARCHITECTURE_GROUPS["bce"]: f"{sig.REFERENCE_BCE} minus another network trained with the same per-point "
                                     "BCE (the architecture question)",
+    sig.GROUP_CAPACITY: "the architecture question with the two networks at about the same parameter count (a "
+                        "resized SchellingFormer minus a baseline, or a SchellingFormer minus a widened baseline; "
+                        "parameters in the training-budget table)",
     sig.GROUP_LOSS: "a network's region-loss model minus its BCE model (does the region loss help that network)",
     sig.GROUP_CLASSICAL: "a SchellingFormer minus a classical method",
     sig.GROUP_VARIANT: "a SchellingFormer variant against the SchellingFormer on its loss",
@@ -73,7 +76,8 @@ def paired_table(data: RunData) -> Table | None:
              group_note(p.group for p in pairs),
              f"seeds: the reference's / the method's; sd over seeds: sd (ddof=1) of the per-seed mean differences "
              "(seed k paired with seed k when both have several seeds, otherwise each seed against the other's "
-             f"single seed); {DASH}: one seed each."]
+             f"single seed); {DASH}: one seed each.",
+             options_note(data) + f" The {PAIRED_MARK} of Table 1 refers to these rows.", *seed_note(data)]
     return Table(name="paired_differences", title=f"Paired differences of per-mesh F1 on {data.dataset}",
                  columns=columns, rows=rows, records=records, notes=notes)
 

@@ -31,6 +31,10 @@ for a registered name the run lacks. Groups, in this order:
   (pointnet2-sphm, dgcnn-sphm);
 - "architecture, BCE loss": ``schellingformer-bce`` minus each other network on BCE (pointnet2,
   dgcnn);
+- "architecture at equal capacity": the SchellingFormer on a loss minus each other network
+  on it resized to its size, and a resized SchellingFormer (at the baselines' size) minus each
+  plain other network on its loss; a resized variant sets only ``width`` / ``dgcnn_emb``
+  (`methods.registry.CAPACITY_METHODS`, their parameter counts in the training-budget table);
 - "loss, same network": per network with both losses in the run, its region-loss model minus
   its BCE model (schellingformer − schellingformer-bce, pointnet2-sphm − pointnet2,
   dgcnn-sphm − dgcnn), SchellingFormer first, then the run's order;
@@ -53,7 +57,7 @@ from typing import NamedTuple
 
 import pandas as pd
 
-from methods.registry import REGISTRY, UnknownMethodError, parse_method_ref
+from methods.registry import CAPACITY_OPTIONS, REGISTRY, UnknownMethodError, parse_method_ref
 from metrics import paired
 from metrics.paired import METRIC, PairedDifference, clean_test_rows, paired_difference
 
@@ -63,14 +67,15 @@ REFERENCE_ARCHITECTURE = "schellingformer"
 
 LOSSES = ("region", "bce")  # the losses with a SchellingFormer reference, headline order
 ARCHITECTURE_GROUPS = {"region": "architecture, region loss", "bce": "architecture, BCE loss"}
+GROUP_CAPACITY = "architecture at equal capacity"
 GROUP_LOSS = "loss, same network"
 GROUP_CLASSICAL = "against classical"
 GROUP_VARIANT = "SchellingFormer variant"
 GROUP_ACROSS = "across losses"
 GROUP_OTHER = "other method"
 GROUP_FLOOR = "against a shape prior"
-GROUPS = (*ARCHITECTURE_GROUPS.values(), GROUP_LOSS, GROUP_CLASSICAL, GROUP_VARIANT, GROUP_ACROSS, GROUP_OTHER,
-          GROUP_FLOOR)
+GROUPS = (*ARCHITECTURE_GROUPS.values(), GROUP_CAPACITY, GROUP_LOSS, GROUP_CLASSICAL, GROUP_VARIANT, GROUP_ACROSS,
+          GROUP_OTHER, GROUP_FLOOR)
 
 
 def paired_differences(results: pd.DataFrame, *, reference: str = REFERENCE, **options) -> list[PairedDifference]:
@@ -91,6 +96,7 @@ class TrainingKind:
     architecture: str | None
     plain: bool  # no variant option other than loss=...
     floor: str | None = None  # the registry's floor kind: "chance", "prior" or None
+    resized: bool = False  # a learned variant that sets only its size (methods.registry.CAPACITY_OPTIONS)
 
 
 def training_kind(method: str) -> TrainingKind:
@@ -105,7 +111,8 @@ def training_kind(method: str) -> TrainingKind:
                             plain=not options)
     loss = str(options["loss"]) if spec.learned and "loss" in options else spec.loss
     return TrainingKind(registered=True, learned=spec.learned, floor=spec.floor, loss=loss,
-                        architecture=spec.architecture, plain=not set(options) - {"loss"})
+                        architecture=spec.architecture, plain=not set(options) - {"loss"},
+                        resized=spec.learned and bool(options) and set(options) <= CAPACITY_OPTIONS)
 
 
 class Comparison(NamedTuple):
@@ -140,6 +147,20 @@ def _loss_pairs(methods: list[str], kinds: dict[str, TrainingKind]) -> list[Comp
     return out
 
 
+def _resized_reference_pairs(methods: list[str], kinds: dict[str, TrainingKind]) -> list[Comparison]:
+    """A resized SchellingFormer (e.g. at the baselines' size) minus each plain other network
+    on its loss: the architecture question at equal capacity."""
+    out = []
+    for small in methods:
+        kind = kinds[small]
+        if not (kind.resized and kind.architecture == REFERENCE_ARCHITECTURE):
+            continue
+        out += [Comparison(GROUP_CAPACITY, small, m) for m in methods
+                if kinds[m].learned and kinds[m].plain and kinds[m].loss == kind.loss
+                and kinds[m].architecture != REFERENCE_ARCHITECTURE]
+    return out
+
+
 def comparison_plan(methods: list[str]) -> list[Comparison]:
     """Every (group, reference, method) of a run with `methods` (see the module docstring), by group.
 
@@ -161,12 +182,16 @@ def comparison_plan(methods: list[str]) -> list[Comparison]:
         if not kind.registered:
             group, ref = GROUP_OTHER, primary
         elif kind.loss in refs:
-            group = GROUP_VARIANT if kind.architecture == REFERENCE_ARCHITECTURE else ARCHITECTURE_GROUPS[kind.loss]
+            if kind.architecture == REFERENCE_ARCHITECTURE:
+                group = GROUP_VARIANT
+            else:
+                group = GROUP_CAPACITY if kind.resized else ARCHITECTURE_GROUPS[kind.loss]
             ref = refs[kind.loss]
         else:
             group, ref = GROUP_ACROSS, primary
         if ref is not None:
             plan.append(Comparison(group, ref, m))
+    plan += _resized_reference_pairs(methods, kinds)
     plan += _loss_pairs(methods, kinds)
     priors = [m for m in methods if kinds[m].floor == "prior"]
     plan += [Comparison(GROUP_FLOOR, m, prior) for prior in priors for m in methods if kinds[m].floor is None]
@@ -210,6 +235,8 @@ def like_for_like(pairs: list[PairedDifference]) -> dict[str, PairedDifference]:
     for pair in pairs:
         if pair.group in (GROUP_LOSS, GROUP_ACROSS, GROUP_FLOOR):
             continue
+        if pair.group == GROUP_CAPACITY and training_kind(pair.reference).resized:
+            continue  # a resized SchellingFormer is no row's reference
         current = out.get(pair.method)
         if current is None or (training_kind(pair.reference).loss == "region"
                                and training_kind(current.reference).loss != "region"):

@@ -33,6 +33,7 @@ from methods.ablations import ablation_method_name
 from metrics.detection import HIGHER_IS_BETTER
 from reports import reported as rep
 from reports import significance as sig
+from reports.recorded_spread import one_seed_note
 from reports.table_model import DASH, NA, Cell, Table, fmt
 from shapes.catalog import recorded_dataset
 
@@ -305,10 +306,36 @@ PAIRED_NOTE = (f"{PAIRED_MARK} the paired 95% CI of the F1 of the SchellingForme
                "and the SchellingFormers themselves, are not marked (see the paired differences table).")
 
 
+def one_seed_learned(data: RunData) -> list[str]:
+    """The run's learned methods when every one of them has a single seed, else []."""
+    learned = [m for m in data.methods if sig.training_kind(m).learned and data.has(m)]
+    if not learned or any(int(data.summary.loc[m, "seeds"]) > 1 for m in learned):
+        return []
+    return learned
+
+
+def seed_note(data: RunData) -> list[str]:
+    """The one-seed note (`reports.recorded_spread`) for a run whose learned units have one seed each."""
+    learned = one_seed_learned(data)
+    return [one_seed_note(data.dataset, str(data.config.get("profile", "quick")), learned)] if learned else []
+
+
+def options_note(data: RunData) -> str:
+    """Which loss and optimizer options the learned rows used: every network of a loss at the
+    loss's shared calibration cell, or each at its own best cell (bench calibrate)."""
+    calibration = data.config.get("calibration") or {}
+    if calibration.get("choice") == "per-network":
+        return ("Learned rows: each network at its own best calibration cell (--calibration-choice per-network, "
+                f"{calibration.get('file')}), so options differ between the networks of a loss.")
+    where = f"{calibration.get('file')}" if calibration else "the built-in calibration (docs/calibration.md)"
+    return f"Learned rows: every network of a loss at that loss's shared calibration cell ({where})."
+
+
 def table1(data: RunData) -> Table:
     spec = table1_rows(data)
     notes = ["Row order: the paper's Table 1 order, then the suite's extra methods at the end (run order); "
              "methods of the paper that this run did not include are absent; ablation variants are in Table 2."]
+    notes += seed_note(data)
     table = _metric_block(data, spec, ["method"], [[] for _ in spec], "table1",
                           f"Table 1: detection on {data.dataset} (test split)", notes)
     _mark_paired(data, table)

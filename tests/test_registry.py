@@ -34,6 +34,29 @@ def test_all_expands_to_the_finished_methods_in_table_order():
     assert not set(hidden) & set(resolve_method_list("all"))
 
 
+def test_the_capacity_group_resizes_each_network_to_the_others_size():
+    """`--methods capacity`: the plain networks and the resized ones, whose parameter counts at
+    the quick profile are those CAPACITY_METHODS states (within 2% of the other network's)."""
+    pytest.importorskip("torch")
+    from methods.learning.capacity import parameter_count
+    from methods.learning.network import build_model
+    from methods.registry import CAPACITY_METHODS, create_method
+
+    names = resolve_method_list("capacity")
+    assert names[:6] == ["schellingformer", "schellingformer-bce", "pointnet2", "dgcnn", "pointnet2-sphm",
+                         "dgcnn-sphm"] and tuple(names[6:]) == CAPACITY_METHODS
+    assert resolve_method_list("all,capacity") == resolve_method_list("all") + list(CAPACITY_METHODS)
+
+    def count(name):
+        return parameter_count(build_model(create_method(name, profile="quick")._cfg))
+
+    sizes = {name: count(name) for name in ("schellingformer-bce", "pointnet2", "dgcnn", *CAPACITY_METHODS)}
+    assert sizes["schellingformer-bce"] == 1_223_145 and sizes["pointnet2"] == 243_201 and sizes["dgcnn"] == 155_713
+    assert abs(sizes["schellingformer-bce[width=0.22]"] / sizes["pointnet2"] - 1) < 0.02
+    for widened in ("pointnet2[width=1.13]", "dgcnn[width=1.6,dgcnn_emb=512]"):
+        assert abs(sizes[widened] / sizes["schellingformer-bce"] - 1) < 0.02
+
+
 def test_listing_and_classical_run_do_not_import_torch():
     code = ("import sys; from bench.cli import main; main(['ls']);"
             "from methods.registry import create_method;"

@@ -617,3 +617,40 @@ def test_every_method_of_all_gets_its_own_colour():
 
     colours = method_colours(method_names() + ["external-a", "external-b"])
     assert len(set(colours.values())) == len(colours)
+
+
+def test_a_one_seed_run_says_so_with_the_recorded_seed_spread(run_dir, workdir):
+    """Table 1 and the paired table of a run whose learned units have one seed each name the seed
+    spread recorded for its dataset and profile; with several seeds, or none recorded, they do not
+    claim one; both tables say which calibration cell the learned rows used."""
+    import pandas as pd
+
+    from reports.recorded_spread import RECORDED
+
+    fake = copy_run(run_dir, workdir / "one_seed", dataset="synthetic-v2")
+    results = pd.read_csv(fake / "results.csv")
+    results.loc[results["method"] == "curvature", "method"] = "schellingformer-bce"
+    results.loc[results["method"] == "random", "method"] = "dgcnn"
+    results.to_csv(fake / "results.csv", index=False)
+    info = json.loads((fake / "run.json").read_text())
+    info["config"]["methods"] = ["schellingformer-bce", "dgcnn"]
+    (fake / "run.json").write_text(json.dumps(info))
+    data = tb.load_run(fake)
+    spread = RECORDED[("synthetic-v2", "quick")].f1_sd
+    note = next(n for n in tb.table1(data).notes if n.startswith("One training seed"))
+    assert f"schellingformer-bce {spread['schellingformer-bce']:.3f}" in note and f"dgcnn {spread['dgcnn']:.3f}" in note
+    paired = rt.paired_table(data)
+    assert note in paired.notes
+    assert any(n.startswith("Learned rows: every network of a loss at that loss's shared calibration cell")
+               for n in paired.notes)
+    info["config"]["dataset"] = "shrec07-bim"
+    (fake / "run.json").write_text(json.dumps(info))
+    other = next(n for n in tb.table1(tb.load_run(fake)).notes if n.startswith("One training seed"))
+    assert "No seed spread is recorded for shrec07-bim" in other
+    two = results.copy()
+    two["seed"] = 1
+    pd.concat([results, two]).to_csv(fake / "results.csv", index=False)
+    assert not any(n.startswith("One training seed") for n in tb.table1(tb.load_run(fake)).notes)
+    info["config"]["calibration"] = {"file": "/x/calibration.json", "choice": "per-network"}
+    (fake / "run.json").write_text(json.dumps(info))
+    assert any("own best calibration cell" in n for n in rt.paired_table(tb.load_run(fake)).notes)

@@ -256,3 +256,24 @@ def test_every_method_but_the_floors_is_paired_against_each_shape_prior():
     assert "centroid" in sig.like_for_like(pairs + sig.grouped_differences(offset_results(offsets), n_resamples=200))
     assert all(p.group != sig.GROUP_FLOOR for p in sig.like_for_like(
         sig.grouped_differences(offset_results(offsets), n_resamples=200)).values())
+
+
+def test_resized_networks_form_the_equal_capacity_group():
+    """A baseline widened to SchellingFormer's size is compared with the SchellingFormer on its
+    loss under "architecture at equal capacity", and a SchellingFormer at the baselines' size
+    with each plain baseline on its loss; a resized SchellingFormer is no row's reference."""
+    small, wide = "schellingformer-bce[width=0.22]", "dgcnn[width=1.6,dgcnn_emb=512]"
+    assert sig.training_kind(wide).resized and sig.training_kind(small).resized
+    assert not sig.training_kind("dgcnn[k=10]").resized and not sig.training_kind("dgcnn").resized
+    plan = sig.comparison_plan([SF_BCE, "dgcnn", small, wide])
+    assert plan == [
+        sig.Comparison("architecture, BCE loss", SF_BCE, "dgcnn"),
+        sig.Comparison(sig.GROUP_CAPACITY, SF_BCE, wide),
+        sig.Comparison(sig.GROUP_CAPACITY, small, "dgcnn"),
+        sig.Comparison("SchellingFormer variant", SF_BCE, small)]
+    offsets = {SF_BCE: 0.30, "dgcnn": 0.25, small: 0.28, wide: 0.26}
+    pairs = sig.grouped_differences(offset_results(offsets), n_resamples=200)
+    capacity = {(p.reference, p.method): p.mean_diff for p in pairs if p.group == sig.GROUP_CAPACITY}
+    assert capacity == {(SF_BCE, wide): pytest.approx(0.04), (small, "dgcnn"): pytest.approx(0.03)}
+    marks = sig.like_for_like(pairs)
+    assert marks["dgcnn"].reference == SF_BCE and marks[wide].reference == SF_BCE
