@@ -127,7 +127,8 @@ def training_table(data: RunData) -> Table | None:
              "stop reason: plateau (validation F1 stopped improving after the last learning-rate drop) or budget "
              "(the step budget, the same for every method, was spent).",
              "loss options: the training loss and its options as the unit used them (gradient clip, reduction and "
-             "scale; tau moved to the map width (tau ref) for the region loss; pos_weight and GT dilation for BCE); "
+             "scale; tau moved to the map width (tau ref) and the heat map's width for the region loss; "
+             "pos_weight and GT dilation for BCE); "
              "in region: mean share of the sampled training points the region loss weights as salient "
              "(T > tau). " + calibration_note(data.info.get("config", {}).get("calibration")),
              "clipped: share of the optimizer steps whose global gradient norm exceeded the clip (the step then "
@@ -159,7 +160,8 @@ def _giga(value) -> str:
     return f"{value / 1e9:.3f}" if isinstance(value, (int, float)) else NA
 
 
-LOSS_OPTION_KEYS = {"region": ("grad_clip", "loss_reduction", "loss_scale", "tau", "tau_reference_sigma"),
+LOSS_OPTION_KEYS = {"region": ("grad_clip", "loss_reduction", "loss_scale", "tau", "tau_reference_sigma",
+                               "heat_sigma_factor"),
                     "bce": ("grad_clip", "loss_reduction", "loss_scale", "pos_weight", "bce_dilate")}
 
 

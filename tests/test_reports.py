@@ -356,7 +356,7 @@ def test_training_budget_table(run_dir, workdir):
                                                   "capacity": {"parameters": 1223145, "forward_flops": 195000000}}
     info["units"]["random__seed0"]["method_config"] = {"loss": "region", "grad_clip": 2.0, "loss_reduction": "mean",
                                                        "loss_scale": 10.0, "tau": 0.015, "tau_reference_sigma": 0.01,
-                                                       "pos_weight": 10.0, "lr": 0.05}
+                                                       "heat_sigma_factor": 0.02, "pos_weight": 10.0, "lr": 0.05}
     (fake / "run.json").write_text(json.dumps(info))
     t = rt.training_table(tb.load_run(fake))
     assert t.columns == ["method", "seed", "steps", "best step", "best val F1", "stop reason", "optimizer",
@@ -365,7 +365,8 @@ def test_training_budget_table(run_dir, workdir):
     assert rows["curvature"][:6] == ["curvature", "0", "1200", "900", "0.457", "plateau"]
     assert rows["random"][6:] == ["sgd lr 0.05",  # recorded before the optimizer option: SGD
                                   "region: grad_clip 2, loss_reduction mean, loss_scale 10, tau 0.015, "
-                                  "tau_reference_sigma 0.01", "3.6%", "25%", "1,223,145", "0.195"]
+                                  "tau_reference_sigma 0.01, heat_sigma_factor 0.02",
+                                  "3.6%", "25%", "1,223,145", "0.195"]
     assert rows["curvature"][9:] == [tb.NA, tb.NA, tb.NA]  # a unit without the records
     record = {r["method"]: r for r in t.records}["curvature"]
     assert record["max_steps"] == 5000 and record["lr_drops"] == 2
