@@ -1,120 +1,35 @@
-"""Shared fixtures and test meshes: small analytic and bumpy meshes, the tiny synthetic run's
-command-line flags, and the optional real meshes of ../shared/meshes."""
+"""Shared fixtures: one thread for exact comparisons, a session icosphere, the real meshes'
+folder (skipped when absent). The meshes are built in tests/meshes.py, the small runs in
+tests/runs.py."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-import numpy as np
 import pytest
-import trimesh
 
 from geometry.mesh import Mesh
-from shapes.sample import Sample
-
-REPO = Path(__file__).resolve().parent.parent
-SHARED_MESHES = Path(os.environ.get("SCHELLING_SHARED_MESHES", REPO.parent / "shared" / "meshes"))
-# the dataset flags of the small CLI runs: 12 synthetic v1 shapes (2 per category)
-TINY = ["--dataset", "synthetic-v1", "--n-shapes", "12", "--seed", "0"]
-
-
-def tiny_run(work: Path, methods: str) -> Path:
-    """`bench run` of `methods` on the TINY dataset into work/run (its geometry cache in
-    work/cache); returns the run folder."""
-    from bench.cli import main
-
-    out = work / "run"
-    assert main(["run", "--methods", methods, *TINY, "--out", str(out), "--cache-dir", str(work / "cache")]) == 0
-    return out
-
-
-def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:
-    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
-    return Mesh(sphere.vertices, sphere.faces, name=f"icosphere{subdivisions}")
-
-
-def torus(major: float = 1.0, minor: float = 0.35, sections: int = 48, rings: int = 24) -> Mesh:
-    """Genus-1 torus from a regular (u, v) grid."""
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, sections, endpoint=False),
-                       np.linspace(0, 2 * np.pi, rings, endpoint=False), indexing="ij")
-    vertices = np.stack([(major + minor * np.cos(v)) * np.cos(u), (major + minor * np.cos(v)) * np.sin(u),
-                         minor * np.sin(v)], axis=-1).reshape(-1, 3)
-    idx = np.arange(sections * rings).reshape(sections, rings)
-    a, b = idx, np.roll(idx, -1, axis=0)
-    c, d = np.roll(b, -1, axis=1), np.roll(a, -1, axis=1)
-    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-    return Mesh(vertices, faces, name="torus")
-
-
-def double_torus(resolution: int = 64) -> Mesh:
-    """Genus-2 surface: marching cubes of a smooth union of two tori (skimage)."""
-    from skimage.measure import marching_cubes
-
-    grid = np.linspace(-2.8, 2.8, resolution)
-    x, y, z = np.meshgrid(grid, grid, grid, indexing="ij")
-
-    def torus_sdf(cx):
-        q = np.sqrt((x - cx) ** 2 + y ** 2) - 1.0
-        return np.sqrt(q ** 2 + z ** 2) - 0.35
-
-    field = np.minimum(torus_sdf(-1.2), torus_sdf(1.2))
-    verts, faces, _, _ = marching_cubes(field, level=0.0, spacing=(grid[1] - grid[0],) * 3)
-    mesh = trimesh.Trimesh(verts, faces, process=True)
-    return Mesh(mesh.vertices, mesh.faces, name="double_torus")
-
-
-def bumpy_sphere(seed: int, subdivisions: int = 2) -> Sample:
-    """Icosphere with a few radial bumps; GT = the bump tips."""
-    ico = trimesh.creation.icosphere(subdivisions=subdivisions)
-    rng = np.random.default_rng(seed)
-    v = np.asarray(ico.vertices)
-    tips = rng.choice(len(v), 4, replace=False)
-    radius = np.ones(len(v))
-    for t in tips:
-        radius += 0.35 * np.exp(-np.sum((v - v[t]) ** 2, axis=1) / 0.08)
-    mesh = Mesh(v * radius[:, None], ico.faces, name=f"bumpy{seed}")
-    return Sample(f"bumpy{seed}", "bumpy", mesh, tips)
-
-
-def noisy_ellipsoid(subdivisions: int = 3, seed: int = 1) -> Mesh:
-    """Icosphere with radial noise, stretched to axes (1, 0.7, 0.5): no symmetry left."""
-    ico = trimesh.creation.icosphere(subdivisions)
-    rng = np.random.default_rng(seed)
-    radial = 1.0 + 0.05 * rng.standard_normal((len(ico.vertices), 1))
-    return Mesh(np.asarray(ico.vertices) * radial * np.array([1.0, 0.7, 0.5]), ico.faces, name="ellipsoid")
-
-
-def spiky_sphere(subdivisions: int = 4, height: float = 0.5, width: float = 0.25, seed: int = 0):
-    """Unit icosphere with 5 sharp cusps at icosahedron vertices.
-
-    Returns:
-        mesh, (5, 3) unit spike directions, (V,) angle of each vertex to its nearest spike.
-    """
-    ico = trimesh.creation.icosphere(subdivisions)
-    unit = np.asarray(ico.vertices) / np.linalg.norm(ico.vertices, axis=1, keepdims=True)
-    centres = unit[[0, 3, 5, 8, 10]]
-    angle = np.arccos(np.clip(unit @ centres.T, -1.0, 1.0)).min(axis=1)
-    vertices = unit * (1.0 + height * np.clip(1.0 - angle / width, 0.0, None) ** 2)[:, None]
-    vertices += np.random.default_rng(seed).normal(scale=1e-3, size=vertices.shape)
-    return Mesh(vertices, ico.faces, name="spiky"), centres, angle
-
-
-def rigidly_moved(mesh: Mesh, scale: float = 3.7) -> Mesh:
-    from scipy.spatial.transform import Rotation
-
-    rotation = Rotation.from_euler("xyz", [0.3, -1.1, 2.0]).as_matrix()
-    return Mesh(scale * mesh.vertices @ rotation.T + np.array([5.0, -2.0, 1.5]), mesh.faces)
+from tests.meshes import SHARED_MESHES, icosphere
 
 
 @pytest.fixture()
-def one_torch_thread():
-    """torch on one intra-op thread for the test (exact comparisons and stable timings), restored after."""
-    import torch  # here, not at module level: the classical tests never import torch
+def one_thread():
+    """One BLAS and one torch thread for the test, as the harness's workers run (exact
+    comparisons; threads fighting over two shared cores made SP's eigen-decomposition 50x
+    slower), restored after."""
+    from threadpoolctl import threadpool_limits
 
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+    with threadpool_limits(1):
+        try:
+            import torch  # here, not at module level: the classical tests never import torch
+        except ImportError:  # the classical methods need no torch
+            yield
+            return
+        previous = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            yield
+        finally:
+            torch.set_num_threads(previous)
 
 
 @pytest.fixture(scope="session")

@@ -27,7 +27,7 @@ from geometry.mesh import Mesh
 from methods.base import INVARIANCES
 from methods.registry import create_method, get_spec
 from shapes.sample import Sample
-from tests.conftest import icosphere
+from tests.meshes import icosphere
 
 ROTATION = Rotation.from_euler("xyz", [0.3, -1.1, 2.0]).as_matrix()
 TRANSLATION = np.array([5.0, -2.0, 1.5])
@@ -125,10 +125,12 @@ def mesh_arrays(mesh: Mesh) -> dict[str, np.ndarray]:
 # -- the checks -------------------------------------------------------------------------------
 
 def check_config_covers_parameters(method) -> None:
-    """config() has a key for every constructor parameter (and every forwarded option)."""
+    """config() has a key for every constructor parameter (and every forwarded option), but
+    those a class declares as `resolution_parameters` (their effect is in the resolved fields;
+    `check_rebuilt_from_config_predicts_the_same` holds them to that)."""
     config = method.config()
     assert isinstance(config, dict), f"{method.name}: config() returned {type(config).__name__}, not a dict"
-    missing = sorted(accepted_options(type(method)) - set(config))
+    missing = sorted(accepted_options(type(method)) - set(config) - set(getattr(method, "resolution_parameters", ())))
     assert not missing, f"{method.name}: config() leaves out the parameter(s) {missing}"
 
 

@@ -14,7 +14,8 @@ import trimesh
 from bench import MethodLoadError, load_run, paired_difference, predict, score
 from bench.cli import main
 from geometry.mesh import Mesh
-from tests.conftest import REPO, TINY, noisy_ellipsoid
+from tests.meshes import REPO, noisy_ellipsoid
+from tests.runs import TINY
 
 METHODS = "random,curvature,centroid"
 

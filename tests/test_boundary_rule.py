@@ -9,7 +9,7 @@ from geometry.curvature import boundary_vertex_mask
 from geometry.mesh import Mesh
 from methods.learning.config import config_from_dict, resolve_config
 from methods.registry import create_method
-from tests.conftest import spiky_sphere
+from tests.meshes import spiky_sphere
 
 
 def flat_sheet(n: int = 6) -> tuple[Mesh, np.ndarray]:

@@ -35,7 +35,7 @@ def test_corrupt_entry_is_recomputed(tmp_path):
 
 def test_classical_saliency_is_cached_by_config_and_mesh(tmp_path):
     from bench.runner import classical_saliency
-    from tests.conftest import icosphere
+    from tests.meshes import icosphere
 
     cache = GeometryCache(tmp_path)
     mesh = icosphere(2)

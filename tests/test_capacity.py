@@ -10,7 +10,7 @@ from methods.learning.config import resolve_config  # noqa: E402
 from methods.learning.data import prepare, vertex_target  # noqa: E402
 from methods.learning.network import build_model  # noqa: E402
 from methods.registry import create_method  # noqa: E402
-from tests.conftest import bumpy_sphere  # noqa: E402
+from tests.meshes import bumpy_sphere  # noqa: E402
 
 KINDS = {"schellingformer": ("schellingformer", "bce"), "pointnet2": ("pointnet2", "bce"), "dgcnn": ("dgcnn", "bce")}
 

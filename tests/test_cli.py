@@ -16,7 +16,8 @@ import pytest
 
 from bench.cli import main
 from bench.store import RESULT_COLUMNS
-from tests.conftest import REPO, TINY
+from tests.meshes import REPO
+from tests.runs import TINY
 
 
 def run_cli(args, tmp_path):

@@ -12,7 +12,7 @@ from shapes.errors import DatasetError
 from shapes.heatmap import HeatmapParams, heatmap_from_points
 from shapes.splits import stratified_split
 from shapes.synthetic_dataset import load_synthetic
-from tests.conftest import icosphere
+from tests.meshes import icosphere
 
 
 def write_mesh(path, subdivisions=1):
@@ -50,31 +50,20 @@ def test_chen2012_root_can_be_schellingdata_itself(tmp_path):
     assert len(load_samples("schelling2012", data_root=base)) == 3
 
 
-def test_chen2012_missing_pid(tmp_path):
-    base = make_chen(tmp_path)
-    (base / "Points" / "2.pid").unlink()
-    with pytest.raises(DatasetError, match=r"Points/2\.pid: missing ground-truth file"):
-        load_samples("schelling2012", data_root=tmp_path)
+def _unlink(path):
+    path.unlink()
 
 
-def test_chen2012_val_wrong_length(tmp_path):
-    base = make_chen(tmp_path)
-    (base / "Distributions" / "21.val").write_text("0.1\n0.2\n")
-    with pytest.raises(DatasetError, match=r"21\.val: 2 values but the mesh has 42 vertices"):
-        load_samples("schelling2012", data_root=tmp_path)
-
-
-def test_chen2012_empty_mesh_file(tmp_path):
-    base = make_chen(tmp_path)
-    (base / "Meshes" / "1.off").write_text("")
-    with pytest.raises(DatasetError, match=r"1\.off: file is empty"):
-        load_samples("schelling2012", data_root=tmp_path)
-
-
-def test_chen2012_pid_out_of_range(tmp_path):
-    base = make_chen(tmp_path)
-    (base / "Points" / "1.pid").write_text("0\n4000\n")
-    with pytest.raises(DatasetError, match=r"1\.pid: vertex index 4000 out of range"):
+@pytest.mark.parametrize("damage, message", [
+    (lambda base: _unlink(base / "Points" / "2.pid"), r"Points/2\.pid: missing ground-truth file"),
+    (lambda base: (base / "Distributions" / "21.val").write_text("0.1\n0.2\n"),
+     r"21\.val: 2 values but the mesh has 42 vertices"),
+    (lambda base: (base / "Meshes" / "1.off").write_text(""), r"1\.off: file is empty"),
+    (lambda base: (base / "Points" / "1.pid").write_text("0\n4000\n"), r"1\.pid: vertex index 4000 out of range"),
+], ids=["missing-pid", "val-wrong-length", "empty-mesh-file", "pid-out-of-range"])
+def test_chen2012_damaged_file_is_named(tmp_path, damage, message):
+    damage(make_chen(tmp_path))
+    with pytest.raises(DatasetError, match=message):
         load_samples("schelling2012", data_root=tmp_path)
 
 

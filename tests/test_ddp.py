@@ -19,7 +19,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from methods.registry import create_method  # noqa: E402
-from tests.conftest import bumpy_sphere  # noqa: E402
+from tests.meshes import bumpy_sphere  # noqa: E402
 
 pytestmark = pytest.mark.slow  # child processes or a full tiny run: make test-fast leaves them out
 

@@ -18,7 +18,7 @@ TOLERANCE = {torch.float64: 1e-10, torch.float32: 1e-5}
 ERRORS: dict = {}  # measured relative errors, by dtype
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def per_edge_definition(layer: EdgeConv, x: torch.Tensor, nbr: torch.Tensor) -> torch.Tensor:

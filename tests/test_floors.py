@@ -7,7 +7,7 @@ import pytest
 from geometry.extremity import average_geodesic_distance, farthest_point_sources, surface_centroid
 from geometry.mesh import Mesh
 from methods.registry import create_method
-from tests.conftest import icosphere
+from tests.meshes import icosphere
 
 
 def stretched(mesh: Mesh, factors=(3.0, 1.0, 1.0), shift=(0.0, 0.0, 0.0)) -> Mesh:

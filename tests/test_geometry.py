@@ -12,7 +12,7 @@ from geometry.curvature import face_features, gauss_diff
 from geometry.geodesic import GeodesicFallbackWarning, GeodesicSolver
 from geometry.mesh import Mesh
 from geometry.topology import euler_characteristic, face_adjacency, nine_face_patch
-from tests.conftest import double_torus, icosphere, torus
+from tests.meshes import double_torus, icosphere, torus
 
 
 @pytest.mark.parametrize("make, chi", [(lambda: icosphere(3), 2), (torus, 0), (double_torus, -2)])

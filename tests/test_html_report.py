@@ -16,7 +16,8 @@ import pytest
 from bench.cli import main as bench_main
 from reports.display import display_mesh
 from reports.html_payload import DISPLAY_FACES, sort_key
-from tests.conftest import icosphere, tiny_run
+from tests.meshes import icosphere
+from tests.runs import tiny_run
 
 
 @pytest.fixture(scope="module")

@@ -226,7 +226,7 @@ def test_the_answer_does_not_depend_on_the_units(scale, tmp_path):
     from geometry.geodesic import GeodesicSolver
     from methods.curvature_saliency import CurvatureSaliency
     from metrics.extraction import extract_points, normalise_saliency
-    from tests.conftest import spiky_sphere
+    from tests.meshes import spiky_sphere
 
     mesh, _, _ = spiky_sphere(subdivisions=3)
     reference = load_mesh(write_obj(tmp_path / "unit.obj", mesh.vertices, mesh.faces))

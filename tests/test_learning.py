@@ -21,14 +21,14 @@ from methods.learning.losses import per_point_bce, region_aware_loss  # noqa: E4
 from methods.learning.network import build_model, compute_loss  # noqa: E402
 from methods.registry import REGISTRY, create_method, method_class  # noqa: E402
 from shapes.sample import Sample  # noqa: E402
-from tests.conftest import bumpy_sphere  # noqa: E402
+from tests.meshes import bumpy_sphere  # noqa: E402
 
 LEARNED = ("schellingformer", "pointnet2", "dgcnn", "pointnet2-sphm", "dgcnn-sphm")
 KINDS = {"schellingformer": ("schellingformer", "region"), "pointnet2": ("pointnet2", "bce"),
          "dgcnn": ("dgcnn", "bce"), "pointnet2-sphm": ("pointnet2", "region"), "dgcnn-sphm": ("dgcnn", "region")}
 
 
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 @pytest.fixture(scope="module")

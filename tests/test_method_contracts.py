@@ -19,9 +19,10 @@ from methods.base import Method
 from methods.registry import REGISTRY, MethodSpec, create_method, get_spec, method_names
 from tests import method_checks as checks
 from tests.broken_methods import BROKEN
-from tests.conftest import noisy_ellipsoid, torus
+from tests.meshes import noisy_ellipsoid, torus
 
 ALL = method_names(include_hidden=True)
+pytestmark = pytest.mark.usefixtures("one_thread")  # as the harness's workers run
 
 
 def check_mesh() -> Mesh:
@@ -32,24 +33,6 @@ def check_mesh() -> Mesh:
 def other_mesh() -> Mesh:
     mesh = noisy_ellipsoid(3, seed=2)
     return Mesh(mesh.vertices, mesh.faces, name="ellipsoid2")
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One BLAS and one torch thread, as the harness's workers run (threads fighting over two
-    shared cores made SP's eigen-decomposition 50x slower)."""
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(1):
-        try:
-            import torch
-        except ImportError:  # the classical methods need no torch
-            yield
-            return
-        previous = torch.get_num_threads()
-        torch.set_num_threads(1)
-        yield
-        torch.set_num_threads(previous)
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,6 @@ axis-aligned variant's invariances as tests/method_checks.py states them.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -25,9 +23,7 @@ from methods.msg import (
     suppress,
 )
 from tests import method_checks as checks
-from tests.conftest import noisy_ellipsoid, spiky_sphere
-
-MESH_DIR = Path(__file__).resolve().parents[2] / "shared" / "meshes"
+from tests.meshes import noisy_ellipsoid, spiky_sphere
 
 
 def dense_gaussian_average(points, values, sigma, cutoff=2.0):
@@ -180,19 +176,3 @@ def test_options_are_normalised_and_recorded_as_json_writes_them():
     method = MeshSaliency(scale_factors=[2, 4], cutoff=3)
     assert method.scale_factors == (2.0, 4.0) and isinstance(method.cutoff, float)
     assert method.config()["scale_factors"] == [2.0, 4.0] and method.config()["cutoff"] == 3.0
-
-
-@pytest.mark.skipif(not MESH_DIR.is_dir(), reason="shared real meshes absent")
-def test_runs_on_real_meshes():
-    import warnings
-
-    from geometry.io import load_mesh
-
-    paths = sorted(MESH_DIR.glob("*.obj"))
-    assert paths
-    for path in paths:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            mesh = load_mesh(path)
-        out = MeshSaliency().predict(mesh)
-        assert out.shape == (mesh.n_vertices,) and np.all(np.isfinite(out)), path.name

@@ -19,7 +19,7 @@ from shapes.perturb import (
     transfer_points,
 )
 from shapes.sample import Sample
-from tests.conftest import noisy_ellipsoid
+from tests.meshes import noisy_ellipsoid
 
 
 @pytest.fixture(scope="module")

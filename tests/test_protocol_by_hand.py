@@ -20,7 +20,7 @@ from metrics.extraction import candidate_order, extract_for_grid, extract_points
 from shapes.heatmap import HeatmapParams, heatmap_from_points
 from shapes.sample import Sample
 from shapes.splits import stratified_split
-from tests.conftest import icosphere
+from tests.meshes import icosphere
 
 # ---------------------------------------------------------------- the per-mesh evaluator
 

@@ -15,7 +15,8 @@ import pytest
 ray = pytest.importorskip("ray")
 
 from bench.cli import main  # noqa: E402
-from tests.conftest import REPO, TINY  # noqa: E402
+from tests.meshes import REPO  # noqa: E402
+from tests.runs import TINY  # noqa: E402
 
 pytestmark = pytest.mark.slow  # child processes or a full tiny run: make test-fast leaves them out
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from methods.registry import REGISTRY, UnknownMethodError, get_spec, resolve_method_list
-from tests.conftest import REPO, icosphere
+from tests.meshes import REPO, icosphere
 from tests.method_checks import fitted_method
 
 ALL = sorted(REGISTRY)

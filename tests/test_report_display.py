@@ -16,7 +16,7 @@ from geometry.mesh import Mesh
 from reports import display
 from reports.display import DisplayMeshes, display_mesh, shown_mesh
 from shapes.poor_meshes import real_size
-from tests.conftest import tiny_run
+from tests.runs import tiny_run
 
 BUDGET = 1500
 

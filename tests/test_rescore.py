@@ -10,7 +10,8 @@ import pytest
 
 from bench.cli import main
 from bench.store import RunStore
-from tests.conftest import TINY
+from tests import runs
+from tests.runs import SMALL_LEARNED_RUN
 
 pytestmark = pytest.mark.slow  # a full tiny run: make test-fast leaves it out
 
@@ -20,9 +21,7 @@ NEW = ("ap@", "iou_", "fne@", "fpe@", "saliency_")
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("rescore")
-    out, cache = tmp / "run", str(tmp / "cache")
-    assert main(["run", "--methods", "random,curvature,pointnet2", *TINY, "--profile", "tiny",
-                 "--option", "pointnet2.epochs=2", "--out", str(out), "--cache-dir", cache]) == 0
+    out, cache = runs.tiny_run(tmp, *SMALL_LEARNED_RUN), str(tmp / "cache")
     return out, cache
 
 

@@ -8,7 +8,8 @@ import pandas as pd
 import pytest
 
 from bench.cli import main
-from tests.conftest import TINY
+from tests import runs
+from tests.runs import SMALL_LEARNED_RUN, TINY
 
 pytestmark = pytest.mark.slow  # child processes or a full tiny run: make test-fast leaves them out
 
@@ -18,9 +19,7 @@ PERTURB = "noise@0.3,decimate@0.5,rotate@90"
 @pytest.fixture(scope="module")
 def robust_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("robust")
-    out, cache = tmp / "run", str(tmp / "cache")
-    assert main(["run", "--methods", "random,curvature,pointnet2", *TINY, "--profile", "tiny",
-                 "--option", "pointnet2.epochs=2", "--out", str(out), "--cache-dir", cache]) == 0
+    out, cache = runs.tiny_run(tmp, *SMALL_LEARNED_RUN), str(tmp / "cache")
     clean = (out / "results.csv").read_text()
     assert main(["robustness", str(out), "--perturb", PERTURB, "--cache-dir", cache]) == 0
     return out, cache, clean
@@ -75,8 +74,7 @@ def test_rerun_keeps_everything_and_bench_run_keeps_the_robust_rows(robust_run, 
     assert main(["robustness", str(run), "--perturb", PERTURB, "--cache-dir", cache]) == 0
     assert "scored" not in capsys.readouterr().err
     assert (run / "results.csv").read_text() == before
-    assert main(["run", "--methods", "random,curvature,pointnet2", *TINY, "--profile", "tiny",
-                 "--option", "pointnet2.epochs=2", "--out", str(run), "--cache-dir", cache]) == 0
+    assert main(["run", "--methods", *SMALL_LEARNED_RUN, *TINY, "--out", str(run), "--cache-dir", cache]) == 0
     assert (run / "results.csv").read_text() == before
 
 
@@ -99,8 +97,7 @@ def test_a_damaged_or_missing_robust_unit_is_recomputed_to_the_same_rows(robust_
 def test_bench_run_with_perturb_equals_run_then_robustness(robust_run, tmp_path):
     out, cache, _ = robust_run
     one_go = tmp_path / "one-go"
-    assert main(["run", "--methods", "random,curvature,pointnet2", *TINY, "--profile", "tiny",
-                 "--option", "pointnet2.epochs=2", "--out", str(one_go), "--cache-dir", cache,
+    assert main(["run", "--methods", *SMALL_LEARNED_RUN, *TINY, "--out", str(one_go), "--cache-dir", cache,
                  "--perturb", PERTURB]) == 0
     assert (one_go / "results.csv").read_text() == (out / "results.csv").read_text()
 

@@ -9,7 +9,7 @@ import pytest
 
 from bench.cli import main
 from bench.store import APPEND_ONLY, RunStore
-from tests.conftest import TINY
+from tests.runs import TINY
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from bench.cli import main
-from tests.conftest import TINY
+from tests.runs import TINY
 
 METHODS = ["random", "curvature", "centroid"]
 

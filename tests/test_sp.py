@@ -9,8 +9,6 @@ permutation about 2e-5 of the range, float32 eigenvectors).
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
@@ -29,9 +27,7 @@ from methods.sp import (
     spectral_saliency,
 )
 from tests import method_checks as checks
-from tests.conftest import noisy_ellipsoid, rigidly_moved, spiky_sphere
-
-MESH_DIR = Path(__file__).resolve().parents[2] / "shared" / "meshes"
+from tests.meshes import noisy_ellipsoid, rigidly_moved, spiky_sphere
 
 
 def normalised(values: np.ndarray) -> np.ndarray:
@@ -294,19 +290,3 @@ def test_options_are_normalised_and_recorded_as_json_writes_them():
     assert method.config()["scales"] == [1.0, 2.0] and SpectralSaliency().config()["scales"] is None
     with pytest.raises(ValueError, match="^sp: transfer must be one of"):
         SpectralSaliency(transfer="linear")
-
-
-@pytest.mark.skipif(not MESH_DIR.is_dir(), reason="shared real meshes absent")
-def test_runs_on_real_meshes():
-    import warnings
-
-    from geometry.io import load_mesh
-
-    paths = sorted(MESH_DIR.glob("*.obj"))
-    assert paths
-    for path in paths:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            mesh = load_mesh(path)
-        out = SpectralSaliency(target_vertices=400).predict(mesh)  # small target: fast
-        assert out.shape == (mesh.n_vertices,) and np.all(np.isfinite(out)), path.name

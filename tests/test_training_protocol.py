@@ -18,7 +18,7 @@ from methods.learning.losses import region_aware_loss, region_tau  # noqa: E402
 from methods.learning.network import compute_loss, predict_prepared  # noqa: E402
 from methods.learning.schellingformer import LaplacianVectorAttention  # noqa: E402
 from methods.registry import REGISTRY, create_method  # noqa: E402
-from tests.conftest import bumpy_sphere  # noqa: E402
+from tests.meshes import bumpy_sphere  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import pytest
 
 from bench.cli import main
 from metrics.tuning import D_BOUNDS, T_BOUNDS, TunedExtraction, extended_axes, on_hard_bound
-from tests.conftest import TINY
+from tests.runs import TINY
 
 T, D = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0), (0.05, 0.08, 0.1, 0.15, 0.2)
 

@@ -9,7 +9,7 @@ from bench.evaluate import EvalParams, MeshEvaluator
 from bench.runner import TunedF1Score
 from bench.validation_views import reset_views, validation_view, view_counts
 from shapes.poor_meshes import uv_capsule
-from tests.conftest import bumpy_sphere
+from tests.meshes import bumpy_sphere
 
 
 @pytest.fixture(autouse=True)

@@ -37,6 +37,9 @@ class LearnedMethod:
                                               "index fps_start of the vertex or face order")
     invariance_tolerance: ClassVar[float] = 1e-9
     permutation_tolerance: ClassVar[float] = 1e-9
+    # constructor parameters that only steer how the config is resolved: their whole effect is in
+    # the resolved fields config() returns (a method rebuilt from config() alone is the same method)
+    resolution_parameters: ClassVar[tuple[str, ...]] = ("calibration",)
 
     def __init__(self, *, profile: str = "quick", device: str = "auto", seed: int = 0, loss: str | None = None,
                  calibration: dict | None = None, **overrides) -> None:
