@@ -50,6 +50,9 @@ STEP_GRID: tuple[tuple[str, float], ...] = (
     *(("sgd", lr) for lr in (0.01, 0.02, 0.05, 0.1, 0.3)),
     *(("adamw", lr) for lr in (1e-4, 3e-4, 1e-3, 3e-3)),
 )
+# [suite choice] where the fitted meshes ship a heat map (Chen's distributions, synthetic v3's
+# clicks), the region target is also tried built from the GT points instead, before its width
+SHIPPED_MAP_STAGE: tuple[str, tuple] = ("heat_source", ("dataset", "points"))
 STEP_OPTION = "step"
 DEFAULT_STEPS = 300  # [suite choice] a fifth of quick's 1,500-step budget
 VALIDATIONS = 3
@@ -190,9 +193,7 @@ def _walk_loss(config: RunConfig, data, root: Path, loss: str, names: list[str],
                jobs: int, chosen: dict, log) -> list[dict]:
     """The stages of one loss, one map of cells each; `chosen[loss]` follows the kept cells."""
     cells = []
-    stages = list(grid.get(loss, ()))
-    if step_grid:
-        stages.append((STEP_OPTION, tuple(step_grid)))
+    stages = loss_stages(loss, grid, step_grid, ships_maps=any(s.gt_heatmap is not None for s in data.fit))
     for stage, (option, values) in enumerate(stages):
         candidates = [{**chosen[loss], **cell_options(option, value)} for value in values]
         tasks = [CellTask(config, data, str(root), name, options, steps) for options in candidates
@@ -217,6 +218,18 @@ def _walk_loss(config: RunConfig, data, root: Path, loss: str, names: list[str],
         cells.extend(stage_cells)
         log(f"  {loss}: {option} = {stage_cells[best]['label']} kept")
     return cells
+
+
+def loss_stages(loss: str, grid: dict, step_grid, *, ships_maps: bool) -> list[tuple[str, tuple]]:
+    """The stages one loss walks: its grid, `SHIPPED_MAP_STAGE` before the heat width (or last)
+    for the region loss when the fitted meshes ship heat maps, then the step stage."""
+    stages = list(grid.get(loss, ()))
+    if loss == "region" and ships_maps and all(option != SHIPPED_MAP_STAGE[0] for option, _ in stages):
+        at = next((i for i, (option, _) in enumerate(stages) if option == "heat_sigma_factor"), len(stages))
+        stages.insert(at, SHIPPED_MAP_STAGE)
+    if step_grid:
+        stages.append((STEP_OPTION, tuple(step_grid)))
+    return stages
 
 
 def per_method_choice(cells: list[dict]) -> dict[str, dict]:

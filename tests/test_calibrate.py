@@ -7,7 +7,15 @@ import pytest
 
 pytest.importorskip("torch")
 
-from bench.calibrate import calibrate, cell_score, load_calibration  # noqa: E402
+from bench.calibrate import (  # noqa: E402
+    CALIBRATION_GRID,
+    SHIPPED_MAP_STAGE,
+    STEP_GRID,
+    calibrate,
+    cell_score,
+    load_calibration,
+    loss_stages,
+)
 from bench.cli import main  # noqa: E402
 from bench.config import RunConfig  # noqa: E402
 from bench.runner import method_options  # noqa: E402
@@ -42,6 +50,15 @@ def test_each_loss_keeps_its_best_cell(calibrated):
     for cell in record["cells"]:
         for result in cell["per_method"]:
             assert result["steps"] == 2 and 0.0 <= result["best_val_f1"] <= 1.0
+
+
+def test_a_dataset_shipping_heat_maps_also_tries_the_target_built_from_the_points():
+    shipped = loss_stages("region", CALIBRATION_GRID, STEP_GRID, ships_maps=True)
+    options = [option for option, _ in shipped]
+    assert options == ["loss_scale", "tau_reference_sigma", "heat_source", "heat_sigma_factor", "step"]
+    assert shipped[2] == SHIPPED_MAP_STAGE == ("heat_source", ("dataset", "points"))
+    assert "heat_source" not in [o for o, _ in loss_stages("region", CALIBRATION_GRID, STEP_GRID, ships_maps=False)]
+    assert "heat_source" not in [o for o, _ in loss_stages("bce", CALIBRATION_GRID, None, ships_maps=True)]
 
 
 def test_a_rerun_trains_nothing_again(calibrated):
