@@ -101,10 +101,12 @@ class Run:
         run scored it; ValueError when the folder holds none."""
         from bench.store import RunStore
 
-        path = RunStore(self.root).saliency_path(method, seed, mesh_id)
-        if not path.is_file():
-            raise ValueError(f"{path}: no stored saliency map of {method} (seed {seed}) on mesh {mesh_id!r}")
-        return np.load(path).astype(np.float64)
+        store = RunStore(self.root)
+        values = store.load_saliency(method, seed, mesh_id, None, warn=False)
+        if values is None:
+            raise ValueError(f"{store.saliency_path(method, seed, mesh_id)}: no stored saliency map of {method} "
+                             f"(seed {seed}) on mesh {mesh_id!r}, or a damaged one")
+        return values
 
     def checkpoint(self, method: str, seed: int = 0) -> Path | None:
         """The best checkpoint a learned unit stored, or None."""
@@ -134,8 +136,7 @@ def load_run(run_dir: str | Path) -> Run:
     Raises:
         ValueError: the folder does not exist, or its run.json / results.csv is missing or damaged.
     """
-    from bench.store import RunStore
-    from bench.summary import load_results
+    from bench.store import RunStore, load_results
 
     store = RunStore(run_dir)
     if not store.root.is_dir():
@@ -449,8 +450,8 @@ def paired_difference(run: Run | str | Path, reference: str, method: str, *, met
     Raises:
         ValueError: a method without clean test rows of `metric`, or no mesh in common.
     """
-    from metrics.paired import clean_test_rows
     from metrics.paired import paired_difference as paired_rows
+    from metrics.rows import clean_test_rows
 
     run = _as_run(run)
     rows = clean_test_rows(run.results, metric=metric)

@@ -44,11 +44,12 @@ CALIBRATION_GRID: dict[str, tuple[tuple[str, tuple], ...]] = {
     "bce": (("loss_scale", (1.0, 10.0, 100.0)), ("pos_weight", (3.0, 10.0, 30.0)), ("bce_dilate", (0, 1))),
 }
 # [suite choice] the last stage of every loss: the optimizer and its step size, tried for every
-# network with the loss's options, each span 30x. SGD is the recipe (lr 0.05 its value); AdamW's
+# network with the loss's options, spanning 30x (SGD) and 100x (AdamW: its first calibration kept
+# its largest value, 3e-3, so the span was widened). SGD is the recipe (lr 0.05 its value); AdamW's
 # update does not grow with the loss's scale, so no loss can win by the size of its gradient.
 STEP_GRID: tuple[tuple[str, float], ...] = (
     *(("sgd", lr) for lr in (0.01, 0.02, 0.05, 0.1, 0.3)),
-    *(("adamw", lr) for lr in (1e-4, 3e-4, 1e-3, 3e-3)),
+    *(("adamw", lr) for lr in (1e-4, 3e-4, 1e-3, 3e-3, 1e-2)),
 )
 # [suite choice] where the fitted meshes ship a heat map (Chen's distributions, synthetic v3's
 # clicks), the region target is also tried built from the GT points instead, before its width

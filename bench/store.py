@@ -113,6 +113,26 @@ APPEND_ONLY = ("history", "rescores", "robustness")
 RERUN_FIX = "rerun the bench run command that made this folder"
 
 
+def load_results(path: str | Path):
+    """The long results table (a pandas DataFrame, `RESULT_COLUMNS`); RunFolderError naming the
+    file when it is missing columns or damaged."""
+    import pandas as pd
+
+    fix = "rerun the same bench run command: it rebuilds results.csv from units/"
+    if not Path(path).exists():
+        raise RunFolderError(f"{path}: missing; {fix}")
+    try:
+        table = pd.read_csv(path, dtype={"mesh_id": str, "category": str})
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise RunFolderError(f"{path}: damaged ({str(exc).strip().splitlines()[0]}); {fix}") from None
+    missing = [c for c in RESULT_COLUMNS if c not in table.columns]
+    if missing or pd.to_numeric(table["value"], errors="coerce").isna().any():
+        what = "missing columns " + ", ".join(missing) if missing else "non-numeric values"
+        raise RunFolderError(f"{path}: damaged ({what}); {fix}")
+    return table
+
+
+
 class RunStore:
     """The one owner of a run folder's paths and of its record, run.json (module docstring)."""
 
@@ -237,20 +257,29 @@ class RunStore:
     def saliency_path(self, method: str, seed: int, mesh_id: str) -> Path:
         return self.root / "saliency" / method / f"seed{seed}" / f"{mesh_id}.npy"
 
-    def load_saliency(self, method: str, seed: int, mesh_id: str, n_vertices: int) -> np.ndarray | None:
+    def load_saliency(self, method: str, seed: int, mesh_id: str, n_vertices: int | None, *,
+                      normalised: bool = False, warn: bool = True) -> np.ndarray | None:
+        """(V,) float64 the stored map of a unit on a mesh, min-max normalised as the extraction
+        does (`metrics.extraction.normalise_saliency`) when `normalised`; None when it is absent
+        or damaged (unreadable, not `n_vertices` long (None: any length), not finite), a damaged
+        one named in a DamagedFileWarning unless `warn` is off (a figure that just leaves it out)."""
+        from metrics.extraction import normalise_saliency
+
         path = self.saliency_path(method, seed, mesh_id)
         if not path.exists():
             return None
         try:
             values = np.load(path)
-            intact = values.shape == (n_vertices,) and bool(np.isfinite(values).all())
+            intact = values.ndim == 1 and n_vertices in (None, len(values)) and bool(np.isfinite(values).all())
         except (ValueError, OSError, EOFError):
             intact = False
         if not intact:
-            warnings.warn(f"{path}: damaged saliency map (unreadable, wrong length or not finite); recomputed",
-                          DamagedFileWarning, stacklevel=2)
+            if warn:
+                warnings.warn(f"{path}: damaged saliency map (unreadable, wrong length or not finite); recomputed",
+                              DamagedFileWarning, stacklevel=2)
             return None
-        return values.astype(np.float64)
+        values = values.astype(np.float64)
+        return normalise_saliency(values) if normalised else values
 
     def save_saliency(self, method: str, seed: int, mesh_id: str, saliency: np.ndarray) -> None:
         buffer = io.BytesIO()

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from metrics.aggregate import bootstrap_mean_ci
+from metrics.rows import clean_test_rows
 
 METRIC = "f1"
 
@@ -45,22 +46,6 @@ class PairedDifference:
     seed_diffs: list[float] = field(default_factory=list)  # per paired seed: mean difference over meshes
     seed_sd: float | None = None  # sd (ddof=1) of seed_diffs; None with fewer than 2
     group: str | None = None  # one of GROUPS (`grouped_differences`); None from `paired_differences`
-
-
-def clean_test_rows(results: pd.DataFrame, *, metric: str = METRIC) -> pd.DataFrame:
-    """Rows of `metric` on the test split without perturbation (columns that are absent are not filtered).
-
-    Args:
-        results: long-format results (method, mesh_id, seed, metric, value, [split, perturbation]).
-    Returns:
-        The matching rows with a finite value.
-    """
-    part = results[results["metric"] == metric]
-    if "split" in part:
-        part = part[part["split"] == "test"]
-    if "perturbation" in part:
-        part = part[part["perturbation"] == "none"]
-    return part[np.isfinite(part["value"].astype(float))]
 
 
 def _per_seed_mesh(rows: pd.DataFrame) -> pd.DataFrame:

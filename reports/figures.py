@@ -223,17 +223,12 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
         shown = meshes.display(mesh_id, sample.mesh, max_faces)
         for j, method in enumerate(methods):
             ax = fig.add_subplot(len(chosen), len(methods), i * len(methods) + j + 1, projection="3d")
-            path = RunStore(data.root).saliency_path(method, seeds[method], mesh_id)
-            try:
-                sal = np.load(path).astype(np.float64)
-            except (OSError, ValueError):
-                sal = None
-            if sal is None or sal.shape != (sample.mesh.n_vertices,) or not np.isfinite(sal).all():
+            sal = RunStore(data.root).load_saliency(method, seeds[method], mesh_id, sample.mesh.n_vertices,
+                                                    normalised=True, warn=False)
+            if sal is None:
                 ax.set_axis_off()
                 ax.set_title(f"{method}\n(no saliency stored)", fontsize=8)
                 continue
-            span = sal.max() - sal.min()
-            sal = (sal - sal.min()) / span if span > 0 else np.zeros_like(sal)
             pred = np.asarray(unit_points[method].get(mesh_id, []), dtype=np.int64)
             draw_shown(ax, sample.mesh, shown, sal, np.asarray(sample.gt_points, dtype=np.int64), pred, cmap)
             title = f"{method} | {mesh_id}" if i == 0 else mesh_id

@@ -5,7 +5,7 @@ of the run it was made from (commit, dirty flag, command, date, dataset, config)
 tolerance policy used to make it. Entries:
 
 - ``<method>/<metric>``: mean over test meshes of f1, tpr, fdr, mde (per-mesh values averaged
-  over seeds first, as in `bench.summary.summarise`; MDE over meshes with a match);
+  over seeds first, as in `reports.summary.summarise`; MDE over meshes with a match);
 - ``<method>/n_meshes`` and ``<method>/n_mde``: how many test meshes (with a match);
 - ``<method>/seed<k>/top_percent`` and ``.../min_separation``: the chosen t and d per unit;
 - ``split/n_train``, ``split/n_test``: split sizes;
@@ -56,7 +56,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from bench.store import RunStore
-from bench.summary import HEADLINE, summarise
+from reports.summary import HEADLINE, summarise
 from reports.tables import load_run
 
 FORMAT = "schelling-bench-golden/1"
@@ -173,7 +173,7 @@ def _summary_entries(summary, run_dir: Path, condition: str) -> dict:
 
 def _perturbed_entries(run_dir: Path, methods: list[str]) -> dict:
     """The entries of every perturbation the run holds (`bench robustness` rows)."""
-    from bench.summary import load_results
+    from bench.store import load_results
 
     results = load_results(RunStore(run_dir).results_path)
     part = results[(results["split"] == "test") & (results["perturbation"] != "none")]

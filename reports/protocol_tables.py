@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.summary import summarise
+from reports.summary import summarise
 from reports.table_model import NA, Cell, Table, fmt
 from reports.tables import RunData, method_display_order
 

@@ -135,7 +135,7 @@ def _robustness_section(data, out: Path, meshes: RunMeshes, figure_faces: int | 
                         parts: PageParts) -> list[str]:
     """Summary and per-level tables, GT transfer, F1-vs-strength figure and the perturbation
     grid; nothing when the run holds no perturbed rows (`bench robustness`)."""
-    from bench.summary import load_results
+    from bench.store import load_results
     from reports import robustness as rb
     from reports.robustness_figures import f1_vs_strength, perturbation_grid
 

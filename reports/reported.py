@@ -49,7 +49,7 @@ TABLE1: tuple[ReportedRow, ...] = (
 )
 
 # Table 2 (SchellingFormer ablation): (features, laplacian) -> reported row. The features key
-# and the laplacian flag match `reports.tables.ABLATION_GRID`.
+# and the laplacian flag match `methods.ablations.ABLATION_GRID`.
 TABLE2: tuple[tuple[str, bool, ReportedRow], ...] = (
     ("xyz", False, ReportedRow("Coordinates", None, 0.54705, 0.5004, 0.35641, 0.01809)),
     ("xyz+gauss", False, ReportedRow("+Gaussian", None, 0.63927, 0.58878, 0.25572, 0.01584)),

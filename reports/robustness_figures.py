@@ -117,17 +117,12 @@ def perturbation_grid(data, results: pd.DataFrame, out_path: str | Path, *, cach
             ax = fig.add_subplot(len(methods), len(columns), i * len(columns) + j + 1, projection="3d")
             stored_id = mesh_id if label == CLEAN else f"{mesh_id}{SEPARATOR}{label}"
             unit = f"{method}__seed{seeds[method]}" + ("" if label == CLEAN else f"{SEPARATOR}{label}")
-            try:
-                sal = np.load(RunStore(data.root).saliency_path(method, seeds[method], stored_id))
-                sal = sal.astype(np.float64)
-            except (OSError, ValueError):
-                sal = None
-            if sal is None or sal.shape != (sample.mesh.n_vertices,) or not np.isfinite(sal).all():
+            sal = RunStore(data.root).load_saliency(method, seeds[method], stored_id, sample.mesh.n_vertices,
+                                                    normalised=True, warn=False)
+            if sal is None:
                 ax.set_axis_off()
                 ax.set_title(f"{method} | {label}\n(no saliency stored)", fontsize=7)
                 continue
-            span = sal.max() - sal.min()
-            sal = (sal - sal.min()) / span if span > 0 else np.zeros_like(sal)
             draw_shown(ax, sample.mesh, meshes.display(stored_id, sample.mesh, max_faces), sal,
                        np.asarray(sample.gt_points, dtype=np.int64), _points(data.root, unit, mesh_id), cmap)
             ax.set_title(f"{label}" if i == 0 else "", fontsize=8)

@@ -3,7 +3,7 @@ it writes beside results.csv (``summary.json``) and prints with ``--format json`
 
 What it holds, all from the stored results (clean test rows, `reports.tables.load_run`):
 - per method: mean, 95% bootstrap CI and n (meshes) of F1, TPR, FDR and MDE
-  (`bench.summary.summarise` with the run's bootstrap settings), the seeds of its rows
+  (`reports.summary.summarise` with the run's bootstrap settings), the seeds of its rows
   (`reports.run_history.seeds_shown`), and the (t, d) each of its units chose on the tuning split;
 - the like-for-like paired differences of per-mesh F1 (`reports.significance.grouped_differences`,
   the report's "Paired differences" table).
@@ -15,11 +15,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from bench.store import RunStore, atomic_write_json
-from bench.summary import HEADLINE, markdown_summary
 from reports.run_history import seeds_shown
 from reports.run_tables import paired_table
 from reports.significance import METRIC as PAIRED_METRIC
 from reports.significance import PairedDifference
+from reports.summary import HEADLINE, markdown_summary
 from reports.tables import RunData, load_run
 
 SUMMARY_VERSION = 1

@@ -59,7 +59,8 @@ import pandas as pd
 
 from methods.registry import CAPACITY_OPTIONS, REGISTRY, UnknownMethodError, parse_method_ref
 from metrics import paired
-from metrics.paired import METRIC, PairedDifference, clean_test_rows, paired_difference
+from metrics.paired import METRIC, PairedDifference, paired_difference
+from metrics.rows import clean_test_rows
 
 REFERENCE = "schellingformer"
 REFERENCE_BCE = "schellingformer-bce"

@@ -2,14 +2,14 @@
 
 Tables (each as Markdown, LaTeX booktabs tabular and CSV, see `Table`):
 - Table 1: every method's F1 / TPR / FDR / MDE (mean and 95% bootstrap CI over test meshes,
-  from `bench.summary.summarise`), best measured value per column in bold (respecting the
+  from `reports.summary.summarise`), best measured value per column in bold (respecting the
   arrow), the paper's numbers beside it. Row order: the paper's Table 1 order (rows of methods
   not in the run are absent; rows without public code appear with reported numbers only,
   marked "no public code"), then the suite's extra methods (random, curvature, ...) at the
   END, in the run's method order. Ablation variants (`schellingformer[...]`) go to Table 2.
   Deltas (ours - reported) appear only when the run's dataset is "schelling2012", the data
   the paper reports on; otherwise the reported columns are labelled as coming from other data.
-- Table 2: the SchellingFormer ablation (`ABLATION_GRID`, method names from
+- Table 2: the SchellingFormer ablation (`methods.ablations.ABLATION_GRID`, method names from
   `ablation_variant_name`).
 - Table 3: the suite's CNN-style backbone (`dgcnn-sphm`) vs SchellingFormer: same loss, budget
   and extraction, different inputs (`TABLE3_CNN_NOTE`).
@@ -26,14 +26,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench.store import RunStore
-from bench.summary import HEADLINE, arrow, load_results, summarise
-from methods.ablations import ABLATION_GRID as _PAPER_ABLATION_GRID
-from methods.ablations import ablation_method_name
+from bench.store import RunStore, load_results
+from methods.ablations import ABLATION_GRID, ablation_method_name
 from metrics.detection import HIGHER_IS_BETTER
+from metrics.rows import clean_test_rows
 from reports import reported as rep
 from reports import significance as sig
 from reports.recorded_spread import one_seed_note
+from reports.summary import HEADLINE, arrow, summarise
 from reports.table_model import DASH, NA, Cell, Table, fmt
 from shapes.catalog import recorded_dataset
 
@@ -45,8 +45,6 @@ NO_CODE = "no public code"
 
 ABLATION_BASE = "schellingformer"
 FULL_FEATURES = "xyz+gauss+gaussdiff"
-# The paper's Table 2 rows, in order: (features, laplacian attention on?).
-ABLATION_GRID: tuple[tuple[str, bool], ...] = tuple((f, lap) for _, f, lap in _PAPER_ABLATION_GRID)
 _FEATURE_FLAGS = {"xyz": "Coordinates", "gauss": "Gaussian", "gaussdiff": "GaussDiff"}
 
 
@@ -87,7 +85,7 @@ class RunData:
     info: dict
     results: pd.DataFrame  # test split, unperturbed rows only
     methods: list[str]  # measured methods, run order
-    summary: pd.DataFrame  # bench.summary.summarise output, indexed by method
+    summary: pd.DataFrame  # reports.summary.summarise output, indexed by method
     seed_spread: dict = field(default_factory=dict)  # {method: {metric: sd over seed means}}
     _paired: list | None = field(default=None, repr=False)
 
@@ -131,13 +129,6 @@ class RunData:
         return None if v is None or (isinstance(v, float) and math.isnan(v)) else float(v)
 
 
-def select_test_rows(results: pd.DataFrame) -> pd.DataFrame:
-    part = results[results["split"] == "test"] if "split" in results else results
-    if "perturbation" in part and (part["perturbation"] == "none").any():
-        part = part[part["perturbation"] == "none"]
-    return part
-
-
 def seed_spread(results: pd.DataFrame, metrics=HEADLINE) -> dict:
     """{method: {metric: std (ddof=1) over seeds of the mean over test meshes}}, >1 seed only."""
     out: dict = {}
@@ -155,7 +146,7 @@ def load_run(run_dir: str | Path) -> RunData:
     root = Path(run_dir)
     store = RunStore(root)
     info = store.read_record()
-    results = select_test_rows(load_results(store.results_path))
+    results = clean_test_rows(load_results(store.results_path))
     configured = list(info.get("config", {}).get("methods", []))
     methods = [m for m in dict.fromkeys(configured + list(dict.fromkeys(results["method"])))
                if (results["method"] == m).any()]
@@ -204,6 +195,86 @@ def delta_header(metric: str) -> str:
     return f"Δ{LABELS[metric]} (ours − reported)"
 
 
+@dataclass(frozen=True)
+class _BlockLayout:
+    """Which column groups a Table 1-3 block has: seeds and sd (several seeds), the paper's
+    numbers (any reported row), deltas (the run is on the paper's data)."""
+
+    multi: bool
+    any_reported: bool
+    deltas: bool
+
+    def columns(self, data: RunData, lead_columns: list[str]) -> list[str]:
+        columns = list(lead_columns) + [f"{LABELS[m]} {arrow(m)}" for m in HEADLINE]
+        if self.multi:
+            columns += ["seeds"] + [f"{LABELS[m]} sd over seeds" for m in HEADLINE]
+        if self.any_reported:
+            columns += [reported_header(data, m) for m in HEADLINE]
+            if self.deltas:
+                columns += [delta_header(m) for m in HEADLINE]
+        return columns + ["note"]
+
+    def notes(self, data: RunData) -> list[str]:
+        notes = [f"Ours: mean over {data.dataset} test meshes [95% bootstrap CI]; MDE over meshes with at "
+                 "least one match; bold: best measured value per column (↑ higher is better, ↓ lower)."]
+        if self.any_reported:
+            if self.deltas:
+                notes.append(f"Reported: {rep.SOURCE}, on the same Chen 2012 data; Δ = ours − reported.")
+            else:
+                notes.append(f"Reported: {rep.SOURCE}, measured on the Chen 2012 Schelling data, not on this "
+                             f"run's {data.dataset!r} data: not comparable, so no deltas are shown.")
+        if self.multi:
+            notes.append("sd over seeds: standard deviation (ddof=1) of the per-seed means over test meshes; "
+                         "the CI is over meshes of the seed-averaged per-mesh values.")
+        notes.append(f"{DASH}: not reported / not applicable; {NA}: not available in this run.")
+        return notes
+
+
+def _measured_cells(data: RunData, method: str | None, ran: bool, best: dict, record: dict) -> list[Cell]:
+    """Ours (mean [CI]) per headline metric; the record gets mean, CI and n."""
+    cells = []
+    for metric in HEADLINE:
+        if ran:
+            cells.append(Cell(fmt_ci(data, method, metric), bold=method in best[metric]))
+        else:
+            cells.append(Cell(DASH if method is None else NA))
+        record[metric] = data.value(method, metric) if ran else None
+        record[f"{metric}_low"] = data.value(method, metric, "_low") if ran else None
+        record[f"{metric}_high"] = data.value(method, metric, "_high") if ran else None
+        record[f"n_{metric}"] = int(data.summary.loc[method][f"n_{metric}"]) if ran else None
+    return cells
+
+
+def _seed_cells(data: RunData, method: str | None, ran: bool, record: dict) -> list[Cell]:
+    """The seeds count and the sd over seeds per headline metric."""
+    seeds = int(data.summary.loc[method]["seeds"]) if ran else None
+    cells = [Cell(str(seeds) if seeds else DASH)]
+    record["seeds"] = seeds
+    for metric in HEADLINE:
+        sd = data.seed_spread.get(method, {}).get(metric) if ran else None
+        cells.append(Cell(fmt(sd, DIGITS[metric], missing=DASH)))
+        record[f"{metric}_sd_seeds"] = sd
+    return cells
+
+
+def _reported_cells(data: RunData, method: str | None, ran: bool, reported_row: rep.ReportedRow | None,
+                    deltas: bool, record: dict) -> list[Cell]:
+    """The paper's number per headline metric, then (on the paper's data) ours minus it."""
+    cells = []
+    for metric in HEADLINE:
+        v = reported_row.value(metric) if reported_row else None
+        cells.append(Cell(fmt_reported(v)))
+        record[f"{metric}_reported"] = v
+    if deltas:
+        for metric in HEADLINE:
+            ours = data.value(method, metric) if ran else None
+            v = reported_row.value(metric) if reported_row else None
+            delta = ours - v if ours is not None and v is not None else None
+            cells.append(Cell(fmt(delta, DIGITS[metric], missing=DASH, signed=True)))
+            record[f"{metric}_delta"] = delta
+    return cells
+
+
 def _metric_block(data: RunData, rows_spec: list[tuple[str, str | None, rep.ReportedRow | None, str]],
                   lead_columns: list[str], lead_cells: list[list[str]], name: str, title: str,
                   notes: list[str]) -> Table:
@@ -213,17 +284,8 @@ def _metric_block(data: RunData, rows_spec: list[tuple[str, str | None, rep.Repo
     """
     measured = [m for _, m, _, _ in rows_spec if m and data.has(m)]
     best = {metric: best_methods(data, measured, metric) for metric in HEADLINE}
-    multi = data.multi_seed
-    deltas = data.comparable_with_paper
-    any_reported = any(r is not None for _, _, r, _ in rows_spec)
-    columns = list(lead_columns) + [f"{LABELS[m]} {arrow(m)}" for m in HEADLINE]
-    if multi:
-        columns += ["seeds"] + [f"{LABELS[m]} sd over seeds" for m in HEADLINE]
-    if any_reported:
-        columns += [reported_header(data, m) for m in HEADLINE]
-        if deltas:
-            columns += [delta_header(m) for m in HEADLINE]
-    columns.append("note")
+    layout = _BlockLayout(multi=data.multi_seed, any_reported=any(r is not None for _, _, r, _ in rows_spec),
+                          deltas=data.comparable_with_paper)
     rows, records = [], []
     for (label, method, reported_row, note), lead in zip(rows_spec, lead_cells, strict=True):
         ran = bool(method) and data.has(method)
@@ -231,54 +293,18 @@ def _metric_block(data: RunData, rows_spec: list[tuple[str, str | None, rep.Repo
         record = {"row": label, "method": method if ran else NA}
         for header, text in zip(lead_columns[1:], lead, strict=True):
             record[header] = text == "✓" if text in ("✓", "") else text
-        for metric in HEADLINE:
-            if ran:
-                cells.append(Cell(fmt_ci(data, method, metric), bold=method in best[metric]))
-            else:
-                cells.append(Cell(DASH if method is None else NA))
-            record[metric] = data.value(method, metric) if ran else None
-            record[f"{metric}_low"] = data.value(method, metric, "_low") if ran else None
-            record[f"{metric}_high"] = data.value(method, metric, "_high") if ran else None
-            record[f"n_{metric}"] = int(data.summary.loc[method][f"n_{metric}"]) if ran else None
-        if multi:
-            seeds = int(data.summary.loc[method]["seeds"]) if ran else None
-            cells.append(Cell(str(seeds) if seeds else DASH))
-            record["seeds"] = seeds
-            for metric in HEADLINE:
-                sd = data.seed_spread.get(method, {}).get(metric) if ran else None
-                cells.append(Cell(fmt(sd, DIGITS[metric], missing=DASH)))
-                record[f"{metric}_sd_seeds"] = sd
-        if any_reported:
-            for metric in HEADLINE:
-                v = reported_row.value(metric) if reported_row else None
-                cells.append(Cell(fmt_reported(v)))
-                record[f"{metric}_reported"] = v
-            if deltas:
-                for metric in HEADLINE:
-                    ours = data.value(method, metric) if ran else None
-                    v = reported_row.value(metric) if reported_row else None
-                    delta = ours - v if ours is not None and v is not None else None
-                    cells.append(Cell(fmt(delta, DIGITS[metric], missing=DASH, signed=True)))
-                    record[f"{metric}_delta"] = delta
+        cells += _measured_cells(data, method, ran, best, record)
+        if layout.multi:
+            cells += _seed_cells(data, method, ran, record)
+        if layout.any_reported:
+            cells += _reported_cells(data, method, ran, reported_row, layout.deltas, record)
         cells.append(Cell(note or ""))
-        record["note"] = note or ""
-        record["reported_data"] = rep.REPORTED_DATASET if reported_row else NA
-        record["run_dataset"] = data.dataset
+        record.update(note=note or "", reported_data=rep.REPORTED_DATASET if reported_row else NA,
+                      run_dataset=data.dataset)
         rows.append(cells)
         records.append(record)
-    base_notes = [f"Ours: mean over {data.dataset} test meshes [95% bootstrap CI]; MDE over meshes with at "
-                  "least one match; bold: best measured value per column (↑ higher is better, ↓ lower)."]
-    if any_reported:
-        if deltas:
-            base_notes.append(f"Reported: {rep.SOURCE}, on the same Chen 2012 data; Δ = ours − reported.")
-        else:
-            base_notes.append(f"Reported: {rep.SOURCE}, measured on the Chen 2012 Schelling data, not on this "
-                              f"run's {data.dataset!r} data: not comparable, so no deltas are shown.")
-    if multi:
-        base_notes.append("sd over seeds: standard deviation (ddof=1) of the per-seed means over test meshes; "
-                          "the CI is over meshes of the seed-averaged per-mesh values.")
-    base_notes.append(f"{DASH}: not reported / not applicable; {NA}: not available in this run.")
-    return Table(name=name, title=title, columns=columns, rows=rows, records=records, notes=base_notes + notes)
+    return Table(name=name, title=title, columns=layout.columns(data, lead_columns), rows=rows, records=records,
+                 notes=layout.notes(data) + notes)
 
 
 # ---------------------------------------------------------------- Table 1
@@ -387,7 +413,7 @@ def _mark_paired(data: RunData, table: Table) -> None:
 def ablation_methods(data: RunData) -> list[str | None]:
     """Per ABLATION_GRID row, the run's method name for it or None."""
     out = []
-    for features, laplacian in ABLATION_GRID:
+    for _, features, laplacian in ABLATION_GRID:
         found = [n for n in _ablation_aliases(features, laplacian) if data.has(n)]
         out.append(found[0] if found else None)
     return out
@@ -401,7 +427,7 @@ def table2(data: RunData) -> Table:
     methods = ablation_methods(data)
     reported_by_key = {(features, laplacian): r for features, laplacian, r in rep.TABLE2}
     spec, lead = [], []
-    for (features, laplacian), method in zip(ABLATION_GRID, methods, strict=True):
+    for (_, features, laplacian), method in zip(ABLATION_GRID, methods, strict=True):
         parts = set(features.split("+"))
         reported_row = reported_by_key.get((features, laplacian))
         label = reported_row.label if reported_row else ablation_variant_name(features, laplacian)
@@ -409,7 +435,7 @@ def table2(data: RunData) -> Table:
         spec.append((label, method or name, reported_row, "" if method else "not in this run"))
         lead.append(["✓" if "xyz" in parts else "", "✓" if "gauss" in parts else "",
                      "✓" if "gaussdiff" in parts else "", "✓" if laplacian else ""])
-    names = ", ".join(ablation_variant_name(features, laplacian) for features, laplacian in ABLATION_GRID)
+    names = ", ".join(ablation_variant_name(features, laplacian) for _, features, laplacian in ABLATION_GRID)
     notes = [f"Method names: {names}."]
     if not has_ablation_variants(data):
         notes.append("This run holds no ablation variants"

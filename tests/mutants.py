@@ -93,8 +93,9 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("bench/evaluate.py", "self.scale = float(np.sqrt(sample.mesh.area))", "self.scale = float(sample.mesh.area)",
            "normalised by the area instead of its square root",
            (f"{T_HAND}::test_evaluator_normalises_by_sqrt_area_for_every_backend",)),
-    # bench/summary.py
-    Mutant("bench/summary.py", 'values = part[part["metric"] == metric].groupby("mesh_id")["value"].mean().to_numpy()',
+    # reports/summary.py
+    Mutant("reports/summary.py",
+           'values = part[part["metric"] == metric].groupby("mesh_id")["value"].mean().to_numpy()',
            'values = part[part["metric"] == metric]["value"].to_numpy()', "seeds pooled instead of averaged per mesh",
            (f"{T_HAND}::test_seeds_are_averaged_per_mesh_before_the_bootstrap",)),
     # shapes/heatmap.py

@@ -13,10 +13,10 @@ import pandas as pd
 import pytest
 
 from bench.evaluate import EvalParams, MeshEvaluator
-from bench.summary import summarise
 from geometry.mesh import Mesh
 from metrics.aggregate import bootstrap_mean_ci
 from metrics.extraction import candidate_order, extract_for_grid, extract_points
+from reports.summary import summarise
 from shapes.heatmap import HeatmapParams, heatmap_from_points
 from shapes.sample import Sample
 from shapes.splits import stratified_split

@@ -69,14 +69,15 @@ def test_reported_numbers_follow_the_paper():
                                                     "dgcnn-sphm", None, None, None, "schellingformer"]
     assert rep.table1_row_for("schellingformer").f1 == 0.6507
     assert rep.table1_row_for("msg").tpr is None
-    assert [(features, laplacian) for features, laplacian, _ in rep.TABLE2] == list(tb.ABLATION_GRID)
+    grid = [(features, laplacian) for _, features, laplacian in tb.ABLATION_GRID]
+    assert [(features, laplacian) for features, laplacian, _ in rep.TABLE2] == grid
     assert rep.TABLE3[0].f1 == rep.TABLE1[8].f1  # the paper's CNN row equals MMA-POINet's
 
 
 def test_ablation_names():
     assert tb.ablation_variant_name("xyz", False) == "schellingformer[features=xyz,laplacian=off]"
     assert tb.ablation_variant_name("xyz+gauss+gaussdiff", True) == "schellingformer"
-    assert len({tb.ablation_variant_name(features, laplacian) for features, laplacian in tb.ABLATION_GRID}) == 4
+    assert len({tb.ablation_variant_name(features, laplacian) for _, features, laplacian in tb.ABLATION_GRID}) == 4
     with pytest.raises(ValueError):
         tb.ablation_variant_name("xyz+curvature", False)
 

@@ -17,7 +17,7 @@ def add_parser(subparsers):
 
 def run(args) -> int:
     from bench.robustness import run_robustness
-    from bench.summary import load_results
+    from bench.store import load_results
     from reports.robustness import summary_table
 
     cache, jobs = cache_and_jobs(args)

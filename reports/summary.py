@@ -1,7 +1,6 @@
-"""Aggregate a results table into per-method means with 95% bootstrap CIs, as Markdown."""
+"""Per-method means with 95% bootstrap CIs of a results table's rows, and the Markdown table
+`bench run` prints (method | F1 | TPR | FDR | MDE)."""
 from __future__ import annotations
-
-from pathlib import Path
 
 import pandas as pd
 
@@ -9,29 +8,6 @@ from metrics.aggregate import bootstrap_mean_ci
 from metrics.detection import HIGHER_IS_BETTER
 
 HEADLINE = ("f1", "tpr", "fdr", "mde")
-
-
-def load_results(path: str | Path) -> pd.DataFrame:
-    """The long results table; RunFolderError naming the file when it is missing columns or damaged."""
-    from bench.store import RESULT_COLUMNS, RunFolderError
-
-    fix = "rerun the same bench run command: it rebuilds results.csv from units/"
-    if not Path(path).exists():
-        raise RunFolderError(f"{path}: missing; {fix}")
-    try:
-        table = pd.read_csv(path, dtype={"mesh_id": str, "category": str})
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise RunFolderError(f"{path}: damaged ({str(exc).strip().splitlines()[0]}); {fix}") from None
-    missing = [c for c in RESULT_COLUMNS if c not in table.columns]
-    if missing or pd.to_numeric(table["value"], errors="coerce").isna().any():
-        what = "missing columns " + ", ".join(missing) if missing else "non-numeric values"
-        raise RunFolderError(f"{path}: damaged ({what}); {fix}")
-    return table
-
-
-def clean_rows(results: pd.DataFrame) -> pd.DataFrame:
-    """The unperturbed rows (``perturbation == "none"``; all rows of a table without the column)."""
-    return results[results["perturbation"] == "none"] if "perturbation" in results else results
 
 
 def summarise(results: pd.DataFrame, *, metrics=HEADLINE, n_resamples: int = 2000, seed: int = 0,
