@@ -78,9 +78,18 @@ def choice_table(record: dict) -> str:
             at_shared = _result_at(record, method, shared)
             own = per_method.get(method, shared)
             lines.append(f"| {method} | {loss} | {_f1(at_shared) if at_shared else '-'} | "
-                         f"{'the shared cell' if own == shared else _options_text(own)} | "
+                         f"{'the shared cell' if own == shared else _cell_text(record, loss, own)} | "
                          f"{_f1(_result_at(record, method, own) or {})} |")
     return "\n".join(lines)
+
+
+def _cell_text(record: dict, loss: str, options: dict) -> str:
+    """A cell by the stage that trained it and that stage's value ("step = adamw lr 0.01"), the
+    stage's options standing for every option kept before it; its options as a fallback."""
+    for cell in record["cells"]:
+        if cell["loss"] == loss and cell["options"] == options:
+            return f"{cell['option']} = {cell.get('label', cell['value'])} (stage {cell['stage'] + 1})"
+    return _options_text(options)
 
 
 def _result_at(record: dict, method: str, options: dict) -> dict | None:

@@ -105,15 +105,19 @@ def test_cells_train_the_config_their_options_say(calibrated):
     region = {c["value"]: c for c in record["cells"] if c["loss"] == "region" and c["option"] == "loss_scale"}
     mean1 = region[1.0]["per_method"][0]["config"]
     summed = region["sum"]["per_method"][0]["config"]
-    assert CALIBRATED["region"]["loss_reduction"] == "sum"  # what a calibrated resolve would have given
+    built_in = resolve_config("schellingformer", "region", "tiny").to_dict()  # what a calibrated resolve gives
+    assert any(built_in[k] != mean1[k] for k in CALIBRATED["region"])
     assert (mean1["loss_reduction"], mean1["loss_scale"]) == ("mean", 1.0)
     assert (summed["loss_reduction"], summed["loss_scale"]) == ("sum", 1.0)
     assert {k: v for k, v in mean1.items() if k not in ("max_steps", "eval_every", "seed", "progress")} == {
         "method": "schellingformer",
         **{k: v for k, v in resolve_config("schellingformer", "region", "tiny", calibration={}).to_dict().items()
            if k not in ("max_steps", "eval_every", "seed", "progress")}}
-    bce_first = [c for c in record["cells"] if c["loss"] == "bce"][0]["per_method"][0]["config"]
-    assert bce_first["pos_weight"] == 3.0 and bce_first["loss_scale"] == 1.0  # not CALIBRATED's scale 10
+    first = [c for c in record["cells"] if c["loss"] == "bce"][0]
+    bce_first = first["per_method"][0]["config"]
+    defaults = resolve_config("schellingformer", "bce", "tiny", calibration={}).to_dict()
+    assert bce_first["pos_weight"] == 3.0 == first["options"]["pos_weight"]  # the cell's own value
+    assert all(bce_first[k] == defaults[k] for k in CALIBRATED["bce"] if k not in first["options"])  # not CALIBRATED's
     stored = {p.stem for p in (out / "cells" / "schellingformer").glob("*.json")}
     assert len(stored) == 1 + 1 + len(STEPS) - 1  # mean x 1, sum, and adamw (sgd 0.05 is the sum cell)
     step = [c for c in record["cells"] if c["loss"] == "region" and c["option"] == "step"]
@@ -157,3 +161,19 @@ def test_the_tables_go_into_the_doc_block(calibrated, tmp_path):
     (tmp_path / "plain.md").write_text("no block\n")
     with pytest.raises(ValueError, match="no block between"):
         write_doc_block(tmp_path / "plain.md", text)
+
+
+def test_each_networks_own_cell_is_named_by_the_stage_that_trained_it():
+    from reports.calibration_tables import choice_table
+
+    def cell(value, kept, a, b):
+        return {"loss": "bce", "stage": 0, "option": "pos_weight", "value": value, "label": f"{value:g}",
+                "options": {"pos_weight": value}, "score": (a + b) / 2, "kept": kept,
+                "per_method": [{"method": "a", "best_val_f1": a}, {"method": "b", "best_val_f1": b}]}
+
+    record = {"methods": {"bce": ["a", "b"]}, "cells": [cell(3.0, False, 0.6, 0.4), cell(10.0, True, 0.5, 0.7)],
+              "chosen": {"bce": {"pos_weight": 10.0}},
+              "chosen_per_method": {"a": {"pos_weight": 3.0}, "b": {"pos_weight": 10.0}}}
+    rows = [line.split(" | ") for line in choice_table(record).splitlines()[2:]]
+    assert rows[0] == ["| a", "bce", "0.500", "pos_weight = 3 (stage 1)", "0.600 |"]
+    assert rows[1] == ["| b", "bce", "0.700", "the shared cell", "0.700 |"]

@@ -49,8 +49,8 @@ One training protocol for every network [suite choices, every profile]:
 - SchellingFormer at half the paper's width (`width` 0.5: planes 16-32-64-128-256) with
   attention at EVERY stage (blocks 2-2-2-2-2: one attention block after each transition, as
   the paper's network has): 1,223,145 parameters against the paper's 7,766,277.
-- The losses reduced per mesh as calibrated (`CALIBRATED`): the region loss as the paper's
-  per-mesh sum, BCE as a mean x 10.
+- The losses reduced per mesh and the optimizer as calibrated (`CALIBRATED`): the region loss
+  as the paper's per-mesh sum, BCE as a mean x 100, both trained with AdamW at lr 3e-3.
 - No early stop: every unit spends the whole budget (the checkpoint is still chosen on
   validation). With the last lr drop at step 1,200 and validations every 100 steps, a
   patience of 3 can never be reached before step 1,500, so the former `early_stop` flag of
@@ -169,17 +169,23 @@ class LearnConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
 
-# [suite choice] The loss options per loss chosen by `bench calibrate` on the synthetic
-# default's tuning split (quick profile, 300 steps per network and cell, seed 0; every cell in
-# docs/calibration.md). Applied to every network of that loss where a profile reduces by the
-# mean, under any option the user gives. Region loss: the per-mesh sum (Eq. 11 as written; with
-# the shared clip every step is clipped) beat the mean x 1, x 10, x 100 (mean tuning F1 over
-# the three networks 0.567 against 0.441, 0.520, 0.543), and tau moved to the map width beat
-# tau as is (0.567 against 0.529). BCE: mean x 10 (0.596 against 0.582 and 0.592),
-# pos_weight 3 (0.601 against 0.596 and 0.584), GT dilated by one ring (0.601 against 0.592).
+# [suite choice] The options per loss chosen by `bench calibrate` on the synthetic default's
+# tuning split (quick profile, 300 steps per network and cell, seed 0; every cell, the cost and
+# each network's own best cell in docs/calibration.md). Applied to every network of that loss
+# where a profile reduces by the mean, under any option the user gives. Mean tuning F1 over the
+# loss's three networks: region loss: the per-mesh sum (Eq. 11 as written) 0.539 against the
+# mean x 1, x 10, x 100 (0.447, 0.523, 0.512); tau moved to the map width (0.539 against
+# 0.517); the heat width 0.03 (against 0.530 at 0.02, 0.436 at 0.01); then AdamW at lr 3e-3
+# 0.608 against SGD's best (lr 0.05, 0.539) and AdamW at 1e-3 and 1e-2 (0.567, 0.573). BCE: mean
+# x 100 (0.583 against 0.574 and 0.583 at x 1 and x 10), pos_weight 10, no dilation (0.591
+# against 0.583); then AdamW at lr 3e-3 0.613 against SGD's best (lr 0.05, 0.591) and AdamW at
+# 1e-3 and 1e-2 (0.556, 0.593). With AdamW both losses train with an update that does not grow
+# with the loss's scale (the summed region loss is clipped at every step under SGD).
 CALIBRATED: dict[str, dict[str, Any]] = {
-    "region": {"loss_reduction": "sum", "loss_scale": 1.0, "tau_reference_sigma": 0.01},
-    "bce": {"loss_scale": 10.0, "pos_weight": 3.0, "bce_dilate": 1},
+    "region": {"loss_reduction": "sum", "loss_scale": 1.0, "tau_reference_sigma": 0.01, "heat_sigma_factor": 0.03,
+               "optimizer": "adamw", "lr": 0.003},
+    "bce": {"loss_reduction": "mean", "loss_scale": 100.0, "pos_weight": 10.0, "bce_dilate": 0,
+            "optimizer": "adamw", "lr": 0.003},
 }
 
 RUNTIME_FIELDS = {"epochs", "progress", "device", "num_threads", "tensorboard"}
