@@ -151,7 +151,10 @@ def test_two_ranks_end_identical_and_only_rank0_writes(tmp_path):
 
 @pytest.mark.parametrize("method", ["schellingformer", "dgcnn-sphm"])
 def test_one_step_on_two_processes_equals_one_process(tmp_path, method):
-    job = {"method": method, "n_train": 2, "overrides": {"epochs": 1, "dropout": 0.0, "bn_recalibrate": False}}
+    # SGD, whose step is proportional to the all-reduced gradient: AdamW's first step is the sign of
+    # each gradient entry, so float noise in an entry near zero would move that parameter by 2 lr
+    job = {"method": method, "n_train": 2, "overrides": {"epochs": 1, "dropout": 0.0, "bn_recalibrate": False,
+                                                         "optimizer": "sgd", "lr": 0.05}}
     single, double = run_world(tmp_path, "single", 1, **job), run_world(tmp_path, "double", 2, **job)
     a, b = _params(single), _params(double)
     moved = max(float((a[k] - b[k]).abs().max()) for k in a if a[k].is_floating_point())
