@@ -290,7 +290,7 @@ def test_registry_entries_and_config():
     method = create_method("schellingformer", profile="tiny", features="xyz", laplacian=False, epochs=3)
     cfg = method.config()
     assert cfg["profile"] == "tiny" and cfg["features"] == "xyz" and cfg["laplacian"] is False
-    assert cfg["epochs"] == 3 and cfg["method"] == "schellingformer" and cfg["lr"] == 0.05
+    assert cfg["epochs"] == 3 and cfg["method"] == "schellingformer" and cfg["lr"] == CALIBRATED["region"]["lr"]
     assert create_method("pointnet2-sphm", profile="quick").config()["loss"] == "region"
     assert create_method("dgcnn", profile="paper").config()["dgcnn_k"] == 20
     with pytest.raises(TypeError):
@@ -494,7 +494,7 @@ def test_plateau_schedule_drops_twice_then_stops():
         if state.stop_reason:
             break
     # 0.2 twice without improvement -> first drop; 0.301 and 0.302 are within plateau_delta of 0.3
-    assert lrs[:4] == pytest.approx([0.05, 0.05, 0.05, 0.005])
+    assert lrs[:4] == pytest.approx([cfg.lr, cfg.lr, cfg.lr, cfg.lr * cfg.lr_gamma])
     assert state.lr_drops == 2 and state.stop_reason == "plateau" and state.best_step == 70
     # the quick profile: the paper's drops over the step budget, no early stop (it could not fire)
     quick = resolve_config("pointnet2", "bce", "quick")
