@@ -736,7 +736,7 @@ def test_trainings_that_differ_only_in_the_optimizer_or_loss_weights_share_prepa
                            loss_reduction="sum", pos_weight=30.0, max_steps=9, eval_every=3, seed=5, grad_clip=None)
     assert data_module.prepared_key(base, samples) == data_module.prepared_key(other, samples)
     assert data_module.prepared_key(base, samples) != data_module.prepared_key(
-        resolve_config("pointnet2", "bce", "tiny", bce_dilate=0), samples)
+        resolve_config("pointnet2", "bce", "tiny", bce_dilate=base.bce_dilate + 1), samples)
     region = resolve_config("pointnet2", "region", "tiny")
     assert data_module.prepared_key(region, samples) != data_module.prepared_key(
         resolve_config("pointnet2", "region", "tiny", heat_sigma_factor=0.01), samples)
