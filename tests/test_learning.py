@@ -732,8 +732,10 @@ def test_trainings_that_differ_only_in_the_optimizer_or_loss_weights_share_prepa
     from methods.learning import data as data_module
 
     base = resolve_config("pointnet2", "bce", "tiny")
-    other = resolve_config("pointnet2", "bce", "tiny", lr=0.3, optimizer="adamw", loss_scale=7.0,
-                           loss_reduction="sum", pos_weight=30.0, max_steps=9, eval_every=3, seed=5, grad_clip=None)
+    # a summed loss resolves without the calibration, so the one prepared field it sets is pinned
+    other = resolve_config("pointnet2", "bce", "tiny", lr=0.3, optimizer="sgd", loss_scale=7.0,
+                           loss_reduction="sum", pos_weight=30.0, max_steps=9, eval_every=3, seed=5, grad_clip=None,
+                           bce_dilate=base.bce_dilate)
     assert data_module.prepared_key(base, samples) == data_module.prepared_key(other, samples)
     assert data_module.prepared_key(base, samples) != data_module.prepared_key(
         resolve_config("pointnet2", "bce", "tiny", bce_dilate=base.bce_dilate + 1), samples)
