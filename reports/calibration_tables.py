@@ -14,9 +14,10 @@ import re
 from pathlib import Path
 from statistics import median
 
+from bench.calibrate import STEP_OPTION
+
 BEGIN = "<!-- bench calibrate: begin (generated; edit by running the command above) -->"
 END = "<!-- bench calibrate: end -->"
-STEP_OPTION = "step"  # bench.calibrate.STEP_OPTION, repeated here: reports read records, not the calibrator
 
 
 def _f1(result: dict) -> str:
