@@ -21,8 +21,8 @@ bench: $(STAMP)
 	$(VENV)/bin/bench run --methods all --dataset synthetic --out runs/main
 	$(VENV)/bin/bench report runs/main
 
-# Lint (ruff: rules, import order), the import-layer contracts (docs/architecture.md) and a type
-# check of geometry/, metrics/ and the run-folder store; `make test` runs it first.
+# Lint (ruff: rules, import order, complexity at most 15), the import-layer contracts (docs/architecture.md)
+# and a type check of geometry/, metrics/, methods/ and bench/; `make test` runs it first.
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/lint-imports

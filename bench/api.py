@@ -24,7 +24,8 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover - types only
     import pandas as pd
 
-    from bench.evaluate import EvalParams
+    from bench.mesh_evaluator import EvalParams
+    from bench.run_record import RunRecord, UnitRecord
     from geometry.mesh import Mesh
     from metrics.paired import PairedDifference
     from shapes.sample import Sample
@@ -46,31 +47,40 @@ class Run:
         root: the folder.
         results: the long results table (results.csv): one row per method, seed, test mesh,
             metric (and perturbation); columns `bench.store.RESULT_COLUMNS`.
-        config: run.json's ``config``: dataset, methods, seeds, split, ``eval`` (the metric).
-        provenance: run.json's ``provenance``: git commit and dirty flag, package versions,
-            command line, start time.
-        units: run.json's ``units``: {"<method>__seed<k>": {"method", "seed", "extraction" (the
-            chosen ``top_percent`` and ``min_separation``), "times", ...}}.
-        record: the whole of run.json (also its split, status and any history).
+        record: run.json as a typed `bench.run_record.RunRecord` (config, split, units,
+            provenance, history, status).
     """
 
     root: Path
     results: pd.DataFrame = field(repr=False)
-    config: dict = field(repr=False)
-    provenance: dict = field(repr=False)
-    units: dict = field(repr=False)
-    record: dict = field(repr=False)
+    record: RunRecord = field(repr=False)
+
+    @property
+    def config(self) -> dict:
+        """run.json's ``config``: dataset, methods, seeds, split, ``eval`` (the metric)."""
+        return self.record.config
+
+    @property
+    def provenance(self) -> dict:
+        """run.json's ``provenance``: git commit and dirty flag, package versions, float kernels,
+        command line, start time."""
+        return self.record.provenance
+
+    @property
+    def units(self) -> dict[str, UnitRecord]:
+        """{"<method>__seed<k>": `bench.run_record.UnitRecord`} of the finished units."""
+        return self.record.units
 
     @property
     def methods(self) -> list[str]:
         """The methods with rows in `results`, in the run's order."""
         present = list(dict.fromkeys(self.results["method"]))
-        return [m for m in dict.fromkeys([*self.config.get("methods", []), *present]) if m in present]
+        return [m for m in dict.fromkeys([*self.record.methods, *present]) if m in present]
 
     @property
     def history(self) -> list[dict]:
         """run.json's ``history``: one entry per command that wrote to the folder, oldest first."""
-        return list(self.record.get("history", []))
+        return list(self.record.history or [])
 
     @property
     def eval_params(self) -> EvalParams:
@@ -79,7 +89,7 @@ class Run:
 
         return RunConfig.from_dict(self.config).eval
 
-    def unit(self, method: str, seed: int = 0) -> dict:
+    def unit(self, method: str, seed: int = 0) -> UnitRecord:
         """run.json's record of one finished unit; ValueError naming the finished ones when absent."""
         from bench.store import RunStore
 
@@ -91,10 +101,10 @@ class Run:
     def extraction(self, method: str, seed: int = 0) -> tuple[float, float]:
         """(t, d) the run chose for `method` at `seed` on its tuning split: top percent and minimum
         separation (times the normaliser); ValueError for a unit scored from given points."""
-        chosen = self.unit(method, seed).get("extraction", {})
-        if chosen.get("given_points") or "top_percent" not in chosen:
+        unit = self.unit(method, seed)
+        if unit.extraction.get("given_points") or unit.top_percent is None or unit.min_separation is None:
             raise ValueError(f"{self.root}: {method} (seed {seed}) was scored from given points: it has no (t, d)")
-        return float(chosen["top_percent"]), float(chosen["min_separation"])
+        return unit.top_percent, unit.min_separation
 
     def saliency(self, method: str, mesh_id: str, seed: int = 0) -> np.ndarray:
         """(V,) float64 the stored saliency map of `method` on test or tuning mesh `mesh_id`, as the
@@ -141,9 +151,8 @@ def load_run(run_dir: str | Path) -> Run:
     store = RunStore(run_dir)
     if not store.root.is_dir():
         raise ValueError(f"{store.root}: no such run folder")
-    record = store.read_record(fix="is this a folder written by bench run?")
-    return Run(root=store.root, results=load_results(store.results_path), config=record.get("config", {}),
-               provenance=record.get("provenance", {}), units=record.get("units", {}), record=record)
+    record = store.read_run(fix="is this a folder written by bench run?")
+    return Run(root=store.root, results=load_results(store.results_path), record=record)
 
 
 def _as_run(run: Run | str | Path) -> Run:
@@ -323,7 +332,7 @@ def predict(method: str, mesh, *, seed: int = 0, run: Run | str | Path | None = 
         ValueError: an unknown method, a bad mesh, a run without that unit; `MethodLoadError`
             for a learned method without a usable checkpoint.
     """
-    from bench.evaluate import EvalParams, MeshEvaluator
+    from bench.mesh_evaluator import EvalParams, MeshEvaluator
     from metrics.extraction import extract_points
     from shapes.sample import Sample
 
@@ -340,7 +349,7 @@ def predict(method: str, mesh, *, seed: int = 0, run: Run | str | Path | None = 
     # As a run scores it: the map in its stored float32 form.
     saliency = np.asarray(model.predict(given.mesh), dtype=np.float32).astype(np.float64)
     evaluator = MeshEvaluator(Sample(mesh_id=given.mesh.name or "mesh", category="mesh", mesh=given.mesh,
-                                     gt_points=[]), params)
+                                     gt_points=np.zeros(0, dtype=np.int64)), params)
     points = extract_points(saliency=saliency, distance_from=evaluator.distance_from, top_percent=t,
                             min_separation=d)
     return Prediction(method=method, saliency=given.to_given_values(saliency), points=given.given_ids[points],
@@ -401,7 +410,7 @@ def score(mesh, gt_points=None, *, saliency=None, points=None, top_percent: floa
     Raises:
         ValueError: both or neither of saliency and points, wrong lengths, ids out of range.
     """
-    from bench.evaluate import EvalParams, MeshEvaluator
+    from bench.mesh_evaluator import EvalParams, MeshEvaluator
     from shapes.sample import Sample
 
     if (saliency is None) == (points is None):
@@ -416,6 +425,8 @@ def score(mesh, gt_points=None, *, saliency=None, points=None, top_percent: floa
                         gt_points=given.to_mesh_ids(gt_points, "gt_points"))
     params = _as_run(run).eval_params if run is not None else EvalParams()
     evaluator = MeshEvaluator(sample, params)
+    t: float | None
+    d: float | None
     if saliency is not None:
         t = DEFAULT_TOP_PERCENT if top_percent is None else float(top_percent)
         d = DEFAULT_MIN_SEPARATION if min_separation is None else float(min_separation)

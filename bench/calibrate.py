@@ -97,6 +97,7 @@ def methods_by_loss(methods: list[str]) -> dict[str, list[str]]:
     for name in methods:
         spec = get_spec(name)
         if spec.learned:
+            assert spec.loss is not None  # every learned method names its loss
             out.setdefault(spec.loss, []).append(name)
     return out
 
@@ -137,7 +138,8 @@ def _train_cell(task: CellTask) -> dict:
         method.fit(task.data.fit, seed=CALIBRATION_SEED, workdir=path.with_suffix(""), validation=task.data.tune,
                    val_score=TunedF1Score(task.data.tune, task.config.eval))
     except FloatingPointError as exc:  # a diverged cell scores nothing and is reported as such
-        result = {"method": task.method, "options": task.options, "best_val_f1": None, "diverged": str(exc)}
+        result: dict[str, Any] = {"method": task.method, "options": task.options, "best_val_f1": None,
+                                  "diverged": str(exc)}
     else:
         summary = method.training_summary or {}
         result = {"method": task.method, "options": task.options, "best_val_f1": summary.get("best_metric"),
@@ -204,7 +206,7 @@ def _walk_loss(config: RunConfig, data, root: Path, loss: str, names: list[str],
         stage_cells = []
         for i, (value, options) in enumerate(zip(values, candidates, strict=True)):
             mine = results[i * len(names):(i + 1) * len(names)]
-            cell = {"loss": loss, "stage": stage, "option": option,
+            cell: dict[str, Any] = {"loss": loss, "stage": stage, "option": option,
                     "value": list(value) if isinstance(value, tuple) else value,
                     "label": value_label(option, value), "options": options, "score": cell_score(mine),
                     "per_method": mine}

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
 
-from bench.evaluate import EvalParams
+from bench.mesh_evaluator import EvalParams
 from shapes.catalog import DEFAULT_SYNTHETIC, recorded_dataset
 
 

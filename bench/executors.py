@@ -23,6 +23,7 @@ every node sees.
 """
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 
@@ -104,7 +105,7 @@ class RayExecutor:
                                     f"within {CONNECT_TIMEOUT_S:g} s)")
             try:
                 ray.init(address=address, num_cpus=None if address else num_cpus, include_dashboard=False,
-                         logging_level="ERROR", log_to_driver=False)
+                         logging_level=logging.ERROR, log_to_driver=False)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise ExecutorError(f"--ray-address {address}: cannot join the Ray cluster "
                                     f"({str(exc).splitlines()[0]})") from None
@@ -135,7 +136,7 @@ class RayExecutor:
         if not items:
             return
         size = chunksize or max(1, len(items) // (4 * self.cpus()))
-        options = {"num_cpus": 1}
+        options: dict[str, float] = {"num_cpus": 1}
         if (resources or {}).get("gpu"):
             options["num_gpus"] = self.gpus_per_unit
         chunks = [[self._store(item) for item in items[i:i + size]] for i in range(0, len(items), size)]

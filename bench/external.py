@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from bench.config import RunConfig
-from bench.evaluate import EvalParams, MeshEvaluator, point_records, unit_rows
 from bench.executors import parallel_map
+from bench.mesh_evaluator import EvalParams, MeshEvaluator, point_records, unit_rows
 from bench.provenance import command_entry, provenance
 from bench.runner import PreparedData, evaluate_units, prepare_data, write_run_json
 from bench.store import RunStore, read_json
@@ -119,9 +119,9 @@ def _shape_index(mesh_id: str) -> int | None:
 def _size_hint(files: dict, missing: list[str]) -> str:
     """"; your files name synthetic shapes 0..29: pass --n-shapes 30" when the files are the shapes
     of a smaller synthetic set: every missing mesh lies past the largest index they name."""
-    given = [_shape_index(m) for m in files]
-    absent = [_shape_index(m) for m in missing]
-    if not given or None in given or None in absent:
+    given = [index for index in map(_shape_index, files) if index is not None]
+    absent = [index for index in map(_shape_index, missing) if index is not None]
+    if not given or len(given) < len(files) or len(absent) < len(missing):
         return ""
     largest = max(given)
     if all(index > largest for index in absent):

@@ -16,8 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from bench.evaluate import EvalParams, MeshEvaluator, MeshResult
 from bench.executors import parallel_map
+from bench.mesh_evaluator import EvalParams, MeshEvaluator, MeshResult
 from bench.store import RunStore
 from shapes.sample import Sample
 

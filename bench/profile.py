@@ -28,10 +28,11 @@ import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 
-from bench.evaluate import EvalParams, MeshEvaluator
+from bench.mesh_evaluator import EvalParams, MeshEvaluator
 from bench.provenance import provenance
 from bench.store import atomic_write_json, atomic_write_text
 from geometry.mesh import Mesh
@@ -53,7 +54,10 @@ def profile_mesh(subdivisions: int, seed: int = 0) -> Sample:
     return Sample(mesh_id=mesh.name, category="profile", mesh=mesh, gt_points=gt)
 
 
-def timed(fn: Callable, repeats: int) -> tuple[float, object]:
+_Result = TypeVar("_Result")
+
+
+def timed(fn: Callable[[], _Result], repeats: int) -> tuple[float, _Result]:
     """Median seconds over `repeats` calls after one warm-up, and the last result."""
     result = fn()
     times = []
@@ -179,7 +183,7 @@ def run_profile(methods: list[str], *, out: Path, subdivisions=DEFAULT_SUBDIVISI
             f"{row['grid_noise_s']:.2f} s (noise), peak {row['peak_rss_mib']:.0f} MiB"))
     rows = []
     for name in methods:
-        options = {"seed": 0}
+        options: dict[str, Any] = {"seed": 0}
         if get_spec(name).learned:
             options.update(profile=profile, device=device)
         for key in inputs:
@@ -203,7 +207,7 @@ def run_profile(methods: list[str], *, out: Path, subdivisions=DEFAULT_SUBDIVISI
 def machine_info() -> dict:
     import os
 
-    info = {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+    info: dict[str, Any] = {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
             "python": platform.python_version()}
     with contextlib.suppress(ValueError, OSError):
         info["memory_gib"] = round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2 ** 30, 1)

@@ -1,6 +1,7 @@
 """Where a result came from: git commit, dirty flag, package versions, machine and its float kernels."""
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import platform
 import subprocess
@@ -29,7 +30,7 @@ def git_state() -> dict:
 
 
 def package_versions() -> dict:
-    versions = {}
+    versions: dict[str, str | None] = {}
     for name in PACKAGES:
         try:
             versions[name] = metadata.version(name)
@@ -47,9 +48,10 @@ def float_kernels() -> dict:
     kernels; a trained network is reproduced bit for bit only then (docs/reproducibility.md)."""
     import scipy.linalg  # noqa: F401 - loads scipy's BLAS too, so the list is the same whatever ran before
     try:
-        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+        umath = importlib.import_module("numpy._core._multiarray_umath")
     except ImportError:  # numpy 1.x
-        from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+        umath = importlib.import_module("numpy.core._multiarray_umath")
+    dispatch, features = umath.__cpu_dispatch__, umath.__cpu_features__
     from threadpoolctl import threadpool_info
 
     blas = sorted({f"{i.get('internal_api')}:{i.get('architecture')}" for i in threadpool_info()
@@ -59,7 +61,7 @@ def float_kernels() -> dict:
         import torch
 
         torch_capability = torch.backends.cpu.get_cpu_capability()
-    return {"machine": platform.machine(), "numpy_dispatch": [t for t in __cpu_dispatch__ if __cpu_features__.get(t)],
+    return {"machine": platform.machine(), "numpy_dispatch": [t for t in dispatch if features.get(t)],
             "blas": blas, "torch_cpu_capability": torch_capability}
 
 

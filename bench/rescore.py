@@ -17,9 +17,9 @@ from pathlib import Path
 
 from bench.cache import GeometryCache
 from bench.config import RunConfig
-from bench.evaluate import point_records, unit_rows
 from bench.executors import parallel_map
 from bench.external import score_points_task
+from bench.mesh_evaluator import point_records, unit_rows
 from bench.mesh_major import UnitRef, scores_per_unit
 from bench.provenance import command_entry, git_state
 from bench.runner import prepare_data

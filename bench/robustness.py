@@ -22,8 +22,8 @@ from pathlib import Path
 
 from bench.cache import GeometryCache
 from bench.config import RunConfig
-from bench.evaluate import point_records, unit_rows
 from bench.executors import parallel_imap, parallel_map
+from bench.mesh_evaluator import point_records, unit_rows
 from bench.mesh_major import UnitRef, scores_per_unit
 from bench.provenance import command_entry
 from bench.runner import PreparedData, predict_all, prepare_data

@@ -18,15 +18,17 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from bench.cache import GeometryCache
 from bench.config import RunConfig, flatten_dict
-from bench.evaluate import EvalParams, point_records, unit_rows
 from bench.executors import parallel_imap, parallel_map
+from bench.mesh_evaluator import EvalParams, point_records, unit_rows
 from bench.mesh_major import UnitRef, grids_per_unit, scores_per_unit
 from bench.progress import progress
 from bench.provenance import command_entry, provenance
@@ -51,8 +53,9 @@ def code_fingerprint(name: str) -> str:
         from methods.registry import method_class
 
         root = Path(__file__).resolve().parent.parent
-        files = sorted((root / "geometry").rglob("*.py")) + [root / "methods" / "base.py",
-                                                             Path(inspect.getsourcefile(method_class(name)))]
+        source = inspect.getsourcefile(method_class(name))
+        assert source is not None  # a registered class is defined in a .py file
+        files = sorted((root / "geometry").rglob("*.py")) + [root / "methods" / "base.py", Path(source)]
         digest = hashlib.sha256()
         for path in files:
             digest.update(path.name.encode())
@@ -91,7 +94,8 @@ def limit_per_category(samples: list[Sample], limit: int | None) -> list[Sample]
     by_cat: dict[str, list[Sample]] = {}
     for s in samples:
         by_cat.setdefault(s.category, []).append(s)
-    out, i = [], 0
+    out: list[Sample] = []
+    i = 0
     while len(out) < limit:
         for cat in sorted(by_cat):
             if i < len(by_cat[cat]) and len(out) < limit:
@@ -153,7 +157,10 @@ def method_options(config: RunConfig, name: str, seed: int) -> dict:
     choice, its own (`bench.calibrate`, when the run has a calibration file), then its
     --option values."""
     spec = get_spec(name)
-    calibrated = config.calibrated_options(spec.name, spec.loss) if spec.learned else {}
+    calibrated: dict = {}
+    if spec.learned:
+        assert spec.loss is not None  # every learned method names its loss
+        calibrated = config.calibrated_options(spec.name, spec.loss)
     options = {"seed": seed, **calibrated, **config.method_options.get(name, {})}
     if spec.learned:
         options.setdefault("profile", config.profile)
@@ -171,6 +178,7 @@ def predict_all(method, name: str, options: dict, samples: list[Sample], store: 
     out: list[np.ndarray | None] = [store.load_saliency(name, seed, s.mesh_id, s.mesh.n_vertices) for s in samples]
     missing = [i for i, v in enumerate(out) if v is None]
     if missing:
+        results: Iterable[tuple[int, Any]]
         if method.needs_training:
             results = ((i, method.predict(samples[i].mesh)) for i in progress(missing, desc=desc))
         else:
@@ -277,8 +285,11 @@ def tune_units(samples: list[Sample], units: list[UnitRef], params: EvalParams, 
     axes = [(tuple(params.top_percents), tuple(params.separations))] * len(units)
     extensions = [0] * len(units)
     for _ in range(MAX_EXTENSIONS if params.extend_grid else 0):
-        grow = [(i, extended_axes(*axes[i], tuned[i])) for i in range(len(units))]
-        grow = [(i, grown) for i, grown in grow if grown is not None]
+        grow = []
+        for i in range(len(units)):
+            grown = extended_axes(*axes[i], tuned[i])
+            if grown is not None:
+                grow.append((i, grown))
         if not grow:
             break
         refs = [UnitRef(units[i].method, units[i].seed, top_percents=t, separations=d) for i, (t, d) in grow]
@@ -395,7 +406,7 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
                                      "check against the finished units is then skipped)"
                                  ) if store.has_record() else None
     check_resumable(store, config, previous)
-    meta = {"provenance": provenance(), "jobs": jobs}
+    meta: dict[str, Any] = {"provenance": provenance(), "jobs": jobs}
     unit_order = [store.unit_name(m, s) for m in config.methods for s in config.seeds]
     if previous is not None:
         meta["provenance"]["resumed_from"] = previous.get("provenance", {}).get("started_utc")

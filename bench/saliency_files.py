@@ -37,5 +37,7 @@ def save_saliency_ply(path: str | Path, mesh: Mesh, saliency: np.ndarray, points
     out = trimesh.Trimesh(mesh.vertices, mesh.faces, vertex_colors=colours, process=False)
     out.vertex_attributes["quality"] = np.asarray(saliency, dtype=np.float32)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(out.export(file_type="ply", encoding="binary", vertex_normal=False))
+    exported = out.export(file_type="ply", encoding="binary", vertex_normal=False)
+    assert isinstance(exported, bytes)  # a binary PLY
+    path.write_bytes(exported)
     return path

@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.run_record import SCHEMA_VERSION, RunRecord
+
 RESULT_COLUMNS = ("method", "dataset", "split", "mesh_id", "category", "seed", "perturbation",
                   "top_percent", "min_separation", "metric", "value")
 
@@ -133,6 +135,12 @@ def load_results(path: str | Path):
 
 
 
+def _stamped(record: dict) -> dict:
+    """`record` with ``schema_version`` first: this code's `SCHEMA_VERSION`, or a newer record's own."""
+    version = max(int(record.get("schema_version", 0)), SCHEMA_VERSION)
+    return {"schema_version": version, **{k: v for k, v in record.items() if k != "schema_version"}}
+
+
 class RunStore:
     """The one owner of a run folder's paths and of its record, run.json (module docstring)."""
 
@@ -147,10 +155,18 @@ class RunStore:
         return self.record_path.exists()
 
     def read_record(self, *, fix: str = RERUN_FIX) -> dict:
-        """run.json; RunFolderError naming it when it is missing or damaged."""
+        """run.json as its dict, for a command that rewrites it; RunFolderError naming it when it is
+        missing or damaged. Readers use `read_run`."""
         if not self.record_path.exists():
             raise RunFolderError(f"{self.record_path}: missing; {fix}")
-        return read_json(self.record_path, fix=fix)
+        record = read_json(self.record_path, fix=fix)
+        if not isinstance(record, dict):
+            raise RunFolderError(f"{self.record_path}: not a run record (a JSON object); {fix}")
+        return record
+
+    def read_run(self, *, fix: str = RERUN_FIX) -> RunRecord:
+        """run.json as a typed `bench.run_record.RunRecord` (any schema version, unknown fields kept)."""
+        return RunRecord.from_dict(self.read_record(fix=fix))
 
     def write_record(self, record: dict) -> None:
         """Replace run.json by `record`, keeping the folder's append-only sections (``APPEND_ONLY``)
@@ -162,12 +178,13 @@ class RunStore:
             except (json.JSONDecodeError, UnicodeDecodeError):
                 previous = {}
         kept = {k: previous[k] for k in APPEND_ONLY if k in previous and k not in record}
-        atomic_write_json(self.record_path, {**record, **kept})
+        atomic_write_json(self.record_path, _stamped({**record, **kept}))
 
     def update_record(self, change) -> dict:
         """Apply `change` (a function that edits the record dict in place) to run.json; returns it."""
         record = self.read_record()
         change(record)
+        record = _stamped(record)
         atomic_write_json(self.record_path, record)
         return record
 

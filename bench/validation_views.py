@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bench.evaluate import EvalParams, MeshEvaluator, grid_f1
+from bench.mesh_evaluator import EvalParams, MeshEvaluator, grid_f1
 from geometry.geodesic import GeodesicSolver
 from shapes.sample import Sample
 

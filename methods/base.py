@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Collection, Sequence
-from dataclasses import field, fields
+from dataclasses import Field, field, fields
 from pathlib import Path
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -109,10 +109,20 @@ class ClassicalMethod:
 
     name: ClassVar[str] = ""
     needs_training: ClassVar[bool] = False
-    invariances: ClassVar[tuple[str, ...]] = ()
-    vertex_order_dependence: ClassVar[str] = ""
     invariance_tolerance: ClassVar[float] = 1e-9
     permutation_tolerance: ClassVar[float] = 1e-9
+    __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
+
+    @property
+    def invariances(self) -> tuple[str, ...]:
+        """The declared `INVARIANCES` (none here): a subclass overrides this with a class attribute, or
+        with a property where they depend on its options."""
+        return ()
+
+    @property
+    def vertex_order_dependence(self) -> str:
+        """The declared dependence on the vertex order ("" here), overridden like `invariances`."""
+        return ""
 
     def __post_init__(self) -> None:
         """Normalise and check every `option` field (a subclass's own __post_init__ calls this)."""

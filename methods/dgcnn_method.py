@@ -4,17 +4,9 @@ from __future__ import annotations
 from methods.learning.method import LearnedMethod
 
 
-class DGCNN(LearnedMethod):
+class DGCNN(LearnedMethod, registered="dgcnn"):
     """DGCNN (k = 20) trained with a per-point BCE on binary GT vertices (Table 1, plain row)."""
 
-    name = "dgcnn"
-    model_kind = "dgcnn"
-    loss_kind = "bce"
 
-
-class DGCNNSPHM(LearnedMethod):
+class DGCNNSPHM(LearnedMethod, registered="dgcnn-sphm"):
     """DGCNN regressing the GT heat map with the region-aware loss (Table 1, * row)."""
-
-    name = "dgcnn-sphm"
-    model_kind = "dgcnn"
-    loss_kind = "region"

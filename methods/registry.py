@@ -90,6 +90,7 @@ def parse_method_ref(ref: str) -> tuple[str, dict]:
         if not sep:
             raise UnknownMethodError(f"method variant {ref!r}: expected key=value, got {item!r}")
         lowered = value.strip().lower()
+        parsed: object
         if lowered in ("on", "true"):
             parsed = True
         elif lowered in ("off", "false"):

@@ -354,6 +354,7 @@ class SpectralSaliency(ClassicalMethod):
         eps = self.eps_fraction * box_diagonal(full.vertices, self.diagonal)
         k = adaptive_factor(coarse.vertices, coarse.edges)
         total = np.zeros(coarse.n_vertices, dtype=np.float64)
+        assert self.scales is not None
         for scale in self.scales:
             t = scale * eps**2
             fine = gaussian_filter_positions(coarse.vertices, full.vertices, np.full(coarse.n_vertices, t),

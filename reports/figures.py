@@ -27,22 +27,16 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.lines import Line2D
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+from bench.store import RunStore
+from reports.display import RunMeshes
+from reports.plotting import draw_shown, method_colours, plt, save_figure
+from reports.tables import RunData, method_display_order, report_data
 
-from bench.store import RunStore  # noqa: E402
-from reports.display import RunMeshes  # noqa: E402
-from reports.tables import RunData, load_run, method_display_order  # noqa: E402
-
-DPI = 120
 _CURVE = re.compile(r"^f1@r=([0-9.]+)$")
-VIEW = {"elev": 22.0, "azim": -60.0}
 # [suite choice] each mesh panel draws at most this many faces (`reports.display`; None in
 # `saliency_grid` draws whole meshes). Measured on real-size meshes in a 2.9-inch panel at
 # DPI 120 (348 px): 0.035 s per panel at 3,000 faces against 0.27 s for the whole 51,522-face
@@ -52,25 +46,8 @@ VIEW = {"elev": 22.0, "azim": -60.0}
 FIGURE_FACES = 3000
 
 
-def _save(fig, out_path) -> Path:
-    """Write a figure as PNG at the report's resolution and close it."""
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_path, dpi=DPI)
-    plt.close(fig)
-    return out_path
-
 def _as_data(run) -> RunData:
-    return run if isinstance(run, RunData) else load_run(run)
-
-
-def method_colours(methods: list[str]) -> dict:
-    """{method: RGBA colour} in the given order, so a method keeps its colour across figures:
-    tab10 for up to 10 methods, tab10 then tab20's lighter shades beyond (`--methods all` has 12),
-    so no two methods share a colour below 20."""
-    methods = list(dict.fromkeys(methods))
-    palette = [plt.get_cmap("tab10")(i) for i in range(10)] + [plt.get_cmap("tab20")(2 * i + 1) for i in range(10)]
-    return {m: palette[i % len(palette)] for i, m in enumerate(methods)}
+    return run if isinstance(run, RunData) else report_data(run)
 
 
 def _run_method_order(run) -> list[str]:
@@ -78,7 +55,7 @@ def _run_method_order(run) -> list[str]:
     if isinstance(run, RunData):
         return method_display_order(run)
     try:
-        return method_display_order(load_run(run))
+        return method_display_order(report_data(run))
     except (OSError, ValueError, KeyError):
         return []
 
@@ -120,7 +97,7 @@ def f1_vs_tolerance(run, out_path: str | Path) -> Path | None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 # ---------------------------------------------------------------- saliency grid
@@ -141,58 +118,6 @@ def choose_meshes(data: RunData, n_meshes: int = 3) -> list[tuple[str, str]]:
 def _unit_points(data: RunData, method: str, seed: int) -> dict:
     store = RunStore(data.root)
     return (store.read_unit(store.unit_name(method, seed)) or {}).get("predicted_points", {})
-
-
-def pca_view(vertices: np.ndarray):
-    """The view frame of a mesh from its vertices (V, 3): a function taking points (k, 3) to
-    (k, 3) in the mesh's PCA frame, largest spread on z (up), second on x, smallest on y
-    (towards the camera), each axis signed so that its heaviest tail is positive."""
-    vertices = np.asarray(vertices, np.float64)
-    centre = vertices.mean(axis=0)
-    centred = vertices - centre
-    _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    signs = np.sign(((centred @ vt.T) ** 3).sum(axis=0))
-    signs[signs == 0] = 1
-    rotation = (vt.T * signs)[:, [1, 2, 0]]
-    return lambda points: (np.asarray(points, np.float64).reshape(-1, 3) - centre) @ rotation
-
-
-def draw_shown(ax, sample_mesh, shown, saliency, gt, pred, cmap) -> None:
-    """Draw display mesh `shown` (`reports.display.DisplayMesh` of `sample_mesh`) in the mesh's
-    PCA frame: `saliency` (V,) min-max normalised per original vertex, GT and predicted original
-    vertex ids (k,) at their points on the drawn surface."""
-    view = pca_view(sample_mesh.vertices)
-    _draw_mesh(ax, view(shown.vertices), shown.faces, shown.field(saliency),
-               view(shown.surface_points(sample_mesh, gt)), view(shown.surface_points(sample_mesh, pred)), cmap)
-
-
-def _draw_mesh(ax, vertices, faces, saliency, gt, pred, cmap) -> None:
-    """vertices (n, 3), faces (m, 3), saliency (n,) in [0, 1]; gt and pred: (k, 3) positions."""
-    tri = vertices[faces]
-    face_val = saliency[faces].mean(axis=1)
-    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True) + 1e-12
-    light = np.array([-0.4, -0.7, 0.6])
-    light /= np.linalg.norm(light)
-    shade = 0.45 + 0.55 * np.abs(normals @ light)
-    colours = cmap(face_val)
-    colours[:, :3] *= shade[:, None]
-    ax.add_collection3d(Poly3DCollection(tri, facecolors=colours, edgecolors="none", linewidths=0))
-    if len(gt):
-        p = np.asarray(gt, np.float64).reshape(-1, 3)
-        ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=42, c="red", marker="o", edgecolors="white", linewidths=0.8,
-                   depthshade=False, zorder=5)
-    if len(pred):
-        p = np.asarray(pred, np.float64).reshape(-1, 3)
-        ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=55, c="cyan", marker="x", linewidths=1.8, depthshade=False,
-                   zorder=6)
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    centre, half = (lo + hi) / 2, (hi - lo).max() / 2
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
-        setter(c - half, c + half)
-    ax.set_box_aspect((1, 1, 1), zoom=1.3)
-    ax.view_init(**VIEW)
-    ax.set_axis_off()
 
 
 def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict | None = None,
@@ -243,7 +168,7 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
     fig.colorbar(sm, cax=cax, label="saliency (min-max normalised)")
     fig.suptitle(f"Stored saliency on {len(chosen)} test meshes ({data.dataset}); columns: methods", fontsize=11)
     fig.subplots_adjust(left=0.04, right=0.91, top=0.9, bottom=0.07, wspace=0.02, hspace=0.12)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 # ---------------------------------------------------------------- training curves
@@ -328,7 +253,7 @@ def loss_curves(run, out_path: str | Path) -> Path | None:
         ax.set_axis_off()
     fig.suptitle("Training curves of learned methods (solid: train, dashed: validation)", fontsize=11)
     fig.tight_layout()
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def learning_curves(run, out_path: str | Path) -> Path | None:
@@ -380,7 +305,7 @@ def learning_curves(run, out_path: str | Path) -> Path | None:
         title += f"\n(no {quantity} logged: {', '.join(missing)})"
     ax.set_title(title, fontsize=11)
     fig.tight_layout()
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 # ---------------------------------------------------------------- tuning grids
@@ -395,11 +320,11 @@ def tuning_grids(run, out_path: str | Path, *, max_units: int = 15) -> Path | No
     """Tuning-split mean F1 over each unit's (t, d) grid (the lowest seed of each method), the
     chosen cell boxed, hard-bound choices titled; None when no unit recorded its grid."""
     data = _as_data(run)
-    units = data.info.get("units", {})
+    units = data.record.units
     chosen = []
     for method in method_display_order(data):
-        mine = sorted((rec for rec in units.values() if rec.get("method") == method and rec.get("extraction", {})
-                       .get("grid_f1")), key=lambda rec: rec.get("seed", 0))
+        mine = sorted((rec for rec in units.values() if rec.method == method and rec.extraction.get("grid_f1")),
+                      key=lambda rec: rec.seed)
         if mine:
             chosen.append(mine[0])
     chosen = chosen[:max_units]
@@ -409,7 +334,7 @@ def tuning_grids(run, out_path: str | Path, *, max_units: int = 15) -> Path | No
     rows = int(np.ceil(len(chosen) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.9 * rows + 0.5), squeeze=False)
     for ax, rec in zip(axes.flat, chosen, strict=False):  # the grid may have spare panels (turned off below)
-        ext = rec["extraction"]
+        ext = rec.extraction
         cells = {_parse_cell(k): v for k, v in ext["grid_f1"].items()}
         ts, ds = sorted({t for t, _ in cells}), sorted({d for _, d in cells})
         grid = np.full((len(ds), len(ts)), np.nan)
@@ -423,7 +348,7 @@ def tuning_grids(run, out_path: str | Path, *, max_units: int = 15) -> Path | No
         ax.add_patch(plt.Rectangle((ct - 0.5, cd - 0.5), 1, 1, fill=False, edgecolor="cyan", linewidth=2))
         bound = " (on a hard bound)" if ext.get("on_hard_bound") else ""
         grown = ext.get("grid_extensions", 0)
-        ax.set_title(f"{rec['method']}: t={ext['top_percent']:g}%, d={ext['min_separation']:g}{bound}\n"
+        ax.set_title(f"{rec.method}: t={ext['top_percent']:g}%, d={ext['min_separation']:g}{bound}\n"
                      f"tuning F1 {ext['tune_f1']:.3f}, grid grown {grown}x", fontsize=7)
         ax.set_xlabel("t (%)", fontsize=7)
         ax.set_ylabel("d (x normaliser)", fontsize=7)
@@ -431,4 +356,4 @@ def tuning_grids(run, out_path: str | Path, *, max_units: int = 15) -> Path | No
         ax.set_axis_off()
     fig.suptitle("Tuning-split mean F1 over each method's (t, d) grid; box: the chosen cell", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)

@@ -55,9 +55,12 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
+import pandas as pd
+
+from bench.api import load_run
 from bench.store import RunStore
 from reports.summary import HEADLINE, summarise
-from reports.tables import load_run
+from reports.tables import report_data
 
 FORMAT = "schelling-bench-golden/1"
 DEFAULT_TOLERANCES = {"deterministic": 1e-9, "learned": 1e-9, "first_loss_relative": 1e-4,
@@ -129,25 +132,25 @@ def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str,
     """{entry: (value, tolerance class, scope)} of a run folder; scope is ``ALWAYS`` or
     ``SAME_KERNELS`` (compared only on the golden's float kernels)."""
     run_dir = Path(run_dir)
-    data = load_run(run_dir)
+    data = report_data(run_dir)
     # means only: the CI is not part of the golden check, so a tiny bootstrap is enough
     summary = summarise(data.results, methods_order=data.methods, n_resamples=10)
     out: dict = _summary_entries(summary, run_dir, "")
-    for rec in data.info.get("units", {}).values():
-        method, seed = rec.get("method"), rec.get("seed")
+    for rec in data.record.units.values():
+        method, seed = rec.method, rec.seed
         if method not in data.methods:
             continue
         scope = SAME_KERNELS if _is_learned(method, run_dir) else ALWAYS
-        ex = rec.get("extraction", {})
+        ex = rec.extraction
         for key in ("top_percent", "min_separation"):
             if key in ex:
                 out[f"{method}/seed{seed}/{key}"] = (float(ex[key]), "extraction", scope)
-        training = rec.get("training") or {}
+        training = rec.training or {}
         for key, recorded in (("first_loss", "first_losses"), ("first_grad_norm", "first_grad_norms")):
             if training.get(recorded):
                 out[f"{method}/seed{seed}/{key}"] = (float(training[recorded][0]), key, ALWAYS)
-    out.update(_perturbed_entries(run_dir, data.methods))
-    split = data.info.get("split", {})
+    out.update(_perturbed_entries(data.run.results, run_dir, data.methods))
+    split = data.record.split
     for key in ("n_train", "n_test"):
         if key in split:
             out[f"split/{key}"] = (int(split[key]), "counts", ALWAYS)
@@ -171,11 +174,8 @@ def _summary_entries(summary, run_dir: Path, condition: str) -> dict:
     return out
 
 
-def _perturbed_entries(run_dir: Path, methods: list[str]) -> dict:
-    """The entries of every perturbation the run holds (`bench robustness` rows)."""
-    from bench.store import load_results
-
-    results = load_results(RunStore(run_dir).results_path)
+def _perturbed_entries(results: pd.DataFrame, run_dir: Path, methods: list[str]) -> dict:
+    """The entries of every perturbation the run's `results` hold (`bench robustness` rows)."""
     part = results[(results["split"] == "test") & (results["perturbation"] != "none")]
     out: dict = {}
     for label, rows in part.groupby("perturbation", sort=True):
@@ -205,17 +205,17 @@ def _policy(tolerances: dict | None) -> dict:
 def make_golden(run_dir: str | Path, *, tolerances: dict | None = None) -> dict:
     """The golden record of a run folder (see module docstring for entries and tolerances)."""
     run_dir = Path(run_dir)
-    info = RunStore(run_dir).read_record()
+    record = load_run(run_dir).record
     policy = _policy(tolerances)
     entries = {name: {"value": value, "tolerance": tolerance_for(name, cls, policy, value), "compare": scope}
                for name, (value, cls, scope) in sorted(run_entries(run_dir).items())}
-    prov = info.get("provenance", {})
+    prov, git = record.provenance, record.provenance.get("git", {})
     return {
         "format": FORMAT,
-        "provenance": {"commit": prov.get("git", {}).get("commit"), "dirty": prov.get("git", {}).get("dirty"),
+        "provenance": {"commit": git.get("commit"), "dirty": git.get("dirty"),
                        "command": prov.get("command"), "date": prov.get("started_utc"),
-                       "dataset": info.get("config", {}).get("dataset"), "config": info.get("config", {}),
-                       "float_kernels": prov.get("float_kernels"),
+                       "dataset": record.dataset, "config": record.config,
+                       "float_kernels": record.float_kernels,
                        "run_dir": str(run_dir), "golden_written_utc":
                            datetime.now(timezone.utc).isoformat(timespec="seconds")},
         "tolerance_policy": policy,
@@ -275,13 +275,13 @@ def compare_with_golden(run_dir: str | Path, golden: dict) -> GoldenCheck:
     definition is named as such.
     """
     run_dir = Path(run_dir)
-    info = RunStore(run_dir).read_record()
+    record = load_run(run_dir).record
     entries = golden.get("entries", {})
     current = run_entries(run_dir)
     golden_kernels = golden.get("provenance", {}).get("float_kernels")
-    run_kernels = info.get("provenance", {}).get("float_kernels")
+    run_kernels = record.float_kernels
     same_kernels = golden_kernels is not None and golden_kernels == run_kernels
-    diffs = _config_differences(golden.get("provenance", {}).get("config", {}), info.get("config", {}))
+    diffs = _config_differences(golden.get("provenance", {}).get("config", {}), record.config)
     skipped = []
     for name in sorted(set(entries) | set(current)):
         scope = entries[name].get("compare", ALWAYS) if name in entries else current[name][2]

@@ -58,27 +58,23 @@ def plotly_script(folder: Path) -> str:
 
 def provenance_payload(data) -> dict:
     """Commit, dirty flag, versions, status and config of the run, and each unit's chosen (t, d)."""
-    info, cfg = data.info, data.config
-    prov = info.get("provenance", {})
+    record, cfg = data.record, data.config
+    prov = record.provenance
     git = prov.get("git", {})
     packages = prov.get("packages", {})
     fields = [("commit", git.get("commit") or "n/a"),
               ("dirty working tree", str(git.get("dirty")) if git.get("dirty") is not None else "n/a"),
               ("command", prov.get("command") or "n/a"), ("started (UTC)", prov.get("started_utc") or "n/a"),
-              ("resumed from", prov.get("resumed_from") or "–"), ("status", info.get("status", "n/a")),
+              ("resumed from", prov.get("resumed_from") or "–"), ("status", record.status or "n/a"),
               ("python / platform", f"{prov.get('python', 'n/a')} / {prov.get('platform', 'n/a')}"),
               ("dataset", str(data.dataset)), ("profile (learned)", str(cfg.get("profile", "n/a"))),
               ("method seeds (of the rows shown)", seeds_text(seeds_shown(data.results, data.methods))),
               ("versions", ", ".join(f"{k} {v or 'not installed'}" for k, v in packages.items()) or "n/a")]
     fields += [(f"command {i} ({c.kind}, {c.utc})", f"{c.command} [commit {c.commit}; computed: {c.wrote}]")
-               for i, c in enumerate(history(info), 1)]
-    units = []
-    for unit in info.get("unit_order", list(info.get("units", {}))):
-        record = info.get("units", {}).get(unit)
-        if record:
-            ex = record.get("extraction", {})
-            units.append({"unit": unit, "method": record.get("method"), "seed": record.get("seed"),
-                          "t": ex.get("top_percent"), "d": ex.get("min_separation"), "tune_f1": ex.get("tune_f1")})
+               for i, c in enumerate(history(record), 1)]
+    units = [{"unit": name, "method": unit.method, "seed": unit.seed, "t": unit.top_percent,
+              "d": unit.min_separation, "tune_f1": unit.extraction.get("tune_f1")}
+             for name, unit in record.ordered_units()]
     return {"fields": fields, "units": units, "config": cfg}
 
 

@@ -146,7 +146,7 @@ def iou_curve_frame(data: RunData) -> pd.DataFrame:
 
 def iou_vs_threshold(data: RunData, out_path: str | Path) -> Path | None:
     """Matched and KeypointNet IoU against the threshold, one line per method; None without rows."""
-    from reports.figures import _save, method_colours, plt
+    from reports.plotting import method_colours, plt, save_figure
 
     curve = iou_curve_frame(data)
     if curve.empty:
@@ -167,7 +167,7 @@ def iou_vs_threshold(data: RunData, out_path: str | Path) -> Path | None:
     axes[1].legend(fontsize=7, loc="upper left")
     fig.suptitle(f"IoU against threshold ({data.dataset}, {data.results['mesh_id'].nunique()} test meshes)")
     fig.tight_layout()
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def _repeat_rows(results: pd.DataFrame, pattern) -> pd.DataFrame:
@@ -218,7 +218,7 @@ def repeatability_curves(results: pd.DataFrame, out_path: str | Path, *, methods
                          tolerance: float = 0.05) -> Path | None:
     """Top row: repeatability against radius; bottom: against keypoint count at r = tolerance;
     one column per kind at its strongest level, one line per method. None without rows."""
-    from reports.figures import _save, method_colours, plt
+    from reports.plotting import method_colours, plt, save_figure
     from reports.robustness_figures import strongest_levels
 
     by_r, by_k = _repeat_rows(results, _REPEAT_R), _repeat_rows(results, _REPEAT_K)
@@ -247,4 +247,4 @@ def repeatability_curves(results: pd.DataFrame, out_path: str | Path, *, methods
     axes[0, -1].legend(fontsize=6, loc="lower right")
     fig.suptitle("Repeatability of the clean detections under perturbation")
     fig.tight_layout()
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)

@@ -1,7 +1,7 @@
 """Figures of the robustness axis, from stored results and maps only.
 
 - `f1_vs_strength`: mean test F1 against perturbation strength, one panel per kind, one line
-  per method (`figures.method_colours`), the clean F1 drawn at the kind's identity level
+  per method (`plotting.method_colours`), the clean F1 drawn at the kind's identity level
   (noise, remesh, rotate, holes: 0; decimate, refine: 1).
 - `perturbation_grid`: one test mesh (the first of `figures.choose_meshes`) under the
   strongest level of each kind: rows methods, columns clean + kinds; stored saliency,
@@ -17,7 +17,8 @@ import pandas as pd
 
 from bench.store import RunStore
 from reports.display import RunMeshes
-from reports.figures import FIGURE_FACES, _save, choose_meshes, draw_shown, method_colours, plt
+from reports.figures import FIGURE_FACES, choose_meshes
+from reports.plotting import draw_shown, method_colours, plt, save_figure
 from reports.robustness import CLEAN, level_stats, perturbation_order
 from shapes.perturb import KINDS, SEPARATOR, Perturbation
 
@@ -67,7 +68,7 @@ def f1_vs_strength(results: pd.DataFrame, out_path: str | Path, *, methods: list
     fig.suptitle("Test F1 against perturbation strength (trained and tuned on clean data; band: 95% CI)",
                  fontsize=10)
     fig.tight_layout(rect=(0, 0.08 + 0.02 * (len(labels) > 5), 1, 0.95))
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)
 
 
 def strongest_levels(labels) -> list[str]:
@@ -104,7 +105,7 @@ def perturbation_grid(data, results: pd.DataFrame, out_path: str | Path, *, cach
     if mesh_id not in samples:
         return None
     cache = GeometryCache(cache_dir) if cache_dir else GeometryCache()
-    seed = int(data.info.get("robustness", {}).get("seed", 0))
+    seed = int((data.record.robustness or {}).get("seed", 0))
     columns = [(CLEAN, samples[mesh_id])]
     columns += [(label, perturb_sample(samples[mesh_id], Perturbation.from_label(label), seed, cache).sample)
                 for label in labels]
@@ -131,4 +132,4 @@ def perturbation_grid(data, results: pd.DataFrame, out_path: str | Path, *, cach
     fig.suptitle(f"{mesh_id} under the strongest level of each perturbation (red: GT carried across; cyan: "
                  f"predicted at the clean (t, d))", fontsize=9)
     fig.subplots_adjust(left=0.04, right=0.99, top=0.93, bottom=0.02, wspace=0.02, hspace=0.08)
-    return _save(fig, out_path)
+    return save_figure(fig, out_path)

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import pandas as pd
 
+from bench.run_record import RunRecord
+
 
 @dataclass(frozen=True)
 class CommandRecord:
@@ -49,9 +51,9 @@ def _short(commit: str | None, dirty) -> str:
     return commit[:10] + ("+dirty" if dirty else "")
 
 
-def history(info: dict) -> list[CommandRecord]:
+def history(record: RunRecord) -> list[CommandRecord]:
     """The commands that wrote the folder, oldest first (module docstring)."""
-    entries = info.get("history")
+    entries = record.history
     if entries:
         out = []
         for e in entries:
@@ -62,8 +64,8 @@ def history(info: dict) -> list[CommandRecord]:
                                      commit=_short(e.get("git_commit"), e.get("git_dirty")), wrote=wrote_text,
                                      recorded=True))
         return out
-    prov = info.get("provenance", {})
+    prov = record.provenance
     git = prov.get("git", {})
     return [CommandRecord(kind="run", command=str(prov.get("command") or "n/a"),
                           utc=str(prov.get("started_utc") or "n/a"), commit=_short(git.get("commit"), git.get("dirty")),
-                          wrote=", ".join(info.get("unit_order", [])) or "n/a", recorded=False)]
+                          wrote=", ".join(record.unit_order) or "n/a", recorded=False)]

@@ -1,7 +1,7 @@
 """A run's summary, computed once and rendered twice: the Markdown `bench run` prints, and the JSON
 it writes beside results.csv (``summary.json``) and prints with ``--format json``.
 
-What it holds, all from the stored results (clean test rows, `reports.tables.load_run`):
+What it holds, all from the stored results (clean test rows, `reports.tables.report_data`):
 - per method: mean, 95% bootstrap CI and n (meshes) of F1, TPR, FDR and MDE
   (`reports.summary.summarise` with the run's bootstrap settings), the seeds of its rows
   (`reports.run_history.seeds_shown`), and the (t, d) each of its units chose on the tuning split;
@@ -20,7 +20,7 @@ from reports.run_tables import paired_table
 from reports.significance import METRIC as PAIRED_METRIC
 from reports.significance import PairedDifference
 from reports.summary import HEADLINE, markdown_summary
-from reports.tables import RunData, load_run
+from reports.tables import RunData, report_data
 
 SUMMARY_VERSION = 1
 
@@ -49,19 +49,19 @@ class RunSummary:
 
 
 def _extraction(data: RunData, method: str, seeds: list[int]) -> list[MethodExtraction]:
-    units = data.info.get("units", {})
     out = []
     for seed in seeds:
-        chosen = (units.get(RunStore.unit_name(method, seed)) or {}).get("extraction") or {}
-        given = bool(chosen.get("given_points")) or "top_percent" not in chosen
-        out.append(MethodExtraction(seed=seed, top_percent=None if given else float(chosen["top_percent"]),
-                                    min_separation=None if given else float(chosen["min_separation"])))
+        unit = data.record.units.get(RunStore.unit_name(method, seed))
+        if unit is None or unit.extraction.get("given_points") or unit.top_percent is None:
+            out.append(MethodExtraction(seed=seed, top_percent=None, min_separation=None))
+        else:
+            out.append(MethodExtraction(seed=seed, top_percent=unit.top_percent, min_separation=unit.min_separation))
     return out
 
 
 def run_summary(run_dir: str | Path) -> RunSummary:
     """Summarise a run folder from its stored results (nothing is recomputed but the statistics)."""
-    data = load_run(run_dir)
+    data = report_data(run_dir)
     seeds = seeds_shown(data.results, data.methods)
     return RunSummary(data=data, seeds=seeds, extraction={m: _extraction(data, m, s) for m, s in seeds.items()},
                       paired=list(data.paired()))

@@ -93,21 +93,18 @@ def _count(v) -> str:
 
 def training_table(data: RunData) -> Table | None:
     """Per unit with a run.json ``training`` record: steps, best step, best val F1, stop reason; None without."""
-    units = data.info.get("units", {})
-    order = [u for u in dict.fromkeys(list(data.info.get("unit_order", [])) + list(units)) if u in units]
     rows, records = [], []
-    for unit in order:
-        rec = units[unit] or {}
-        training = rec.get("training")
+    for unit, rec in data.record.ordered_units():
+        training = rec.training
         if not isinstance(training, dict):
             continue
         best_f1 = training.get("best_val_f1")
         best_f1 = float(best_f1) if isinstance(best_f1, (int, float)) else None
-        config = rec.get("method_config") or {}
+        config = rec.method_config
         share = (training.get("in_region_share") or {}).get("mean")
         capacity = training.get("capacity") or {}
         clipped = (training.get("gradients") or {}).get("clipped_share")
-        rows.append([Cell(str(rec.get("method", unit))), Cell(str(rec.get("seed", NA))),
+        rows.append([Cell(rec.method or unit), Cell(str(rec.seed)),
                      Cell(_count(training.get("steps"))), Cell(_count(training.get("best_step"))),
                      Cell(fmt(best_f1, DIGITS["f1"])),
                      Cell(str(training.get("stop_reason") or NA)), Cell(optimizer_text(config)),
@@ -115,7 +112,7 @@ def training_table(data: RunData) -> Table | None:
                      Cell(f"{100 * share:.1f}%" if isinstance(share, (int, float)) else NA),
                      Cell(_percent(clipped)), Cell(_thousands(capacity.get("parameters"))),
                      Cell(_giga(capacity.get("forward_flops")))])
-        records.append({"unit": unit, "method": rec.get("method"), "seed": rec.get("seed"),
+        records.append({"unit": unit, "method": rec.method, "seed": rec.seed,
                         **{k: training.get(k) for k in TRAINING_KEYS},
                         "optimizer": config.get("optimizer", "sgd" if config else None), "lr": config.get("lr"),
                         "loss_options": loss_options(config), "in_region_share": share, "clipped_share": clipped,
@@ -130,7 +127,7 @@ def training_table(data: RunData) -> Table | None:
              "scale; tau moved to the map width (tau ref) and the heat map's width for the region loss; "
              "pos_weight and GT dilation for BCE); "
              "in region: mean share of the sampled training points the region loss weights as salient "
-             "(T > tau). " + calibration_note(data.info.get("config", {}).get("calibration")),
+             "(T > tau). " + calibration_note(data.config.get("calibration")),
              "clipped: share of the optimizer steps whose global gradient norm exceeded the clip (the step then "
              "has the clip's length whatever the loss's scale; every step in models/<method>/seed<k>/step_log.csv); "
              "parameters: trainable parameters; GFLOP: one forward pass over one mesh at the profile's point count "

@@ -26,7 +26,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench.store import RunStore, load_results
+from bench.api import Run, load_run
+from bench.run_record import RunRecord
 from methods.ablations import ABLATION_GRID, ablation_method_name
 from metrics.detection import HIGHER_IS_BETTER
 from metrics.rows import clean_test_rows
@@ -79,10 +80,10 @@ def is_ablation_variant(method: str) -> bool:
 
 @dataclass
 class RunData:
-    """What the tables need from a run folder: test rows, run.json, summary."""
+    """What the tables need from a run folder (`report_data`): the `bench.api.Run`, its clean
+    test rows and their summary."""
 
-    root: Path
-    info: dict
+    run: Run
     results: pd.DataFrame  # test split, unperturbed rows only
     methods: list[str]  # measured methods, run order
     summary: pd.DataFrame  # reports.summary.summarise output, indexed by method
@@ -90,9 +91,18 @@ class RunData:
     _paired: list | None = field(default=None, repr=False)
 
     @property
+    def root(self) -> Path:
+        return self.run.root
+
+    @property
+    def record(self) -> RunRecord:
+        """run.json, typed."""
+        return self.run.record
+
+    @property
     def bootstrap(self) -> dict:
         """Keyword arguments of the run's bootstrap: n_resamples and seed (eval config)."""
-        ev = self.config.get("eval", {})
+        ev = self.record.eval_config
         return {"n_resamples": int(ev.get("bootstrap_resamples", 2000)), "seed": int(ev.get("bootstrap_seed", 0))}
 
     def paired(self) -> list[sig.PairedDifference]:
@@ -105,11 +115,11 @@ class RunData:
 
     @property
     def config(self) -> dict:
-        return self.info.get("config", {})
+        return self.record.config
 
     @property
     def dataset(self) -> str:
-        return recorded_dataset(str(self.config.get("dataset", "unknown")))
+        return recorded_dataset(self.record.dataset or "unknown")
 
     @property
     def comparable_with_paper(self) -> bool:
@@ -142,21 +152,20 @@ def seed_spread(results: pd.DataFrame, metrics=HEADLINE) -> dict:
     return out
 
 
-def load_run(run_dir: str | Path) -> RunData:
-    root = Path(run_dir)
-    store = RunStore(root)
-    info = store.read_record()
-    results = clean_test_rows(load_results(store.results_path))
-    configured = list(info.get("config", {}).get("methods", []))
-    methods = [m for m in dict.fromkeys(configured + list(dict.fromkeys(results["method"])))
+def report_data(run: Run | str | Path) -> RunData:
+    """The tables' view of a run (a `bench.api.Run` or its folder, read by `bench.api.load_run`):
+    its clean test rows (`metrics.rows.clean_test_rows`), the methods with rows in run order, and
+    the per-method summary with the run's bootstrap."""
+    run = run if isinstance(run, Run) else load_run(run)
+    results = clean_test_rows(run.results)
+    methods = [m for m in dict.fromkeys(run.record.methods + list(dict.fromkeys(results["method"])))
                if (results["method"] == m).any()]
-    ev = info.get("config", {}).get("eval", {})
+    ev = run.record.eval_config
     summary = summarise(results, methods_order=methods, n_resamples=int(ev.get("bootstrap_resamples", 2000)),
                         seed=int(ev.get("bootstrap_seed", 0)))
     summary = summary.set_index("method", drop=False) if len(summary) else pd.DataFrame(
         columns=["method", "seeds"]).set_index("method", drop=False)
-    return RunData(root=root, info=info, results=results, methods=methods, summary=summary,
-                   seed_spread=seed_spread(results))
+    return RunData(run=run, results=results, methods=methods, summary=summary, seed_spread=seed_spread(results))
 
 
 def fmt_ci(data: RunData, method: str, metric: str) -> str:
@@ -376,8 +385,7 @@ BOUND_NOTE = (f"{BOUND_MARK} the chosen t or d of a unit lies on the hard bound 
 
 def _mark_bounds(data: RunData, table: Table) -> None:
     """Append BOUND_MARK to the method cell of rows with a unit whose (t, d) ended on a hard bound."""
-    bounded = {rec.get("method") for rec in data.info.get("units", {}).values()
-               if rec.get("extraction", {}).get("on_hard_bound")}
+    bounded = {rec.method for rec in data.record.units.values() if rec.extraction.get("on_hard_bound")}
     marked = False
     for row, record in zip(table.rows, table.records, strict=True):
         record["extraction_on_hard_bound"] = record.get("method") in bounded

@@ -86,7 +86,7 @@ def parse_dataset_ref(ref: str) -> tuple[str, dict]:
         raise DatasetError(f"dataset {ref!r}: only {', '.join(SYNTHETIC_OPTIONS)} take options "
                            f"(and keypointnet: category=)")
     if options:
-        from shapes.synthetic_dataset import options_type
+        from shapes.synthetic.dataset import options_type
 
         try:
             options_type(int(name[-1]))(**options)
@@ -141,7 +141,7 @@ def _load(name: str, *, data_root, n_shapes: int, seed: int, cache, progress, ma
     if DATASETS[name].needs_root and data_root is None:
         raise DatasetError(f"dataset {name!r} needs --data-root DIR")
     if name in ("synthetic-v1", "synthetic-v2", "synthetic-v3"):
-        from shapes.synthetic_dataset import load_synthetic
+        from shapes.synthetic.dataset import load_synthetic
 
         return load_synthetic(n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
                               version=int(name[-1]), options=options, map_fn=map_fn)

@@ -11,7 +11,7 @@ from shapes.catalog import load_samples
 from shapes.errors import DatasetError
 from shapes.heatmap import HeatmapParams, heatmap_from_points
 from shapes.splits import stratified_split
-from shapes.synthetic_dataset import load_synthetic
+from shapes.synthetic.dataset import load_synthetic
 from tests.meshes import icosphere
 
 

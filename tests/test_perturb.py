@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from bench.evaluate import EvalParams, MeshEvaluator
+from bench.mesh_evaluator import EvalParams, MeshEvaluator
 from geometry import perturb as ops
 from geometry.mesh import Mesh
 from methods.curvature_saliency import CurvatureSaliency

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.evaluate import EvalParams, MeshEvaluator
+from bench.mesh_evaluator import EvalParams, MeshEvaluator
 from geometry.mesh import Mesh
 from metrics.aggregate import bootstrap_mean_ci
 from metrics.extraction import candidate_order, extract_for_grid, extract_points

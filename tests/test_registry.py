@@ -66,3 +66,15 @@ def test_listing_and_classical_run_do_not_import_torch():
     assert out.returncode == 0, out.stderr
     for name in ALL:
         assert name in out.stdout
+
+
+def test_each_learned_class_takes_its_name_network_and_loss_from_its_spec():
+    from methods.learning.method import LearnedMethod
+    from methods.registry import method_class
+
+    for spec in REGISTRY.values():
+        if spec.learned:
+            cls = method_class(spec.name)
+            assert (cls.name, cls.model_kind, cls.loss_kind) == (spec.name, spec.architecture, spec.loss)
+    with pytest.raises(TypeError, match="'curvature' is not registered as a learned method"):
+        type("NotLearned", (LearnedMethod,), {}, registered="curvature")

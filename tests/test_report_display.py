@@ -153,7 +153,7 @@ def run_dir(tmp_path_factory) -> Path:
 
 def test_a_second_report_reuses_every_display_mesh(run_dir, monkeypatch):
     from reports.report import write_report
-    from reports.tables import load_run
+    from reports.tables import report_data
 
     budget = 400  # the synthetic-v1 meshes are larger: every test mesh is simplified
     cache = run_dir.parent / "cache"
@@ -161,7 +161,7 @@ def test_a_second_report_reuses_every_display_mesh(run_dir, monkeypatch):
     simplify = display.display_mesh
     monkeypatch.setattr(display, "display_mesh", lambda mesh, n: made.append(n) or simplify(mesh, n))
     write_report(run_dir, cache_dir=cache, display_faces=budget, figure_faces=budget)
-    n_test = load_run(run_dir).results["mesh_id"].nunique()
+    n_test = report_data(run_dir).results["mesh_id"].nunique()
     assert len(made) == n_test  # once per mesh: the figure and the page share it
     files = sorted((run_dir / "display").glob(f"*.f{budget}.npz"))
     assert len(files) == n_test
@@ -184,9 +184,9 @@ def test_the_page_markers_sit_on_the_shown_surface(run_dir):
     vertex's normal."""
     from reports.display import RunMeshes
     from reports.html_payload import MARKER_LIFT, mesh_payload
-    from reports.tables import load_run
+    from reports.tables import report_data
 
-    data = load_run(run_dir)
+    data = report_data(run_dir)
     mesh_id = sorted(set(data.results["mesh_id"].astype(str)))[0]
     meshes = RunMeshes(data, cache_dir=run_dir.parent / "cache")
     sample = meshes.samples([mesh_id])[mesh_id]

@@ -102,7 +102,7 @@ def test_table1_rows_columns_and_bold(run_dir, workdir):
     # random is better on FDR, curvature on the rest; only curvature has an MDE in the second copy
     chosen = {"random": {"f1": 0.2, "tpr": 0.3, "fdr": 0.6, "mde": 0.03},
               "curvature": {"f1": 0.5, "tpr": 0.4, "fdr": 0.7, "mde": 0.02}}
-    data = tb.load_run(with_values(run_dir, workdir / "bold", chosen))
+    data = tb.report_data(with_values(run_dir, workdir / "bold", chosen))
     t = tb.table1(data)
     # paper order (only reported-only rows of it here), then suite extras at the end in run order
     assert t.row_labels() == ["DS-Net", "CA-SAMNet", "MMA-POINet", "random", "curvature"]
@@ -128,7 +128,7 @@ def test_table1_rows_columns_and_bold(run_dir, workdir):
     assert not has_nan(all_text(t))
     # one method with an MDE: nothing to compare, so no bold in that column; a tie: no bold either
     chosen["random"].update(mde=None, f1=0.5)
-    t = tb.table1(tb.load_run(with_values(run_dir, workdir / "bold_single", chosen)))
+    t = tb.table1(tb.report_data(with_values(run_dir, workdir / "bold_single", chosen)))
     for header in ("MDE ↓", "F1 ↑"):
         assert not any(cell.bold for cell in t.column(header)), header
     assert [cell.bold for cell in t.column("TPR ↑")][-2:] == [False, True]
@@ -140,7 +140,7 @@ def test_deltas_only_on_schelling2012(run_dir, workdir):
     res = pd.read_csv(fake / "results.csv", dtype={"mesh_id": str})
     res.loc[res["method"] == "curvature", "method"] = "msg"
     res.to_csv(fake / "results.csv", index=False)
-    data = tb.load_run(fake)
+    data = tb.report_data(fake)
     t = tb.table1(data)
     assert "ΔF1 (ours − reported)" in t.columns
     assert "F1 reported" in t.columns and not any("not comparable" in c for c in t.columns)
@@ -157,7 +157,7 @@ def test_deltas_only_on_schelling2012(run_dir, workdir):
 
 
 def test_tables_2_3_and_per_category(run_dir):
-    data = tb.load_run(run_dir)
+    data = tb.report_data(run_dir)
     t2 = tb.table2(data)
     assert t2.columns[:5] == ["variant", "Coordinates", "Gaussian", "GaussDiff", "Laplacian"]
     assert t2.row_labels() == ["Coordinates", "+Gaussian", "+GaussDiff", "+Laplacian"]
@@ -185,7 +185,7 @@ def test_ablation_variants_and_seeds(run_dir, workdir):
     b = res[res["method"] == "curvature"].assign(method="schellingformer")
     c = b.assign(seed=1, value=b["value"] * 0.9)
     pd.concat([res, a, b, c]).to_csv(fake / "results.csv", index=False)
-    data = tb.load_run(fake)
+    data = tb.report_data(fake)
     assert data.multi_seed
     t2 = tb.table2(data)
     assert not any("no ablation variants" in n for n in t2.notes)
@@ -218,7 +218,7 @@ def _paired_run(run_dir: Path, dst: Path) -> Path:
 
 def test_paired_table_and_table1_marks(run_dir, workdir):
     fake = _paired_run(run_dir, workdir / "fake_paired")
-    data = tb.load_run(fake)
+    data = tb.report_data(fake)
     pairs = {p.method: p for p in data.paired()}
     assert list(pairs) == ["random", "curvature", "twin", "worse"]  # Table 1 order, the reference left out
     assert pairs["worse"].excludes_zero and pairs["worse"].mean_diff == pytest.approx(0.2)
@@ -252,7 +252,7 @@ def test_paired_table_and_table1_marks(run_dir, workdir):
     assert pt.records[0]["group"] == "against classical" and pt.records[0]["reference"] == "schellingformer"
     assert not has_nan(all_text(pt)) and not has_nan(all_text(t1))
     # the same Table 1 without the reference: no marks, no note, no paired table
-    plain = tb.load_run(run_dir)
+    plain = tb.report_data(run_dir)
     assert plain.paired() == [] and rt.paired_table(plain) is None
     t1_plain = tb.table1(plain)
     assert not any(tb.PAIRED_MARK in c.text for row in t1_plain.rows for c in row)
@@ -281,7 +281,7 @@ LOSS_SHIFTS = {"schellingformer": 0.0, "schellingformer-bce": -0.3, "pointnet2":
 
 
 def test_table1_marks_refer_to_the_schellingformer_on_the_same_loss(run_dir, workdir):
-    data = tb.load_run(_loss_run(run_dir, workdir / "fake_losses"))
+    data = tb.report_data(_loss_run(run_dir, workdir / "fake_losses"))
     chosen = {m: p.reference for m, p in sig.like_for_like(data.paired()).items()}
     assert chosen == {"pointnet2": "schellingformer-bce", "dgcnn": "schellingformer-bce",
                       "pointnet2-sphm": "schellingformer", "dgcnn-sphm": "schellingformer",
@@ -320,7 +320,7 @@ def test_table1_marks_refer_to_the_schellingformer_on_the_same_loss(run_dir, wor
 
 
 def test_table3_note_states_the_different_inputs(run_dir):
-    notes = " ".join(tb.table3(tb.load_run(run_dir)).notes)
+    notes = " ".join(tb.table3(tb.report_data(run_dir)).notes)
     assert "same features" not in notes
     for needle in ("same region-aware loss, training budget and shared extraction", "unit vertex normal",
                    "face tokens", "Gaussian curvature and GaussDiff", "backbone plus input, not the backbone alone"):
@@ -334,7 +334,7 @@ def test_paired_table_seed_spread(run_dir, workdir):
     ref1 = ref.assign(seed=1)
     ref1.loc[ref1["metric"] == "f1", "value"] += 0.1  # seed 1 of the reference better by 0.1 on every mesh
     pd.concat([res, ref, ref1]).to_csv(fake / "results.csv", index=False)
-    data = tb.load_run(fake)
+    data = tb.report_data(fake)
     pairs = {p.method: p for p in data.paired()}
     cur = pairs["curvature"]  # against the single-seed original: seed diffs 0 and 0.1
     assert (cur.n_seeds_ref, cur.n_seeds_other) == (2, 1)
@@ -345,7 +345,7 @@ def test_paired_table_seed_spread(run_dir, workdir):
 
 
 def test_training_budget_table(run_dir, workdir):
-    data = tb.load_run(run_dir)
+    data = tb.report_data(run_dir)
     assert rt.training_table(data) is None  # no unit carries "training"
     fake = copy_run(run_dir, workdir / "fake_training")
     info = json.loads((fake / "run.json").read_text())
@@ -359,7 +359,7 @@ def test_training_budget_table(run_dir, workdir):
                                                        "loss_scale": 10.0, "tau": 0.015, "tau_reference_sigma": 0.01,
                                                        "heat_sigma_factor": 0.02, "pos_weight": 10.0, "lr": 0.05}
     (fake / "run.json").write_text(json.dumps(info))
-    t = rt.training_table(tb.load_run(fake))
+    t = rt.training_table(tb.report_data(fake))
     assert t.columns == ["method", "seed", "steps", "best step", "best val F1", "stop reason", "optimizer",
                          "loss options", "in region", "clipped", "parameters", "GFLOP"]
     rows = {row[0].text: [c.text for c in row] for row in t.rows}
@@ -522,7 +522,7 @@ def test_loss_curves_from_train_logs(run_dir, workdir):
 
 
 def test_learning_curves_both_log_formats(run_dir, workdir):
-    from reports import figures
+    from reports import figures, plotting
 
     assert figures.learning_curves(run_dir, workdir / "lc_none.png") is None  # no logs
     assert not (workdir / "lc_none.png").exists()
@@ -544,7 +544,7 @@ def test_learning_curves_both_log_formats(run_dir, workdir):
     write_new_log(only_nan / "models" / "dgcnn" / "seed0", f1=False)
     assert figures.learning_quantity(figures.training_logs(only_nan)) == "val_loss"
     assert figures.learning_curves(only_nan, workdir / "lc_nan.png") is not None
-    colours = figures.method_colours(["a", "b", "a", "c"])
+    colours = plotting.method_colours(["a", "b", "a", "c"])
     assert list(colours) == ["a", "b", "c"] and len(set(colours.values())) == 3
 
 
@@ -582,9 +582,9 @@ def test_report_with_paired_training_and_learning_curves(run_dir, workdir):
 def test_mesh_choice_is_deterministic(run_dir):
     from reports.figures import choose_meshes
 
-    data = tb.load_run(run_dir)
+    data = tb.report_data(run_dir)
     chosen = choose_meshes(data, 3)
-    assert chosen == choose_meshes(tb.load_run(run_dir), 3)
+    assert chosen == choose_meshes(tb.report_data(run_dir), 3)
     cats = [c for _, c in chosen]
     assert cats == sorted(cats) and len(chosen) == min(3, data.results["mesh_id"].nunique())
 
@@ -615,7 +615,7 @@ def test_table1_means_recomputed_from_results_csv_by_hand(run_dir, workdir):
 
 def test_every_method_of_all_gets_its_own_colour():
     from methods.registry import method_names
-    from reports.figures import method_colours
+    from reports.plotting import method_colours
 
     colours = method_colours(method_names() + ["external-a", "external-b"])
     assert len(set(colours.values())) == len(colours)
@@ -637,7 +637,7 @@ def test_a_one_seed_run_says_so_with_the_recorded_seed_spread(run_dir, workdir):
     info = json.loads((fake / "run.json").read_text())
     info["config"]["methods"] = ["schellingformer-bce", "dgcnn"]
     (fake / "run.json").write_text(json.dumps(info))
-    data = tb.load_run(fake)
+    data = tb.report_data(fake)
     spread = RECORDED[("synthetic-v2", "quick")].f1_sd
     note = next(n for n in tb.table1(data).notes if n.startswith("One training seed"))
     assert f"schellingformer-bce {spread['schellingformer-bce']:.3f}" in note and f"dgcnn {spread['dgcnn']:.3f}" in note
@@ -647,12 +647,12 @@ def test_a_one_seed_run_says_so_with_the_recorded_seed_spread(run_dir, workdir):
                for n in paired.notes)
     info["config"]["dataset"] = "shrec07-bim"
     (fake / "run.json").write_text(json.dumps(info))
-    other = next(n for n in tb.table1(tb.load_run(fake)).notes if n.startswith("One training seed"))
+    other = next(n for n in tb.table1(tb.report_data(fake)).notes if n.startswith("One training seed"))
     assert "No seed spread is recorded for shrec07-bim" in other
     two = results.copy()
     two["seed"] = 1
     pd.concat([results, two]).to_csv(fake / "results.csv", index=False)
-    assert not any(n.startswith("One training seed") for n in tb.table1(tb.load_run(fake)).notes)
+    assert not any(n.startswith("One training seed") for n in tb.table1(tb.report_data(fake)).notes)
     info["config"]["calibration"] = {"file": "/x/calibration.json", "choice": "per-network"}
     (fake / "run.json").write_text(json.dumps(info))
-    assert any("own best calibration cell" in n for n in rt.paired_table(tb.load_run(fake)).notes)
+    assert any("own best calibration cell" in n for n in rt.paired_table(tb.report_data(fake)).notes)

@@ -53,9 +53,9 @@ def test_report_lists_every_command_and_the_seeds_of_its_rows(reused):
 
 def test_page_payload_names_every_command(reused):
     from reports.html_page import provenance_payload
-    from reports.tables import load_run
+    from reports.tables import report_data
 
-    fields = dict(provenance_payload(load_run(reused))["fields"])
+    fields = dict(provenance_payload(report_data(reused))["fields"])
     commands = [k for k in fields if k.startswith("command ")]
     assert len(commands) == 4 and "evaluate" in commands[-1]
     assert "random 0, 1" in fields["method seeds (of the rows shown)"]
@@ -74,9 +74,10 @@ def test_a_later_command_keeps_the_sections_an_earlier_one_appended(tmp_path):
 
 
 def test_a_folder_from_before_the_history_shows_its_one_known_command():
+    from bench.run_record import RunRecord
     from reports.run_history import history
 
     info = {"provenance": {"command": "bench run --methods random", "started_utc": "2026-01-01T00:00:00+00:00",
                            "git": {"commit": "a" * 40, "dirty": True}}, "unit_order": ["random__seed0"]}
-    (only,) = history(info)
+    (only,) = history(RunRecord.from_dict(info))
     assert only.recorded is False and only.commit == "aaaaaaaaaa+dirty" and only.wrote == "random__seed0"

@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-from shapes.synthetic_dataset import _generator
+from shapes.synthetic.dataset import _generator
 from tests.simd_paths import baseline_environment, dispatched_targets
 
 pytestmark = pytest.mark.slow  # child processes or a full tiny run: make test-fast leaves them out

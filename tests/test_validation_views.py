@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.evaluate import EvalParams, MeshEvaluator
+from bench.mesh_evaluator import EvalParams, MeshEvaluator
 from bench.runner import TunedF1Score
 from bench.validation_views import reset_views, validation_view, view_counts
 from shapes.poor_meshes import uv_capsule

@@ -27,6 +27,6 @@ def run(args) -> int:
         tags = ("learned" if spec.learned else "classical") + ("" if spec.in_all else ", not in 'all'")
         print(f"  {spec.name:<{width}} {spec.description} [{tags}]")
     print("datasets:")
-    for spec in DATASETS.values():
-        print(f"  {spec.name:<{width}} {spec.description}")
+    for dataset in DATASETS.values():
+        print(f"  {dataset.name:<{width}} {dataset.description}")
     return 0

@@ -8,6 +8,7 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import cast
 
 from bench.cache import GeometryCache
 from bench.cli import values as V
@@ -54,7 +55,7 @@ def set_verbosity(args: argparse.Namespace):
         else:
             os.environ["SCHELLING_PROGRESS"] = before[1]
         warnings.showwarning = before[2]
-        warnings.filters[:] = before[3]
+        cast(list, warnings.filters)[:] = before[3]
 
     return undo
 
@@ -94,7 +95,7 @@ def parse_method_options(items: list[str]) -> dict:
 def build_config(args):
     """The `RunConfig` of the run options (`add_run_options`), every method option checked."""
     from bench.config import RunConfig
-    from bench.evaluate import EvalParams
+    from bench.mesh_evaluator import EvalParams
 
     if not 0.0 < args.tuning_fraction < 1.0:
         raise V.UsageError(f"--tuning-fraction must be strictly between 0 and 1, got {args.tuning_fraction:g}")

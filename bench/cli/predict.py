@@ -48,6 +48,7 @@ def run(args) -> int:
     if args.save_saliency:
         result["saliency_file"] = str(save_saliency_npy(args.save_saliency, p.saliency))
     if args.save_ply:
+        assert p.mesh_saliency is not None  # predict() carries the map onto the repaired mesh
         result["ply_file"] = str(save_saliency_ply(args.save_ply, p.mesh, p.mesh_saliency, p.mesh_points))
     if args.json:
         print(json.dumps(result, indent=2))

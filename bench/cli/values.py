@@ -51,6 +51,7 @@ def number_in(low: float | None = None, high: float | None = None, *, kind=float
         below = low is not None and (value <= low if low_open else value < low)
         if below or (high is not None and value > high):
             if kind is int and high is None:
+                assert low is not None  # with no upper bound only the lower one can be missed
                 want = f"an integer >= {low + 1 if low_open else low}"
             elif high is None:
                 want = f"a number {'>' if low_open else '>='} {low:g}"

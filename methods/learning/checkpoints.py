@@ -64,7 +64,7 @@ def append_step_log(path: Path, first_step: int, norms: np.ndarray, clip: float 
         if new:
             writer.writerow(STEP_LOG_FIELDS)
         for i, norm in enumerate(norms):
-            writer.writerow([first_step + i + 1, f"{float(norm):.6g}", int(bool(clip) and float(norm) > clip)])
+            writer.writerow([first_step + i + 1, f"{float(norm):.6g}", int(bool(clip and float(norm) > clip))])
 
 
 def _fmt(value) -> str:

@@ -265,7 +265,8 @@ LEGACY_FIELDS = {"curv_boundary": "deficit", "optimizer": "sgd"}
 def config_from_dict(values: dict[str, Any]) -> LearnConfig:
     known = {f.name for f in fields(LearnConfig)}
     values = {**LEGACY_FIELDS, **values}
-    return LearnConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items() if k in known})
+    given: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items() if k in known}
+    return LearnConfig(**given)
 
 
 def domain(cfg: LearnConfig) -> str:

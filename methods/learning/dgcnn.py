@@ -12,13 +12,15 @@ the per-edge computation stays as `edgeconv="per_edge"`, the same function and p
 """
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 from torch import nn
 from torch.nn import functional
 
 from methods.learning.edge_reduce import edge_extreme, edge_mlp_extreme, edge_moments
 from methods.learning.folded_bn import affine_from_moments, scale_sign
-from methods.learning.layers import mlp
+from methods.learning.layers import BN, mlp
 from methods.learning.ops import gather, knn_chunked, knn_exhaustive, segment_expand, segment_max
 
 
@@ -52,7 +54,7 @@ class EdgeConv(nn.Module):
     def _split_first_linear(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The first Linear per point: W cat(x_j - x_i, x_i) = W_d x_j + (W_c - W_d) x_i.
         x (N, C) -> A = x W_d^T, B = x (W_c - W_d)^T, (N, C_1) each; edge (i, j) has A_j + B_i."""
-        weight = self.mlp[0].weight
+        weight = cast(nn.Linear, self.mlp[0]).weight
         c = x.shape[1]
         w_diff, w_centre = weight[:, :c], weight[:, c:]
         return functional.linear(x, w_diff), functional.linear(x, w_centre - w_diff)
@@ -80,14 +82,15 @@ class EdgeConv(nn.Module):
         """
         a, b = self._split_first_linear(x)
         n, k = nbr.shape
-        bn1, act = self.mlp[1], self.mlp[2]
-        moments = edge_moments(a, b, nbr) if bn1.training else (None, None)
+        bn1, act = cast(BN, self.mlp[1]), cast(nn.LeakyReLU, self.mlp[2])
+        moments: tuple[torch.Tensor | None, torch.Tensor | None] = (
+            edge_moments(a, b, nbr) if bn1.training else (None, None))
         scale, shift = affine_from_moments(bn1, *moments, n * k, a.dtype)
         if len(self.mlp) == 3:
             rows = edge_extreme(a, nbr, scale_sign(bn1))
             picked = torch.gather(a, 0, rows) + b
             return act(picked * scale + shift)
-        linear2, bn2, act2 = self.mlp[3], self.mlp[4], self.mlp[5]
+        linear2, bn2, act2 = cast(nn.Linear, self.mlp[3]), cast(BN, self.mlp[4]), self.mlp[5]
         picked, total, squares = edge_mlp_extreme(a * scale, torch.addcmul(shift, b, scale), nbr,
                                                   act.negative_slope, linear2.weight,
                                                   scale_sign(bn2).to(a.dtype), bn2.training)
@@ -138,7 +141,7 @@ class DGCNNNet(nn.Module):
         then expanded, instead of once per point ((N, emb + local) x 512 was half the step).
         g (B, emb), local (N, local) -> (N, head width).
         """
-        weight = self.head[0].weight
+        weight = cast(nn.Linear, self.head[0]).weight
         emb = g.shape[1]
         return (functional.linear(local, weight[:, emb:])
                 + segment_expand(functional.linear(g, weight[:, :emb]), offsets))

@@ -117,7 +117,9 @@ def differentiable_sum(tensor: torch.Tensor) -> torch.Tensor:
     backward (torch's functional collective)."""
     from torch.distributed import _functional_collectives as collectives
 
-    return collectives.wait_tensor(collectives.all_reduce(tensor, "sum", dist.group.WORLD))
+    group = dist.group.WORLD
+    assert group is not None
+    return collectives.wait_tensor(collectives.all_reduce(tensor, "sum", group))
 
 
 def broadcast(value: Any, src: int = 0) -> Any:
@@ -134,9 +136,12 @@ def gather_to_main(values: list) -> list | None:
     world = current()
     if not world.distributed:
         return list(values)
-    parts = [None] * world.size if world.is_main else None
+    if not world.is_main:
+        dist.gather_object(list(values), None, dst=0)
+        return None
+    parts: list[Any] = [None] * world.size
     dist.gather_object(list(values), parts, dst=0)
-    return [v for part in parts for v in part] if world.is_main else None
+    return [v for part in parts for v in part]
 
 
 def barrier() -> None:

@@ -32,6 +32,7 @@ def affine_from_moments(bn: BN, total: torch.Tensor | None, squares: torch.Tenso
     if bn.training or bn.running_mean is None:
         mean, var = _batch_moments(bn, total, squares, rows)
     else:
+        assert bn.running_var is not None
         mean, var = bn.running_mean.double(), bn.running_var.double()
     scale = torch.rsqrt(var + bn.eps)
     if bn.affine:
@@ -61,6 +62,8 @@ def _batch_moments(bn: BN, total, squares, rows: int):
 @torch.no_grad()
 def _update_running(bn: BN, mean: torch.Tensor, var: torch.Tensor, n: torch.Tensor) -> None:
     """The running-statistics update of one training-mode forward (unbiased running variance)."""
+    assert bn.num_batches_tracked is not None
+    assert bn.running_mean is not None and bn.running_var is not None
     bn.num_batches_tracked.add_(1)
     factor = 1.0 / float(bn.num_batches_tracked) if bn.momentum is None else bn.momentum
     unbiased = var * (n / (n - 1).clamp(min=1))

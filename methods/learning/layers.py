@@ -53,6 +53,8 @@ class BN(nn.BatchNorm1d):
         if self.affine:
             out = out * self.weight + self.bias
         if self.track_running_stats:
+            assert self.num_batches_tracked is not None
+            assert self.running_mean is not None and self.running_var is not None
             with torch.no_grad():
                 self.num_batches_tracked.add_(1)
                 factor = 1.0 / float(self.num_batches_tracked) if self.momentum is None else self.momentum

@@ -30,7 +30,9 @@ import copy
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -81,8 +83,8 @@ def mean_loss(cfg: LearnConfig, model: torch.nn.Module, items: Sequence[dict], d
         batch = make_batch(cfg, chunk, device)
         total += float(compute_loss(cfg, model(batch), batch)) * len(chunk)
         count += len(chunk)
-    total, count = distributed.all_reduce_sum([total, count])
-    return total / max(count, 1)
+    loss_sum, mesh_count = distributed.all_reduce_sum([total, count])
+    return loss_sum / max(mesh_count, 1)
 
 
 def _my_share(items: Sequence) -> list:
@@ -110,67 +112,155 @@ def train_model(cfg: LearnConfig, train: Sequence, validation: Sequence = (), wo
         return _train_model(cfg, train, validation, workdir, name, val_score)
 
 
-def _train_model(cfg, train, validation, workdir, name, val_score):
-    from tqdm import tqdm
-
+def _train_model(cfg: LearnConfig, train: Sequence, validation: Sequence, workdir: Path | None, name: str,
+                 val_score: ValidationScore | None) -> tuple[torch.nn.Module, dict]:
+    """The fit in named steps: set up (or resume), rounds of steps each followed by validation
+    and the keep-and-schedule decision, then the best weights."""
     device = pick_device(cfg.device)
-    world = distributed.current()
-    seed = cfg.seed
+    train_set, val_set = _fit_sets(cfg, train, validation)
+    digest = data_digest(train_set + val_set)
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed % (2 ** 32))
+    net = build_model(cfg).to(device)
+    optimizer = make_optimizer(cfg, net)
+    workdir = Path(workdir) if workdir is not None else None
+    resumed = _resume(cfg, workdir, net, optimizer, digest, device) if workdir is not None else _Resumed()
+    state = resumed.state
+    summary: dict = {"resumed_from_step": state.step, "n_train": len(train_set), "n_val": len(val_set)}
+    n_batches = (len(train_set) + cfg.batch_size - 1) // cfg.batch_size
+    schedule = Schedule.for_config(cfg, n_batches)
+    _reconcile_budget(state, schedule)
+    if state.stop_reason is not None and resumed.best_state is not None and resumed.finished:
+        net.load_state_dict(resumed.best_state)
+        return net, {**summary, **_budget(state, schedule), "capacity": capacity_record(cfg, net, [], device)}
+    fit = _set_up_fit(cfg, net, optimizer, state, resumed.best_state, train_set, val_set, workdir, name, val_score,
+                      digest, schedule, n_batches, device, summary)
+    while state.stop_reason is None:
+        summary.setdefault("rounds", []).append(_one_round(fit))
+    fit.bar.close()
+    if fit.curves is not None:
+        fit.curves.close()
+    assert fit.best_state is not None  # every round keeps weights when none are kept yet
+    net.load_state_dict(fit.best_state)
+    distributed.barrier()  # best.pt is complete before any rank goes on to use it
+    summary.update(_budget(state, schedule))
+    summary["gradients"] = gradient_record(summary.get("rounds", []))
+    summary["validation"] = _validation_record(summary.get("rounds", []), fit.val_score)
+    return net, summary
+
+
+def _fit_sets(cfg: LearnConfig, train: Sequence, validation: Sequence) -> tuple[list, list]:
+    """(training samples, validation samples): the given validation set, else a seeded share of `train`."""
     if len(validation):
         train_set, val_set = list(train), list(validation)
     else:
-        train_set, val_set = split_validation(train, seed, cfg.val_fraction)
+        train_set, val_set = split_validation(train, cfg.seed, cfg.val_fraction)
     if not train_set:
         raise ValueError("no training samples")
-    digest = data_digest(train_set + val_set)
-    torch.manual_seed(seed)
-    np.random.seed(seed % (2 ** 32))
-    net = build_model(cfg).to(device)
-    optimizer = make_optimizer(cfg, net)
-    state, best_state, finished = LoopState(), None, False
-    workdir = Path(workdir) if workdir is not None else None
-    if workdir is not None:
+    return train_set, val_set
+
+
+@dataclass
+class _Resumed:
+    """What a workdir's checkpoints give back: the loop state, the best weights (None when
+    none are kept) and whether those weights are final (precise-BN statistics included)."""
+
+    state: LoopState = field(default_factory=LoopState)
+    best_state: dict | None = None
+    finished: bool = False
+
+
+def _resume(cfg: LearnConfig, workdir: Path, net: torch.nn.Module, optimizer: torch.optim.Optimizer, digest: str,
+            device) -> _Resumed:
+    """Load last.pt and best.pt of `workdir` into `net` and `optimizer` when both are sound and
+    were written for this config and data (ValueError naming the file when not); otherwise
+    remove the trainer's files so that the fit starts over. The logs are cut back to the
+    resumed step."""
+    world = distributed.current()
+    if world.is_main:
+        workdir.mkdir(parents=True, exist_ok=True)
+    distributed.barrier()
+    last = workdir / LAST_CHECKPOINT
+    ck = _read_checkpoint(last, device) if last.exists() else None
+    best_ck = None
+    if ck is not None and (workdir / BEST_CHECKPOINT).exists():
+        best_ck = _read_checkpoint(workdir / BEST_CHECKPOINT, device)
+        if best_ck is None:  # a damaged best.pt cannot be trusted to hold the best weights
+            ck = None
+    distributed.barrier()  # every rank has read the checkpoints before rank 0 removes any
+    if ck is None:
         if world.is_main:
-            workdir.mkdir(parents=True, exist_ok=True)
-        distributed.barrier()
-        last = workdir / LAST_CHECKPOINT
-        ck = _read_checkpoint(last, device) if last.exists() else None
-        best_ck = None
-        if ck is not None and (workdir / BEST_CHECKPOINT).exists():
-            best_ck = _read_checkpoint(workdir / BEST_CHECKPOINT, device)
-            if best_ck is None:  # a damaged best.pt cannot be trusted to hold the best weights
-                ck = None
-        distributed.barrier()  # every rank has read the checkpoints before rank 0 removes any
-        if ck is None and world.is_main:  # start over
             for stale in TRAINER_FILES:
                 (workdir / stale).unlink(missing_ok=True)
-        if ck is not None:
-            diff = incompatible_fields(ck["config"], cfg)
-            if diff:
-                raise ValueError(f"{last} was trained with another config (fields {diff}); use a fresh workdir")
-            if ck.get("data") != digest:
-                raise ValueError(f"{last} was trained on other data; use a fresh workdir")
-            if "state" not in ck:
-                raise ValueError(f"{last} is a checkpoint of an older trainer; use a fresh workdir")
-            net.load_state_dict(ck["model"])
-            optimizer.load_state_dict(ck["optimizer"])
-            state = LoopState(**ck["state"])
-            if best_ck is not None:
-                best_state = best_ck["model"]
-                finished = bool(best_ck.get("bn_recalibrated")) or not cfg.bn_recalibrate
-            if world.is_main:
-                truncate_log(workdir / TRAIN_LOG, state.step)
-                truncate_log(workdir / STEP_LOG, state.step, fields=STEP_LOG_FIELDS)
-    summary = {"resumed_from_step": state.step, "n_train": len(train_set), "n_val": len(val_set)}
-    n_batches = (len(train_set) + cfg.batch_size - 1) // cfg.batch_size
-    schedule = Schedule.for_config(cfg, n_batches)
+        return _Resumed()
+    _check_checkpoint(cfg, last, ck, digest)
+    net.load_state_dict(ck["model"])
+    optimizer.load_state_dict(ck["optimizer"])
+    resumed = _Resumed(state=LoopState(**ck["state"]))
+    if best_ck is not None:
+        resumed.best_state = best_ck["model"]
+        resumed.finished = bool(best_ck.get("bn_recalibrated")) or not cfg.bn_recalibrate
+    if world.is_main:
+        truncate_log(workdir / TRAIN_LOG, resumed.state.step)
+        truncate_log(workdir / STEP_LOG, resumed.state.step, fields=STEP_LOG_FIELDS)
+    return resumed
+
+
+def _check_checkpoint(cfg: LearnConfig, path: Path, ck: dict, digest: str) -> None:
+    """ValueError naming `path` when its checkpoint was written for another config, other data
+    or by an older trainer."""
+    diff = incompatible_fields(ck["config"], cfg)
+    if diff:
+        raise ValueError(f"{path} was trained with another config (fields {diff}); use a fresh workdir")
+    if ck.get("data") != digest:
+        raise ValueError(f"{path} was trained on other data; use a fresh workdir")
+    if "state" not in ck:
+        raise ValueError(f"{path} is a checkpoint of an older trainer; use a fresh workdir")
+
+
+def _reconcile_budget(state: LoopState, schedule: Schedule) -> None:
+    """A resume with a larger budget continues; one with a smaller budget stops at it."""
     if state.stop_reason == "budget" and state.step < schedule.total_steps:
-        state.stop_reason = None  # a resume with a larger budget continues
+        state.stop_reason = None
     if state.step >= schedule.total_steps and state.stop_reason is None:
-        state.stop_reason = "budget"  # a resume with a smaller budget
-    if state.stop_reason is not None and best_state is not None and finished:
-        net.load_state_dict(best_state)
-        return net, {**summary, **_budget(state, schedule), "capacity": capacity_record(cfg, net, [], device)}
+        state.stop_reason = "budget"
+
+
+@dataclass
+class _Fit:
+    """One fit's working set, shared by its rounds. `val_score` is None unless the checkpoint is
+    selected on it (a score given and validation meshes to score)."""
+
+    cfg: LearnConfig
+    net: torch.nn.Module
+    model: torch.nn.Module  # `net`, wrapped for data-parallel training when under torchrun
+    optimizer: torch.optim.Optimizer
+    state: LoopState
+    best_state: dict | None
+    train_items: list[dict]
+    val_set: list
+    val_items: list[dict]
+    recal_items: list[dict]
+    workdir: Path | None
+    name: str
+    val_score: ValidationScore | None
+    digest: str
+    schedule: Schedule
+    n_batches: int
+    device: torch.device
+    bar: Any
+    curves: TensorBoardLog | None
+
+
+def _set_up_fit(cfg: LearnConfig, net: torch.nn.Module, optimizer: torch.optim.Optimizer, state: LoopState,
+                best_state: dict | None, train_set: list, val_set: list, workdir: Path | None, name: str,
+                val_score: ValidationScore | None, digest: str, schedule: Schedule, n_batches: int, device,
+                summary: dict) -> _Fit:
+    """Prepare the meshes (on the accelerator when there is one), record the preparation time,
+    in-region share and capacity in `summary`, and open the progress bar and TensorBoard log."""
+    from tqdm import tqdm
+
+    world = distributed.current()
     t0 = time.perf_counter()
     train_items = prepare_samples(cfg, train_set, f"{name} prepare train")
     val_items = prepare_samples(cfg, val_set, f"{name} prepare val")
@@ -180,97 +270,114 @@ def _train_model(cfg, train, validation, workdir, name, val_score):
     share = in_region_share(train_items)
     if share is not None:
         summary["in_region_share"] = share
-    recal_items = recalibration_items(cfg, train_items)
     summary["capacity"] = capacity_record(cfg, net, train_items, device)
     if world.distributed:
         summary["world_size"] = world.size
-    model = distributed.wrap(net, device)
-    selecting_on_f1 = val_score is not None and bool(val_items)
     bar = tqdm(total=schedule.total_steps, initial=state.step, desc=f"{name} train",
                disable=not show_progress(cfg) or not world.is_main, leave=False)
     curves = (TensorBoardLog(workdir / TENSORBOARD, name=name, resume_step=state.step)
               if cfg.tensorboard and workdir is not None and world.is_main and state.stop_reason is None else None)
-    while state.stop_reason is None:
-        t_round = time.perf_counter()
-        end = min(state.step + schedule.eval_every, schedule.total_steps)
-        model.train()
-        running, seen = 0.0, 0
-        step_norms: list[torch.Tensor] = []  # pre-clip global gradient norm of each step of the round
-        for step in range(state.step, end):
-            lr = schedule.lr(cfg, state, step)
-            for group in optimizer.param_groups:
-                group["lr"] = lr
-            epoch, position = divmod(step, n_batches)
-            order = np.random.default_rng([seed, epoch, 2]).permutation(len(train_items))
-            chunk = [train_items[i] for i in order[position * cfg.batch_size:(position + 1) * cfg.batch_size]]
-            augmentations = draw_augmentations(cfg, chunk, np.random.default_rng([seed, step, 1]))
-            mine, idle = distributed.shard(range(len(chunk)), world)
-            torch.manual_seed(seed * 1_000_003 + step + 7_919 * world.rank)
-            with distributed.idle_rank(idle):
-                batch = make_batch(cfg, [chunk[i] for i in mine], device,
-                                   augmentations=[augmentations[i] for i in mine])
-                loss = compute_loss(cfg, model(batch), batch)
-            weight = distributed.loss_weight(len(mine), len(chunk), world, idle)
-            optimizer.zero_grad(set_to_none=True)
-            (loss * weight if world.distributed else loss).backward()
-            grad_norm = clip_gradients(cfg, net)
-            step_norms.append(grad_norm)
-            if step < FIRST_LOSS_STEPS and not world.distributed:
-                state.first_losses.append(float(loss.detach()))
-                state.first_grad_norms.append(float(grad_norm))
-            optimizer.step()
-            if not idle:
-                running += float(loss.detach()) * len(mine)
-                seen += len(mine)
-            bar.update(1)
-            bar.set_postfix(loss=f"{running / max(seen, 1):.5f}", lr=f"{lr:g}")
-        running, seen = distributed.all_reduce_sum([running, seen])
-        train_loss = running / max(seen, 1)
-        norms = torch.stack(step_norms).double().cpu().numpy() if step_norms else np.zeros(0)
-        if not np.isfinite(train_loss):
-            raise FloatingPointError(
-                f"{name}: training loss diverged before step {end} (lr {lr:g}, loss_reduction {cfg.loss_reduction}, "
-                f"loss_scale {cfg.loss_scale:g}, grad_clip {cfg.grad_clip}); lower the lr (--option {name}.lr=...) "
-                f"or the gradient clip (--option {name}.grad_clip=...)")
-        state.step = end
-        t_validation = time.perf_counter()
-        scored = net
-        if cfg.bn_recalibrate:
-            scored = copy.deepcopy(net)
-            recalibrate_batchnorm(cfg, scored, recal_items, device)
-        if selecting_on_f1:
-            val_loss, val_f1 = _validation_f1(cfg, scored, val_set, val_items, device, val_score)
-        else:
-            val_loss, val_f1 = mean_loss(cfg, scored, val_items, device) if val_items else float("nan"), float("nan")
-        validation_seconds = time.perf_counter() - t_validation
-        metric = val_f1 if selecting_on_f1 else -(val_loss if val_items else train_loss)
-        if schedule.observe(cfg, state, metric, relative=not selecting_on_f1) or best_state is None:
-            best_state = copy.deepcopy(scored.state_dict())
-            if workdir is not None and world.is_main:
-                atomic_save({"config": cfg.to_dict(), "step": state.step, "model": best_state,
-                             "metric": state.best_metric, "bn_recalibrated": cfg.bn_recalibrate},
-                            workdir / BEST_CHECKPOINT)
-        del scored
-        row = {"step": state.step, "epoch": state.step / n_batches, "train_loss": train_loss, "val_loss": val_loss,
-               "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round,
-               "val_seconds": validation_seconds, "round_steps": len(norms), **gradient_columns(cfg, norms)}
-        if workdir is not None and world.is_main:
-            append_log(workdir / TRAIN_LOG, row)
-            append_step_log(workdir / STEP_LOG, end - len(norms), norms, cfg.grad_clip)
-            if curves is not None:
-                curves.round(row)
-            atomic_save({"config": cfg.to_dict(), "model": net.state_dict(), "optimizer": optimizer.state_dict(),
-                         "state": state.to_dict(), "data": digest}, workdir / LAST_CHECKPOINT)
-        summary.setdefault("rounds", []).append(row)
-    bar.close()
-    if curves is not None:
-        curves.close()
-    net.load_state_dict(best_state)
-    distributed.barrier()  # best.pt is complete before any rank goes on to use it
-    summary.update(_budget(state, schedule))
-    summary["gradients"] = gradient_record(summary.get("rounds", []))
-    summary["validation"] = _validation_record(summary.get("rounds", []), val_score if selecting_on_f1 else None)
-    return net, summary
+    return _Fit(cfg=cfg, net=net, model=distributed.wrap(net, device), optimizer=optimizer, state=state,
+                best_state=best_state, train_items=train_items, val_set=val_set, val_items=val_items,
+                recal_items=recalibration_items(cfg, train_items), workdir=workdir, name=name,
+                val_score=val_score if val_score is not None and bool(val_items) else None, digest=digest,
+                schedule=schedule, n_batches=n_batches, device=device, bar=bar, curves=curves)
+
+
+def _one_round(fit: _Fit) -> dict:
+    """Up to `eval_every` steps, then validation, the keep-and-schedule decision, the logs and
+    last.pt; returns the round's train_log row."""
+    t_round = time.perf_counter()
+    end = min(fit.state.step + fit.schedule.eval_every, fit.schedule.total_steps)
+    train_loss, norms, lr = _train_steps(fit, end)
+    cfg = fit.cfg
+    if not np.isfinite(train_loss):
+        raise FloatingPointError(
+            f"{fit.name}: training loss diverged before step {end} (lr {lr:g}, loss_reduction {cfg.loss_reduction}, "
+            f"loss_scale {cfg.loss_scale:g}, grad_clip {cfg.grad_clip}); lower the lr (--option {fit.name}.lr=...) "
+            f"or the gradient clip (--option {fit.name}.grad_clip=...)")
+    fit.state.step = end
+    val_loss, val_f1, validation_seconds = _validate_and_keep(fit, train_loss)
+    row = {"step": fit.state.step, "epoch": fit.state.step / fit.n_batches, "train_loss": train_loss,
+           "val_loss": val_loss, "val_f1": val_f1, "lr": lr, "seconds": time.perf_counter() - t_round,
+           "val_seconds": validation_seconds, "round_steps": len(norms),
+           **gradient_columns(cfg, norms)}
+    if fit.workdir is not None and distributed.current().is_main:
+        append_log(fit.workdir / TRAIN_LOG, row)
+        append_step_log(fit.workdir / STEP_LOG, end - len(norms), norms, cfg.grad_clip)
+        if fit.curves is not None:
+            fit.curves.round(row)
+        atomic_save({"config": cfg.to_dict(), "model": fit.net.state_dict(),
+                     "optimizer": fit.optimizer.state_dict(), "state": fit.state.to_dict(), "data": fit.digest},
+                    fit.workdir / LAST_CHECKPOINT)
+    return row
+
+
+def _train_steps(fit: _Fit, end: int) -> tuple[float, np.ndarray, float]:
+    """The optimizer steps from `fit.state.step` to `end`: (mean training loss over the ranks,
+    (n_steps,) pre-clip gradient norms, the last step's lr)."""
+    cfg, state, world = fit.cfg, fit.state, distributed.current()
+    fit.model.train()
+    running, seen, lr = 0.0, 0, float("nan")
+    step_norms: list[torch.Tensor] = []
+    for step in range(state.step, end):
+        lr = fit.schedule.lr(cfg, state, step)
+        for group in fit.optimizer.param_groups:
+            group["lr"] = lr
+        epoch, position = divmod(step, fit.n_batches)
+        order = np.random.default_rng([cfg.seed, epoch, 2]).permutation(len(fit.train_items))
+        chunk = [fit.train_items[i] for i in order[position * cfg.batch_size:(position + 1) * cfg.batch_size]]
+        augmentations = draw_augmentations(cfg, chunk, np.random.default_rng([cfg.seed, step, 1]))
+        mine, idle = distributed.shard(range(len(chunk)), world)
+        torch.manual_seed(cfg.seed * 1_000_003 + step + 7_919 * world.rank)
+        with distributed.idle_rank(idle):
+            batch = make_batch(cfg, [chunk[i] for i in mine], fit.device,
+                               augmentations=[augmentations[i] for i in mine])
+            loss = compute_loss(cfg, fit.model(batch), batch)
+        weight = distributed.loss_weight(len(mine), len(chunk), world, idle)
+        fit.optimizer.zero_grad(set_to_none=True)
+        (loss * weight if world.distributed else loss).backward()
+        grad_norm = clip_gradients(cfg, fit.net)
+        step_norms.append(grad_norm)
+        if step < FIRST_LOSS_STEPS and not world.distributed:
+            state.first_losses.append(float(loss.detach()))
+            state.first_grad_norms.append(float(grad_norm))
+        fit.optimizer.step()
+        if not idle:
+            running += float(loss.detach()) * len(mine)
+            seen += len(mine)
+        fit.bar.update(1)
+        fit.bar.set_postfix(loss=f"{running / max(seen, 1):.5f}", lr=f"{lr:g}")
+    loss_sum, mesh_count = distributed.all_reduce_sum([running, seen])
+    norms = torch.stack(step_norms).double().cpu().numpy() if step_norms else np.zeros(0)
+    return loss_sum / max(mesh_count, 1), norms, lr
+
+
+def _validate_and_keep(fit: _Fit, train_loss: float) -> tuple[float, float, float]:
+    """Score a precise-BN copy of the weights (validation F1 when selecting on it, else the
+    loss), let the schedule observe it, and keep (and save as best.pt) the copy when it is the
+    best so far; returns (validation loss, validation F1, seconds of the scoring, BN pass included)."""
+    cfg = fit.cfg
+    t_validation = time.perf_counter()
+    scored = fit.net
+    if cfg.bn_recalibrate:
+        scored = copy.deepcopy(fit.net)
+        recalibrate_batchnorm(cfg, scored, fit.recal_items, fit.device)
+    if fit.val_score is not None:
+        val_loss, val_f1 = _validation_f1(cfg, scored, fit.val_set, fit.val_items, fit.device, fit.val_score)
+        metric = val_f1
+    else:
+        val_loss = mean_loss(cfg, scored, fit.val_items, fit.device) if fit.val_items else float("nan")
+        val_f1 = float("nan")
+        metric = -(val_loss if fit.val_items else train_loss)
+    validation_seconds = time.perf_counter() - t_validation
+    if fit.schedule.observe(cfg, fit.state, metric, relative=fit.val_score is None) or fit.best_state is None:
+        fit.best_state = copy.deepcopy(scored.state_dict())
+        if fit.workdir is not None and distributed.current().is_main:
+            atomic_save({"config": cfg.to_dict(), "step": fit.state.step, "model": fit.best_state,
+                         "metric": fit.state.best_metric, "bn_recalibrated": cfg.bn_recalibrate},
+                        fit.workdir / BEST_CHECKPOINT)
+    return val_loss, val_f1, validation_seconds
 
 
 def make_optimizer(cfg: LearnConfig, net: torch.nn.Module) -> torch.optim.Optimizer:

@@ -29,8 +29,8 @@ class LearnedMethod:
 
     name: ClassVar[str] = ""
     needs_training: ClassVar[bool] = True
-    model_kind: ClassVar[str] = ""
-    loss_kind: ClassVar[str] = ""
+    model_kind: ClassVar[str] = ""  # the spec's architecture
+    loss_kind: ClassVar[str] = ""  # the spec's loss
     invariances: ClassVar[tuple[str, ...]] = ("translation", "scale")
     vertex_order_dependence: ClassVar[str] = ("farthest-point sampling (of the input above max_points, and of "
                                               "PointNet++'s and SchellingFormer's levels) starts at the fixed "
@@ -40,6 +40,20 @@ class LearnedMethod:
     # constructor parameters that only steer how the config is resolved: their whole effect is in
     # the resolved fields config() returns (a method rebuilt from config() alone is the same method)
     resolution_parameters: ClassVar[tuple[str, ...]] = ("calibration",)
+
+    def __init_subclass__(cls, *, registered: str | None = None, **kwargs) -> None:
+        """``class DGCNN(LearnedMethod, registered="dgcnn")``: the name, network and loss come from
+        that name's `methods.registry.MethodSpec`, the one place they are written."""
+        super().__init_subclass__(**kwargs)
+        if registered is None:
+            return
+        from methods.registry import get_spec
+
+        spec = get_spec(registered)
+        if not spec.learned or spec.architecture is None or spec.loss is None:
+            raise TypeError(f"{cls.__name__}: {registered!r} is not registered as a learned method with an "
+                            f"architecture and a loss")
+        cls.name, cls.model_kind, cls.loss_kind = spec.name, spec.architecture, spec.loss
 
     def __init__(self, *, profile: str = "quick", device: str = "auto", seed: int = 0, loss: str | None = None,
                  calibration: dict | None = None, **overrides) -> None:

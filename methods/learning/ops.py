@@ -17,17 +17,19 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import ModuleType
 
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from geometry.affinity import AffinityParams, knn_gaussian_affinity
+
+faiss: ModuleType | None
 try:
     import faiss
 except ImportError:  # faiss-cpu comes with the `learned` extra; without it only speed changes
     faiss = None
-
-from geometry.affinity import AffinityParams, knn_gaussian_affinity
 
 MIN_LEVEL_POINTS = 4
 
@@ -152,17 +154,17 @@ def farthest_point_sample(points, m: int, start: int = 0) -> torch.Tensor:
     x, y, z = (np.ascontiguousarray(c, dtype=np.float64) for c in p.T)
     n = len(x)
     m = int(min(m, n))
-    out = np.empty(m, dtype=np.int64)
-    dist = np.full(n, np.inf)
-    far = int(start) % max(n, 1)
+    chosen = np.empty(m, dtype=np.int64)
+    min_d2 = np.full(n, np.inf)
+    far_idx = int(start) % max(n, 1)
     for i in range(m):
-        out[i] = far
-        d = (x - x[far]) ** 2
-        d += (y - y[far]) ** 2
-        d += (z - z[far]) ** 2
-        np.minimum(dist, d, out=dist)
-        far = int(dist.argmax())
-    return torch.from_numpy(out)
+        chosen[i] = far_idx
+        d = (x - x[far_idx]) ** 2
+        d += (y - y[far_idx]) ** 2
+        d += (z - z[far_idx]) ** 2
+        np.minimum(min_d2, d, out=min_d2)
+        far_idx = int(min_d2.argmax())
+    return torch.from_numpy(chosen)
 
 
 def three_nn_weights(source: np.ndarray, target: np.ndarray, eps: float = 1e-8, power: float = 1.0

@@ -21,6 +21,7 @@ shared by every layer of that level.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import torch
 from torch import nn
@@ -98,7 +99,7 @@ class TransitionUp(nn.Module):
     def __init__(self, c_coarse: int, c_fine: int | None = None) -> None:
         super().__init__()
         self.head = c_fine is None
-        if self.head:
+        if c_fine is None:
             self.global_mlp = nn.Sequential(nn.Linear(c_coarse, c_coarse), nn.ReLU(inplace=True))
             self.local_mlp = mlp([2 * c_coarse, c_coarse], bias=False)
         else:
@@ -151,16 +152,16 @@ class SchellingFormerNet(nn.Module):
                 x = self.down[0](None, x, None, None)
             else:
                 x = self.down[level](levels[level - 1]["p"], x, lv["p"], lv["down"], lv.get("down_mask"))
-            for block in self.enc[level]:
+            for block in cast(nn.ModuleList, self.enc[level]):
                 x = block(lv["p"], x, lv["nbr"], lv.get("lap"), lv.get("mask"))
             skips.append(x)
         for level in reversed(range(self.n_levels)):
             lv = levels[level]
             if level == self.n_levels - 1:
-                x = self.up[level].forward_head(skips[level], offsets[level])
+                x = cast(TransitionUp, self.up[level]).forward_head(skips[level], offsets[level])
             else:
                 coarse = levels[level + 1]
                 x = self.up[level](skips[level], x, coarse["up_idx"], coarse["up_w"])
-            for block in self.dec[level]:
+            for block in cast(nn.ModuleList, self.dec[level]):
                 x = block(lv["p"], x, lv["nbr"], lv.get("lap"), lv.get("mask"))
         return self.head(x).squeeze(-1)

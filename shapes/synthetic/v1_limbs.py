@@ -91,8 +91,28 @@ def build_creature(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Tr
     body = np.array([rng.uniform(0.8, 1.25), rng.uniform(0.33, 0.5), rng.uniform(0.3, 0.45)])
     sdf = Blend(lambda p: sd_ellipsoid(p, np.zeros(3), body))
     gt: list[np.ndarray] = []
+    r_leg = _creature_legs(rng, sdf, body, gt)
+    h_max = _creature_head(rng, sdf, body, gt, min(r_leg * 0.6, 0.05))
+    # Tail.
+    if rng.random() < 0.6:
+        tb = np.array([-0.92 * body[0], 0.0, 0.2 * body[2]])
+        td = unit(np.array([-1.0, rng.uniform(-0.4, 0.4), rng.uniform(-0.3, 0.9)]))
+        te = tb + rng.uniform(0.4, 0.8) * td
+        rt = rng.uniform(0.035, 0.06)
+        sdf.cone(tb, te, rt * 1.6, rt, 0.05)
+        gt.append(te + rt * td)
+        h_max = min(h_max, 1.1 * rt)
+    _creature_distractors(rng, sdf, body)
+    gt_arr = np.array(gt)
+    lo = np.minimum(gt_arr.min(0), -body) - 0.4
+    hi = np.maximum(gt_arr.max(0), body) + 0.4
+    mesh, gt_arr = implicit_mesh(sdf, lo, hi, spec, genus=0, h_max=h_max, anchors=gt_arr)
+    return mesh, gt_arr, True
 
-    # Legs: pairs (or staggered) along the body, hanging down and slightly outwards.
+
+def _creature_legs(rng: np.random.Generator, sdf: Blend, body: np.ndarray, gt: list[np.ndarray]) -> float:
+    """Legs in pairs (or staggered) along the body, hanging down and slightly outwards, each
+    foot (or flattened paw) a GT anchor appended to `gt`; returns the leg radius."""
     n_legs = int(rng.choice([2, 3, 4, 4, 4, 5, 6]))
     xs = np.linspace(-0.65, 0.65, (n_legs + 1) // 2) * body[0]
     hips = []
@@ -121,7 +141,13 @@ def build_creature(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Tr
             gt.append(centre - np.array([0.0, 0.0, radii[2]]))
         else:
             gt.append(foot + r3 * d2)
-    # Neck and head at the front.
+    return float(r_leg)
+
+
+def _creature_head(rng: np.random.Generator, sdf: Blend, body: np.ndarray, gt: list[np.ndarray],
+                   h_max: float) -> float:
+    """Neck and head at the front (the snout tip a GT anchor), and for half of the creatures
+    two small tapered ears on top (their tips GT); returns `h_max` lowered for the ears."""
     neck_base = np.array([0.85 * body[0], 0.0, 0.3 * body[2]])
     nd = unit(np.array([rng.uniform(0.3, 1.0), rng.uniform(-0.2, 0.2), rng.uniform(0.4, 1.0)]))
     neck_len = rng.uniform(0.3, 0.7)
@@ -135,13 +161,12 @@ def build_creature(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Tr
     e2 = np.array([0.0, 1.0, 0.0])
     e3 = np.cross(e1, e2)
     rot = np.stack([e1, e2, e3])  # rows: local axes
+
     def head(p: np.ndarray) -> np.ndarray:
         return sd_ellipsoid(pm.transform(p - head_c, rot), np.zeros(3), head_r)
 
     sdf.add(head, 0.08, head_c, 1.5 * head_r.max())
     gt.append(head_c + head_r[0] * snout)
-    h_max = min(r_leg * 0.6, 0.05)
-    # Ears (half of the creatures): two small tapered horns on top of the head.
     if rng.random() < 0.5:
         length, r_ear = rng.uniform(0.12, 0.22), rng.uniform(0.04, 0.055)
         for side in (1.0, -1.0):
@@ -150,16 +175,11 @@ def build_creature(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Tr
             sdf.cone(base, base + length * d, r_ear, 0.5 * r_ear, 0.03)
             gt.append(base + (length + 0.5 * r_ear) * d)
         h_max = min(h_max, 0.8 * r_ear)
-    # Tail.
-    if rng.random() < 0.6:
-        tb = np.array([-0.92 * body[0], 0.0, 0.2 * body[2]])
-        td = unit(np.array([-1.0, rng.uniform(-0.4, 0.4), rng.uniform(-0.3, 0.9)]))
-        te = tb + rng.uniform(0.4, 0.8) * td
-        rt = rng.uniform(0.035, 0.06)
-        sdf.cone(tb, te, rt * 1.6, rt, 0.05)
-        gt.append(te + rt * td)
-        h_max = min(h_max, 1.1 * rt)
-    # Distractors: knobs and dents on the upper body.
+    return h_max
+
+
+def _creature_distractors(rng: np.random.Generator, sdf: Blend, body: np.ndarray) -> None:
+    """Knobs and dents on the upper body (no GT): the false positives a curvature detector finds."""
     for _ in range(int(rng.integers(3, 11))):
         d = unit(rng.normal(size=3) * np.array([1.0, 1.0, 0.6]) + np.array([0, 0, 0.5]))
         rk = rng.uniform(0.04, 0.08)
@@ -167,12 +187,6 @@ def build_creature(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Tr
     for _ in range(int(rng.integers(0, 5))):
         d = unit(rng.normal(size=3))
         sdf.sphere(d / pm.norm(d / body) + 0.04 * d, rng.uniform(0.07, 0.11), 0.02, subtract=True)
-
-    gt_arr = np.array(gt)
-    lo = np.minimum(gt_arr.min(0), -body) - 0.4
-    hi = np.maximum(gt_arr.max(0), body) + 0.4
-    mesh, gt_arr = implicit_mesh(sdf, lo, hi, spec, genus=0, h_max=h_max, anchors=gt_arr)
-    return mesh, gt_arr, True
 
 
 def build_hand(rng: np.random.Generator, spec: MeshSpec) -> tuple[trimesh.Trimesh, np.ndarray, bool]:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.evaluate import EvalParams, MeshEvaluator
+from bench.mesh_evaluator import EvalParams, MeshEvaluator
 from geometry.geodesic import GeodesicSolver
 from shapes.poor_meshes import needle_scan, uv_capsule
 

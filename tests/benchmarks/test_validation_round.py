@@ -20,7 +20,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from bench.evaluate import EvalParams, MeshEvaluator  # noqa: E402
+from bench.mesh_evaluator import EvalParams, MeshEvaluator  # noqa: E402
 from bench.runner import TunedF1Score  # noqa: E402
 from bench.validation_views import FACTOR_BYTES_PER_VERTEX, reset_views  # noqa: E402
 from geometry.mesh import Mesh  # noqa: E402
