@@ -33,7 +33,7 @@ from matplotlib.lines import Line2D
 
 from bench.store import RunStore
 from reports.display import RunMeshes
-from reports.plotting import draw_shown, method_colours, plt, save_figure
+from reports.plotting import draw_stored_panel, method_colours, plt, save_figure
 from reports.tables import RunData, method_display_order, report_data
 
 _CURVE = re.compile(r"^f1@r=([0-9.]+)$")
@@ -148,14 +148,10 @@ def saliency_grid(run, out_path: str | Path, *, n_meshes: int = 3, samples: dict
         shown = meshes.display(mesh_id, sample.mesh, max_faces)
         for j, method in enumerate(methods):
             ax = fig.add_subplot(len(chosen), len(methods), i * len(methods) + j + 1, projection="3d")
-            sal = RunStore(data.root).load_saliency(method, seeds[method], mesh_id, sample.mesh.n_vertices,
-                                                    normalised=True, warn=False)
-            if sal is None:
-                ax.set_axis_off()
-                ax.set_title(f"{method}\n(no saliency stored)", fontsize=8)
-                continue
             pred = np.asarray(unit_points[method].get(mesh_id, []), dtype=np.int64)
-            draw_shown(ax, sample.mesh, shown, sal, np.asarray(sample.gt_points, dtype=np.int64), pred, cmap)
+            if not draw_stored_panel(ax, data.root, method, seeds[method], mesh_id, sample, shown, pred, cmap,
+                                     missing_title=f"{method}\n(no saliency stored)", fontsize=8):
+                continue
             title = f"{method} | {mesh_id}" if i == 0 else mesh_id
             ax.set_title(f"{title}\nGT {len(sample.gt_points)}, predicted {len(pred)}", fontsize=8)
             if j == 0:

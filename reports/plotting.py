@@ -83,3 +83,21 @@ def _draw_mesh(ax, vertices, faces, saliency, gt, pred, cmap) -> None:
     ax.set_box_aspect((1, 1, 1), zoom=1.3)
     ax.view_init(**VIEW)
     ax.set_axis_off()
+
+
+def draw_stored_panel(ax, run_root: Path, method: str, seed: int, stored_id: str, sample, shown, pred: np.ndarray,
+                      cmap, *, missing_title: str, fontsize: float) -> bool:
+    """Draw into the 3-D axes `ax` the stored map of `method` at `seed` on mesh `stored_id`
+    (min-max normalised, `bench.store.RunStore.load_saliency`) on display mesh `shown` of
+    `sample`, with its GT and the predicted vertex ids `pred` (k,); when the run folder holds no
+    such map, turn the panel off under `missing_title`. True when a map was drawn."""
+    from bench.store import RunStore
+
+    saliency = RunStore(run_root).load_saliency(method, seed, stored_id, sample.mesh.n_vertices, normalised=True,
+                                                warn=False)
+    if saliency is None:
+        ax.set_axis_off()
+        ax.set_title(missing_title, fontsize=fontsize)
+        return False
+    draw_shown(ax, sample.mesh, shown, saliency, np.asarray(sample.gt_points, dtype=np.int64), pred, cmap)
+    return True

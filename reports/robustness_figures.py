@@ -18,7 +18,7 @@ import pandas as pd
 from bench.store import RunStore
 from reports.display import RunMeshes
 from reports.figures import FIGURE_FACES, choose_meshes
-from reports.plotting import draw_shown, method_colours, plt, save_figure
+from reports.plotting import draw_stored_panel, method_colours, plt, save_figure
 from reports.robustness import CLEAN, level_stats, perturbation_order
 from shapes.perturb import KINDS, SEPARATOR, Perturbation
 
@@ -118,14 +118,11 @@ def perturbation_grid(data, results: pd.DataFrame, out_path: str | Path, *, cach
             ax = fig.add_subplot(len(methods), len(columns), i * len(columns) + j + 1, projection="3d")
             stored_id = mesh_id if label == CLEAN else f"{mesh_id}{SEPARATOR}{label}"
             unit = f"{method}__seed{seeds[method]}" + ("" if label == CLEAN else f"{SEPARATOR}{label}")
-            sal = RunStore(data.root).load_saliency(method, seeds[method], stored_id, sample.mesh.n_vertices,
-                                                    normalised=True, warn=False)
-            if sal is None:
-                ax.set_axis_off()
-                ax.set_title(f"{method} | {label}\n(no saliency stored)", fontsize=7)
+            if not draw_stored_panel(ax, data.root, method, seeds[method], stored_id, sample,
+                                     meshes.display(stored_id, sample.mesh, max_faces),
+                                     _points(data.root, unit, mesh_id), cmap,
+                                     missing_title=f"{method} | {label}\n(no saliency stored)", fontsize=7):
                 continue
-            draw_shown(ax, sample.mesh, meshes.display(stored_id, sample.mesh, max_faces), sal,
-                       np.asarray(sample.gt_points, dtype=np.int64), _points(data.root, unit, mesh_id), cmap)
             ax.set_title(f"{label}" if i == 0 else "", fontsize=8)
             if j == 0:
                 ax.text2D(-0.1, 0.5, method, transform=ax.transAxes, rotation=90, va="center", fontsize=8)

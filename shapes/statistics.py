@@ -16,12 +16,17 @@
   weighted) of every pair of its meshes, averaged over categories; uniformly random poses give
   0.5, one shared axis 1.
 
-``REAL_COLLECTION`` holds the published figures of the real collection for comparison.
+``REAL_COLLECTION`` and ``REAL_PER_CLASS`` hold the real collection's figures for comparison:
+this module's own `describe`, run on the 380 SHREC 2007 watertight meshes that carry BIM
+feature points (``bench datasets describe shrec07-bim --data-root DIR``, at commit dd48f7f; the
+collection itself is kept outside the project). Their GT counts per class are also those the
+collection's README publishes.
 """
 from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,14 +42,52 @@ AGD_SOURCES = 32
 SLIVER_DEGREES = 10.0
 POOR_MESH_SHARE = 0.01  # a mesh is "poorly triangulated" when more than 1 % of its faces are slivers
 
-# The SHREC 2007 watertight meshes with the Schelling (Chen et al. 2012) and feature-point
-# annotations: public figures (none for the interior share or pose, which are not published).
+# `describe` of the real collection (module docstring): the whole-collection rows it printed.
+# Its faces range and median sliver share were not kept; they show as absent.
 REAL_COLLECTION = {
-    "meshes": 400, "categories": "19-20 (20 meshes each)", "gt_median": 16, "gt_range": "2-36",
-    "faces_median": 18000, "faces_range": "1.5k-56k", "not_genus0": "59 of 400",
-    "pose": "consistent per category (upright, facing one way)",
-    "triangles": "modelling-tool triangulations, some long thin triangles",
+    "meshes": 380, "categories": 19, "gt_median": 16.0, "gt_range": "2-36", "gt_quartiles": "11-21",
+    "interior_gt_share": 0.784, "faces_median": 17434.0, "faces_above_12k": 0.72, "poor_mesh_share": 0.055,
+    "not_genus0": "48 of 380", "pose_consistency": 0.626,
 }
+
+
+@dataclass(frozen=True)
+class RealClass:
+    """One class of the real collection as `describe` measured it: its meshes, GT points per mesh
+    (every mesh of a class has the same count), interior GT share and median faces."""
+
+    meshes: int
+    gt_per_mesh: int
+    interior_share: float
+    median_faces: int
+
+
+REAL_PER_CLASS: dict[str, RealClass] = {
+    "Human": RealClass(20, 36, 0.90, 20144), "Cup": RealClass(20, 11, 0.87, 30155),
+    "Glasses": RealClass(20, 10, 0.83, 6522), "Plane": RealClass(20, 11, 0.79, 12367),
+    "Ant": RealClass(20, 21, 0.64, 15120), "Chair": RealClass(20, 17, 0.61, 20422),
+    "Octopus": RealClass(20, 18, 0.65, 17137), "Table": RealClass(20, 18, 0.65, 27165),
+    "Teddy": RealClass(20, 24, 0.89, 24996), "Hand": RealClass(20, 17, 0.77, 15179),
+    "Plier": RealClass(20, 7, 0.62, 8952), "Fish": RealClass(20, 11, 0.90, 10691),
+    "Bird": RealClass(20, 12, 0.78, 9551), "Spring": RealClass(20, 2, 0.45, 19176),
+    "Armadillo": RealClass(20, 28, 0.87, 46243), "Bust": RealClass(20, 11, 0.90, 50693),
+    "Mech": RealClass(20, 16, 0.54, 29988), "Bearing": RealClass(20, 8, 0.94, 6765),
+    "Fourleg": RealClass(20, 21, 0.90, 16485),
+}  # Vase: no BIM points
+
+# The real class a synthetic category stands for (the synthetic names are lower case; v2 and v3
+# call the real "Plane" an airplane); a category without one (v3's lid, mouse) compares with none.
+REAL_CLASS_OF = {"human": "Human", "cup": "Cup", "glasses": "Glasses", "mug": "Cup", "airplane": "Plane", "ant": "Ant",
+                 "chair": "Chair", "octopus": "Octopus", "table": "Table", "teddy": "Teddy", "hand": "Hand",
+                 "plier": "Plier", "fish": "Fish", "bird": "Bird", "spring": "Spring", "armadillo": "Armadillo",
+                 "bust": "Bust", "mech": "Mech", "bearing": "Bearing", "fourleg": "Fourleg"}
+
+
+def real_class(category: str) -> str | None:
+    """The real collection's class name for a dataset's category (its own name for a real one)."""
+    if category in REAL_PER_CLASS:
+        return category
+    return REAL_CLASS_OF.get(category.lower())
 
 
 def _min_angles_degrees(mesh: Mesh) -> np.ndarray:
@@ -126,6 +169,22 @@ def summarise(rows: Sequence[dict]) -> dict:
         "not_genus0": f"{sum(1 for r in rows if r['genus'] != 0 or r['components'] != 1)} of {len(rows)}",
         "pose_consistency": pose_consistency(rows),
     }
+
+
+def per_category(rows: Sequence[dict]) -> dict[str, dict]:
+    """{category: {"meshes", "gt_median", "interior_gt_share", "faces_median"}} from describe_mesh
+    rows, categories in first-seen order: the per-class figures `REAL_PER_CLASS` gives."""
+    by_category: dict[str, list[dict]] = defaultdict(list)
+    for row in rows:
+        by_category[row["category"]].append(row)
+    out = {}
+    for category, mine in by_category.items():
+        n_gt = sum(r["gt"] for r in mine)
+        out[category] = {"meshes": len(mine), "gt_median": float(np.median([r["gt"] for r in mine])),
+                         "interior_gt_share": 1.0 - sum(r["gt_extremities"] for r in mine) / n_gt
+                         if n_gt else float("nan"),
+                         "faces_median": float(np.median([r["faces"] for r in mine]))}
+    return out
 
 
 def describe(samples: Sequence[Sample], progress: Callable | None = None) -> tuple[dict, list[dict]]:

@@ -64,6 +64,15 @@ def bumpy_sphere(seed: int, subdivisions: int = 2) -> Sample:
     return Sample(f"bumpy{seed}", "bumpy", mesh, tips)
 
 
+def bumpy_icosphere_20k(name: str) -> Mesh:
+    """The speed benchmarks' mesh: an icosphere of 10,242 vertices and 20,480 faces, each vertex
+    moved radially by 2% seeded Gaussian noise."""
+    sphere = trimesh.creation.icosphere(subdivisions=5)
+    rng = np.random.default_rng(0)
+    vertices = sphere.vertices * (1 + 0.02 * rng.standard_normal((len(sphere.vertices), 1)))
+    return Mesh(vertices, sphere.faces, name=name)
+
+
 def noisy_ellipsoid(subdivisions: int = 3, seed: int = 1) -> Mesh:
     """Icosphere with radial noise, stretched to axes (1, 0.7, 0.5): no symmetry left."""
     ico = trimesh.creation.icosphere(subdivisions)

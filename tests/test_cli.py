@@ -269,8 +269,15 @@ def test_datasets_describe_prints_the_real_collection_beside(tmp_path, capsys):
     table = capsys.readouterr().out
     assert "| statistic | synthetic-v1 | real collection |" in table
     assert "| GT per mesh, median |" in table and "| 16 |" in table.split("GT per mesh, median")[1].split("\n")[0] + "|"
+    assert "| interior GT share (AGD rule) |" in table and "| 0.784 |" in table
+    per_class = table.split("| class |")[1]
+    hand = per_class.split("| Hand | ")[1].split("\n")[0]  # v1's hand stands for the real Hand
+    assert hand.endswith("| 17 / 0.77 / 15179 |") and "| star | " in per_class
     stats = json.loads(out_json.read_text())
     assert len(stats["meshes"]["synthetic-v1"]) == 6 and stats["summaries"]["synthetic-v1"]["meshes"] == 6
+    assert sum(c["meshes"] for c in stats["per_category"]["synthetic-v1"].values()) == 6
+    assert stats["real_per_class"]["Armadillo"] == {"meshes": 20, "gt_per_mesh": 28, "interior_share": 0.87,
+                                                    "median_faces": 46243}
     assert main(["datasets", "describe", "synthetic[pose=upside]"]) == 2
     assert "pose='upside'" in capsys.readouterr().err
 

@@ -53,7 +53,7 @@ def run(args) -> int:
 def describe(args) -> int:
     from bench.progress import progress
     from shapes.catalog import load_samples
-    from shapes.statistics import REAL_COLLECTION
+    from shapes.statistics import REAL_COLLECTION, per_category
     from shapes.statistics import describe as describe_samples
 
     cache = GeometryCache(args.cache_dir) if args.cache_dir else GeometryCache()
@@ -66,12 +66,21 @@ def describe(args) -> int:
         if not labelled:
             raise ValueError(f"dataset {name!r}: no mesh has ground-truth points")
         summaries[name], per_mesh[name] = describe_samples(labelled, progress=progress)
+    classes = {name: per_category(rows) for name, rows in per_mesh.items()}
     print(describe_table(summaries, REAL_COLLECTION))
+    print()
+    print(per_class_table(classes))
     print("\ninterior GT: GT points that are not a local maximum of the average geodesic distance "
-          "(shapes/statistics.py); the real collection's figures are the published ones.", file=sys.stderr)
+          "(shapes/statistics.py); the real collection's figures are this same describe on its 380 SHREC 2007 "
+          "meshes with BIM points (shapes/statistics.py).", file=sys.stderr)
     if args.json:
-        Path(args.json).write_text(json.dumps({"summaries": summaries, "meshes": per_mesh,
-                                               "real_collection": REAL_COLLECTION}, indent=1))
+        from dataclasses import asdict
+
+        from shapes.statistics import REAL_PER_CLASS
+
+        Path(args.json).write_text(json.dumps({
+            "summaries": summaries, "per_category": classes, "meshes": per_mesh, "real_collection": REAL_COLLECTION,
+            "real_per_class": {name: asdict(c) for name, c in REAL_PER_CLASS.items()}}, indent=1))
         print(f"per-mesh statistics: {args.json}", file=sys.stderr)
     return 0
 
@@ -105,8 +114,38 @@ def _cell(value) -> str:
     return str(value)
 
 
+def per_class_table(classes: dict[str, dict[str, dict]]) -> str:
+    """Markdown table per real class (`shapes.statistics.REAL_PER_CLASS`, then the datasets'
+    categories that stand for none): each dataset's GT per mesh (median), interior GT share and
+    median faces for the categories standing for that class, beside the real class's."""
+    from shapes.statistics import REAL_PER_CLASS, real_class
+
+    names = list(classes)
+    rows: dict[str, dict[str, dict]] = {c: {} for c in REAL_PER_CLASS}
+    for name, categories in classes.items():
+        for category, stats in categories.items():
+            rows.setdefault(real_class(category) or category, {})[name] = stats
+    columns = [f"{n}: GT / interior / faces" for n in names] + ["real: GT / interior / faces"]
+    lines = ["| class | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
+    for label, mine in rows.items():
+        if not mine:
+            continue
+        cells = [_class_cell(mine.get(n)) for n in names]
+        real = REAL_PER_CLASS.get(label)
+        real_cell = f"{real.gt_per_mesh} / {real.interior_share:.2f} / {real.median_faces}" if real else "-"
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {real_cell} |")
+    return "\n".join(lines)
+
+
+def _class_cell(stats: dict | None) -> str:
+    if stats is None:
+        return "-"
+    return f"{_cell(stats['gt_median'])} / {_cell(stats['interior_gt_share'])} / {_cell(stats['faces_median'])}"
+
+
 def describe_table(summaries: dict[str, dict], reference: dict) -> str:
-    """Markdown table: one column per dataset, then the real collection's published figures."""
+    """Markdown table: one column per dataset, then the real collection's figures (`describe` of
+    its 380 meshes with BIM points, `shapes.statistics.REAL_COLLECTION`)."""
     names = list(summaries)
     lines = ["| statistic | " + " | ".join(names) + " | real collection |",
              "|---|" + "---|" * (len(names) + 1)]

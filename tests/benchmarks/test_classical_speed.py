@@ -8,22 +8,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import trimesh
 
 from geometry.decimation import simplify
 from geometry.mesh import Mesh
 from methods.msg import MeshSaliency, gaussian_weighted_averages
 from methods.sp import SpectralSaliency, spectral_saliency
+from tests.meshes import bumpy_icosphere_20k
 
 SIGMA_FACTORS = np.array([2, 3, 4, 5, 6, 8, 10, 12]) * 0.003
 
 
 @pytest.fixture(scope="module")
 def mesh10k() -> Mesh:
-    sphere = trimesh.creation.icosphere(subdivisions=5)  # 10,242 vertices, 20,480 faces
-    rng = np.random.default_rng(0)
-    vertices = sphere.vertices * (1 + 0.02 * rng.standard_normal((len(sphere.vertices), 1)))
-    return Mesh(vertices, sphere.faces, name="bumpy-icosphere-10k")
+    return bumpy_icosphere_20k("bumpy-icosphere-10k")  # 10,242 vertices, 20,480 faces
 
 
 @pytest.fixture(scope="module")

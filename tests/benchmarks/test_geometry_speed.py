@@ -9,21 +9,18 @@ from collections import defaultdict
 
 import numpy as np
 import pytest
-import trimesh
 
 from geometry.affinity import AffinityParams, knn_gaussian_affinity
 from geometry.curvature import face_features
 from geometry.geodesic import GeodesicSolver
 from geometry.mesh import Mesh
 from geometry.topology import face_adjacency
+from tests.meshes import bumpy_icosphere_20k
 
 
 @pytest.fixture(scope="module")
 def mesh20k() -> Mesh:
-    sphere = trimesh.creation.icosphere(subdivisions=5)  # 10,242 vertices, 20,480 faces
-    rng = np.random.default_rng(0)
-    vertices = sphere.vertices * (1 + 0.02 * rng.standard_normal((len(sphere.vertices), 1)))
-    return Mesh(vertices, sphere.faces, name="bumpy-icosphere-20k")
+    return bumpy_icosphere_20k("bumpy-icosphere-20k")  # 10,242 vertices, 20,480 faces
 
 
 def preprocess(mesh: Mesh):
