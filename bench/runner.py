@@ -34,6 +34,7 @@ from bench.progress import progress
 from bench.provenance import command_entry, provenance
 from bench.store import RunStore
 from bench.validation_views import counts_since, resident_budget, set_resident_budget, validation_view, view_counts
+from methods.plugins import plugin_identity
 from methods.registry import create_method, get_spec
 from metrics.tuning import MAX_EXTENSIONS, choose_extraction, extended_axes, on_hard_bound
 from shapes.catalog import load_samples
@@ -248,6 +249,9 @@ def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: s
     times["predict_s"] = time.perf_counter() - start
     times["predict_per_mesh_s"] = times["predict_s"] / max(1, n_maps)
     work = {"method": name, "seed": seed, "options": options, "method_config": method.config(), "times": times}
+    identity = plugin_identity(get_spec(name))
+    if identity is not None:
+        work["plugin"] = identity
     summary = getattr(method, "training_summary", None)
     if summary:
         training = {k: summary.get(k) for k in ("steps", "max_steps", "best_step", "best_metric", "stop_reason",
@@ -326,8 +330,9 @@ def evaluate_units(config: RunConfig, data: PreparedData, store: RunStore, works
                                  "grid_extensions": grown, "on_hard_bound": on_hard_bound(choice)},
                   "geodesic_backends_used": sorted({r.geodesic_backend for r in unit_results}), "times": times,
                   **point_records((s.mesh_id for s in data.test), unit_results)}
-        if "training" in work:
-            record["training"] = work["training"]
+        for key in ("training", "plugin"):
+            if key in work:
+                record[key] = work[key]
         store.finish_unit(record["unit"], rows, record)
         records.append(record)
     return records
@@ -377,11 +382,26 @@ def write_run_json(store: RunStore, config: RunConfig, data: PreparedData, meta:
                    status: str) -> None:
     records = store.unit_records()
     units = {u: {k: records[u][k] for k in ("method", "seed", "extraction", "times", "method_config",
-                                            "geodesic_backends_used", "training") if k in records[u]}
+                                            "geodesic_backends_used", "training", "plugin") if k in records[u]}
              for u in unit_order if u in records}
     store.write_record({
         "status": status, "config": config.as_dict(), "split": data.split_record, "units": units,
         "unit_order": unit_order, **meta})
+
+
+def _plugin_changed(store: RunStore, name: str, seed: int, log) -> bool:
+    """A finished plugin unit whose plugin is no longer the one that computed it (another
+    distribution version or class source, `methods.plugins.plugin_identity`): logged, True."""
+    identity = plugin_identity(get_spec(name))
+    if identity is None:
+        return False
+    recorded = (store.read_unit(store.unit_name(name, seed)) or {}).get("plugin")
+    if recorded == identity:
+        return False
+    log(f"{store.unit_name(name, seed)}: computed by another version of its plugin "
+        f"({(recorded or {}).get('version')}, source {str((recorded or {}).get('source_sha256'))[:12]} -> "
+        f"{identity['version']}, source {str(identity['source_sha256'])[:12]}); computed again")
+    return True
 
 
 def check_resumable(store: RunStore, config: RunConfig, previous_record: dict | None) -> None:
@@ -421,8 +441,11 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
     pending = []
     for name in config.methods:
         for seed in config.seeds:
-            if store.is_done(store.unit_name(name, seed)):
-                log(f"{store.unit_name(name, seed)}: already finished, kept")
+            unit = store.unit_name(name, seed)
+            if store.is_done(unit) and _plugin_changed(store, name, seed, log):
+                store.discard_unit(name, seed)
+            if store.is_done(unit):
+                log(f"{unit}: already finished, kept")
             else:
                 pending.append((name, seed))
     store.append_history(command_entry("run", dataset=config.dataset, methods=list(config.methods),

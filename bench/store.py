@@ -240,6 +240,17 @@ class RunStore:
         atomic_write_json(self.unit_checksum(unit), {"csv": _sha256(self.unit_csv(unit)),
                                                      "json": _sha256(self.unit_json(unit))})
 
+    def discard_unit(self, method: str, seed: int) -> None:
+        """Remove a finished unit's rows, record, checksum, stored maps and model folder, so that
+        the next run computes it afresh (a plugin whose code changed: `methods.plugins`)."""
+        import shutil
+
+        unit = self.unit_name(method, seed)
+        for path in (self.unit_csv(unit), self.unit_json(unit), self.unit_checksum(unit)):
+            path.unlink(missing_ok=True)
+        for folder in (self.root / "saliency" / method / f"seed{seed}", self.model_dir(method, seed)):
+            shutil.rmtree(folder, ignore_errors=True)
+
     def unit_records(self) -> dict[str, dict]:
         out = {}
         for path in sorted((self.root / "units").glob("*.json")):

@@ -1,26 +1,16 @@
 """The one registry of methods: name -> lazily imported "module:Class".
 
 Nothing here imports a method module until it is asked for, so `bench ls` or a run of the
-classical methods never imports torch. To add a method, add one `MethodSpec` line.
+classical methods never imports torch. To add a method to the suite, add one `MethodSpec`
+line; to add one without forking it, install a plugin or name its class
+(``package.module:Class``): `methods.plugins`.
 """
 from __future__ import annotations
 
 import difflib
 import importlib
-from dataclasses import dataclass
 
-
-@dataclass(frozen=True)
-class MethodSpec:
-    name: str
-    target: str  # "package.module:ClassName"
-    description: str
-    learned: bool = False
-    in_all: bool = True  # part of `--methods all`
-    loss: str | None = None  # learned methods: the training target, "region" (heat map) or "bce" (GT vertices)
-    architecture: str | None = None  # learned methods: the network, "schellingformer" | "pointnet2" | "dgcnn"
-    floor: str | None = None  # "chance" (random) or "prior" (a shape-agnostic prior every method must beat)
-
+from methods.spec import MethodSpec
 
 _SPECS: tuple[MethodSpec, ...] = (
     MethodSpec("random", "methods.random_saliency:RandomSaliency",
@@ -64,6 +54,21 @@ LEARNING_PROFILES = ("paper", "quick", "tiny")
 class UnknownMethodError(KeyError):
     def __str__(self) -> str:  # KeyError quotes its message; show it plainly
         return str(self.args[0])
+
+
+def installed_plugins() -> dict[str, MethodSpec]:
+    """{name: spec} of the installed entry-point plugins that load (`methods.plugins`); a plugin
+    may not take a built-in method's name."""
+    from methods import plugins
+
+    return plugins.discovered(taken=REGISTRY)
+
+
+def plugin_problems() -> dict[str, str]:
+    """{plugin name: why it was left out} (a failed import, a taken name)."""
+    from methods import plugins
+
+    return plugins.broken(taken=REGISTRY)
 
 
 def method_names(*, include_hidden: bool = False) -> list[str]:
@@ -113,19 +118,37 @@ def variant_name(base: str, options: dict) -> str:
 
 
 def get_spec(name: str) -> MethodSpec:
+    """The spec of a built-in method, an entry-point plugin or a ``package.module:Class``
+    reference (options in brackets ignored); UnknownMethodError (one line) otherwise."""
+    from methods import plugins
+
     name = parse_method_ref(name)[0]
-    try:
+    if name in REGISTRY:
         return REGISTRY[name]
-    except KeyError:
-        close = difflib.get_close_matches(name, REGISTRY, n=3)
-        hint = f"; did you mean {', '.join(close)}?" if close else ""
-        raise UnknownMethodError(f"unknown method {name!r}{hint} (known: {', '.join(REGISTRY)})") from None
+    if plugins.is_reference(name):
+        try:
+            return plugins.reference_spec(name)
+        except ValueError as exc:
+            raise UnknownMethodError(str(exc)) from None
+    found = installed_plugins()
+    if name in found:
+        return found[name]
+    if name in plugin_problems():
+        raise UnknownMethodError(plugin_problems()[name])
+    known = [*REGISTRY, *found]
+    close = difflib.get_close_matches(name, known, n=3)
+    hint = f"; did you mean {', '.join(close)}?" if close else ""
+    raise UnknownMethodError(f"unknown method {name!r}{hint} (known: {', '.join(known)})") from None
 
 
 def method_class(name: str):
-    """Import and return the class registered under `name`."""
-    module_name, class_name = get_spec(parse_method_ref(name)[0]).target.split(":")
-    return getattr(importlib.import_module(module_name), class_name)
+    """Import and return the class registered under `name` (a built-in, plugin or reference)."""
+    spec = get_spec(parse_method_ref(name)[0])
+    module_name, _, attribute = spec.target.partition(":")
+    cls = importlib.import_module(module_name)
+    for part in attribute.split("."):
+        cls = getattr(cls, part)
+    return cls
 
 
 def create_method(name: str, **options):
@@ -210,9 +233,12 @@ CAPACITY_OPTIONS = frozenset({"width", "dgcnn_emb"})
 
 def method_groups() -> dict[str, list[str]]:
     """Names that stand for several methods in a --methods list: "all" (every method of
-    `--methods all`) and "capacity" (the plain learned networks and `CAPACITY_METHODS`)."""
+    `--methods all`), "capacity" (the plain learned networks and `CAPACITY_METHODS`),
+    "plugins" (every installed plugin that loads, `methods.plugins`) and "all+plugins"."""
     plain = [s.name for s in _SPECS if s.learned and s.in_all]
-    return {"all": method_names(), "capacity": [*plain, *CAPACITY_METHODS]}
+    installed = list(installed_plugins())
+    return {"all": method_names(), "capacity": [*plain, *CAPACITY_METHODS], "plugins": installed,
+            "all+plugins": [*method_names(), *installed]}
 
 
 def resolve_method_list(text: str) -> list[str]:

@@ -158,3 +158,28 @@ def test_the_broken_methods_pass_the_other_checks(register_broken):
     checks.check_input_not_mutated(register_broken("broken-forgets-option", power=3.0), mesh)
     checks.check_vertex_permutation_equivariance(register_broken("broken-forgets-option", power=3.0), mesh)
     checks.check_vertex_permutation_equivariance(register_broken("broken-claims-rigid"), mesh)
+
+
+# -- the toolkit an outside method uses: methods.checks.check_method ------------------------------
+
+def test_check_method_passes_a_registered_method_and_says_what_it_skipped():
+    from methods.checks import CHECKS, check_method
+
+    outcome = check_method("curvature")
+    assert list(outcome) == [name for name, _ in CHECKS]
+    assert outcome["declared_order_dependence"].startswith("skipped: curvature declares no vertex-order")
+    assert all(v == "passed" for k, v in outcome.items() if k != "declared_order_dependence")
+
+
+@pytest.mark.parametrize("broken, options, check, message", [
+    ("broken-mutates-input", {}, "input_not_mutated", "changed the input mesh's"),
+    ("broken-keeps-state", {}, "no_state_across_calls", "state kept across calls"),
+    ("broken-forgets-option", {"power": 3.0}, "config_covers_parameters", "leaves out the parameter"),
+    ("broken-claims-rigid", {}, "declared_invariances", "declares invariance to rigid"),
+    ("broken-claims-order", {}, "declared_order_dependence", "declares it depends on the vertex order"),
+])
+def test_check_method_names_the_property_a_broken_method_breaks(register_broken, broken, options, check, message):
+    from methods.checks import MethodCheckError, check_method
+
+    with pytest.raises(MethodCheckError, match=rf"^{broken}: check {check} failed: .*{message}"):
+        check_method(register_broken(broken, **options))

@@ -1,11 +1,12 @@
-"""`bench ls`: the registered methods and datasets."""
+"""`bench ls`: the registered methods (built-in, then the installed plugins with where they come
+from, `methods.plugins`) and datasets."""
 from __future__ import annotations
 
 import json
 from dataclasses import asdict
 
 from bench.cli.options import add_format_option
-from methods.registry import REGISTRY
+from methods.registry import REGISTRY, installed_plugins, plugin_problems
 from shapes.catalog import DATASETS
 
 
@@ -17,15 +18,21 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
+    installed = installed_plugins()
+    methods = [*REGISTRY.values(), *installed.values()]
     if args.format == "json":
-        print(json.dumps({"methods": [asdict(spec) for spec in REGISTRY.values()],
+        print(json.dumps({"methods": [asdict(spec) for spec in methods],
+                          "plugins_left_out": plugin_problems(),
                           "datasets": [asdict(spec) for spec in DATASETS.values()]}, indent=1))
         return 0
-    width = max(len(name) for name in [*REGISTRY, *DATASETS]) + 1
+    width = max(len(name) for name in [*REGISTRY, *installed, *DATASETS]) + 1
     print("methods:")
-    for spec in REGISTRY.values():
+    for spec in methods:
         tags = ("learned" if spec.learned else "classical") + ("" if spec.in_all else ", not in 'all'")
-        print(f"  {spec.name:<{width}} {spec.description} [{tags}]")
+        origin = "" if spec.source == "built-in" else f" ({spec.source})"
+        print(f"  {spec.name:<{width}} {spec.description} [{tags}]{origin}")
+    for reason in plugin_problems().values():
+        print(f"  ({reason})")
     print("datasets:")
     for dataset in DATASETS.values():
         print(f"  {dataset.name:<{width}} {dataset.description}")

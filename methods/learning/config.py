@@ -83,6 +83,8 @@ class LearnConfig:
     """Every parameter of a learned method: data, model, loss, optimisation, augmentation."""
 
     model: str = "schellingformer"  # schellingformer | pointnet2 | dgcnn
+    # a plugin's own network, "module:callable" (methods.learning.method); `model` then names its inputs
+    network: str | None = None
     loss: str = "region"  # region (region-aware on the GT heat map) | bce (per-point, binary GT)
     profile: str = "paper"
     seed: int = 0
@@ -259,7 +261,7 @@ def validate_config(cfg: LearnConfig) -> None:
 
 
 # The value of each field for a config recorded before the field existed (a checkpoint loads as it was trained).
-LEGACY_FIELDS = {"curv_boundary": "deficit", "optimizer": "sgd"}
+LEGACY_FIELDS = {"curv_boundary": "deficit", "optimizer": "sgd", "network": None}
 
 
 def config_from_dict(values: dict[str, Any]) -> LearnConfig:

@@ -41,10 +41,32 @@ class LearnedMethod:
     # the resolved fields config() returns (a method rebuilt from config() alone is the same method)
     resolution_parameters: ClassVar[tuple[str, ...]] = ("calibration",)
 
-    def __init_subclass__(cls, *, registered: str | None = None, **kwargs) -> None:
+    network_target: ClassVar[str | None] = None  # a plugin's own network, "module:callable" (LearnConfig.network)
+
+    def __init_subclass__(cls, *, registered: str | None = None, inputs: str | None = None, loss: str | None = None,
+                          network=None, **kwargs) -> None:
         """``class DGCNN(LearnedMethod, registered="dgcnn")``: the name, network and loss come from
-        that name's `methods.registry.MethodSpec`, the one place they are written."""
+        that name's `methods.registry.MethodSpec`, the one place they are written.
+
+        A plugin's own network: ``class Mine(LearnedMethod, inputs="dgcnn", loss="bce",
+        network=build)``, where `build(in_channels, cfg) -> torch.nn.Module` is importable at
+        module level and its module maps a batch of the `inputs` network's inputs (``batch["x"]``
+        (N, in_channels) per point, ``batch["offsets"][0]`` (B + 1,) each mesh's first point)
+        to (N,) logits; the loss, budget, augmentation, tuning split, checkpoint rule,
+        validation views, resume, DDP and `--device` are the shared trainer's."""
         super().__init_subclass__(**kwargs)
+        if network is not None:
+            from methods.learning.network import NETWORK_INPUTS
+
+            if inputs not in NETWORK_INPUTS or loss not in ("region", "bce"):
+                raise TypeError(f"{cls.__name__}: give inputs= one of {', '.join(NETWORK_INPUTS)} and loss= "
+                                f"'region' or 'bce' with network=")
+            target = f"{network.__module__}:{network.__qualname__}"
+            if "<" in target:
+                raise TypeError(f"{cls.__name__}: network={target} must be importable at module level")
+            cls.model_kind, cls.loss_kind, cls.network_target = inputs, loss, target
+            cls.name = cls.name or f"{cls.__module__}:{cls.__qualname__}"
+            return
         if registered is None:
             return
         from methods.registry import get_spec
@@ -61,6 +83,8 @@ class LearnedMethod:
         target of the plain baselines); `calibration` the built-in loss options
         (`resolve_config`; {} resolves from the profile alone, as `bench calibrate`'s cells do);
         any other keyword is a `LearnConfig` field."""
+        if self.network_target is not None:
+            overrides = {"network": self.network_target, **overrides}
         self._cfg = resolve_config(self.model_kind, loss or self.loss_kind, profile, calibration, device=device,
                                    seed=seed, **overrides)
         self._model: torch.nn.Module | None = None

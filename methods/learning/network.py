@@ -1,6 +1,8 @@
 """Model construction, the training loss and mesh-level prediction of the learned methods."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 
@@ -16,7 +18,21 @@ def schellingformer_planes(cfg: LearnConfig) -> tuple[int, ...]:
     return tuple(max(share, int(round(p * cfg.width / share)) * share) for p in cfg.planes)
 
 
+# the input pipelines a plugin's own network may take (`LearnConfig.network`): those of the built-in networks
+NETWORK_INPUTS = ("pointnet2", "dgcnn", "schellingformer")
+
+
 def build_model(cfg: LearnConfig) -> torch.nn.Module:
+    """The network of `cfg`: a plugin's own (`cfg.network`, "module:callable" called with the
+    input channels and the config) or the built-in `cfg.model`."""
+    if cfg.network:
+        import importlib
+
+        module_name, _, attribute = cfg.network.partition(":")
+        builder: Any = importlib.import_module(module_name)
+        for part in attribute.split("."):
+            builder = getattr(builder, part)
+        return builder(in_channels(cfg), cfg)
     if cfg.model == "schellingformer":
         from methods.learning.schellingformer import SchellingFormerNet
 
