@@ -47,7 +47,7 @@ DATASETS: dict[str, DatasetSpec] = {spec.name: spec for spec in (
     DatasetSpec("folder", "any folder of OBJ/OFF/PLY/STL meshes; <stem>.pid files give GT if present", True),
 )}
 # Datasets other than the synthetic ones that take options: {name: known option keys}.
-DATASET_OPTIONS = {"keypointnet": ("category",)}
+DATASET_OPTIONS = {"keypointnet": ("category", "exact"), "teethland": ("exact",)}
 SYNTHETIC_OPTIONS = {"synthetic-v2": "pose, landmarks, resolution", "synthetic-v3": "gt, poses"}
 
 
@@ -81,10 +81,15 @@ def parse_dataset_ref(ref: str) -> tuple[str, dict]:
             if not names:
                 raise DatasetError(f"dataset {ref!r}: category= needs a name (category=chair+table)")
             options["category"] = "+".join(names)
+        if "exact" in options:  # annotated points inserted as vertices (shapes.keypointnet)
+            value = options["exact"].lower()
+            if value not in ("true", "false", "on", "off"):
+                raise DatasetError(f"dataset {ref!r}: exact= takes true or false, got {options['exact']!r}")
+            options["exact"] = "true" if value in ("true", "on") else "false"
         return name, options
     if options and name not in SYNTHETIC_OPTIONS:
         raise DatasetError(f"dataset {ref!r}: only {', '.join(SYNTHETIC_OPTIONS)} take options "
-                           f"(and keypointnet: category=)")
+                           f"(and keypointnet: category=, exact=; teethland: exact=)")
     if options:
         from shapes.synthetic.dataset import options_type
 
@@ -157,11 +162,12 @@ def _load(name: str, *, data_root, n_shapes: int, seed: int, cache, progress, ma
         from shapes.keypointnet import load_keypointnet
 
         categories = options["category"].split("+") if "category" in options else None
-        return load_keypointnet(data_root, categories=categories, progress=progress)
+        return load_keypointnet(data_root, categories=categories, progress=progress,
+                                exact=options.get("exact") == "true")
     if name == "teethland":
         from shapes.teethland import load_teethland
 
-        return load_teethland(data_root, progress=progress)
+        return load_teethland(data_root, progress=progress, exact=options.get("exact") == "true")
     from shapes.mesh_folder import load_mesh_folder
 
     return load_mesh_folder(data_root, progress=progress, mesh_ids=wanted)

@@ -33,6 +33,14 @@ regroups an OBJ's faces by material), the mesh itself through `geometry.io` with
 corner is matched to the loaded mesh by position. Two keypoints on one vertex count once (a
 warning, and `CarryRecord.duplicates`).
 
+Exactly on the mesh (``keypointnet[exact=true]``, `load_keypointnet(exact=True)`): instead of
+moving each keypoint to a corner, the keypoint is inserted into the loaded mesh as a vertex
+(`geometry.insertion`: its face split in three, or its edge and the face across split when it
+lies on one, or the corner itself when it is one), so that the GT carries no distance (0, or at
+most 1e-9 sqrt(area) on an edge). The file's vertices keep their ids; new ones are appended;
+the carry record says how many (``inserted``). A keypoint whose face the repairs removed (a
+degenerate face) falls back to its nearest corner, with a warning.
+
 The per-keypoint records are kept beside the samples, not in them: `carry_record(sample)` and
 `carry_records(samples)` (also for `shapes.teethland`).
 """
@@ -335,37 +343,55 @@ def _keypoint_fields(model: _Model, k: int, keypoint, n_faces: int, mesh_path: P
     return face, uv, semantic, xyz
 
 
-def carry_model(model: _Model, mesh_path: Path, split: str | None) -> Sample:
-    """Load the model's mesh and carry its keypoints (module docstring)."""
+def carry_model(model: _Model, mesh_path: Path, split: str | None, *, exact: bool = False) -> Sample:
+    """Load the model's mesh and carry its keypoints to corners, or insert them as vertices
+    (`exact`; module docstring)."""
     from scipy.spatial import cKDTree
 
     mesh = load_mesh_checked(mesh_path).mesh
     file_vertices, file_faces = file_triangles(mesh_path)
     scale = math.sqrt(mesh.area) or 1.0
     tree = cKDTree(mesh.vertices)
-    chosen, distances, labels, gaps = [], [], [], []
+    face_of = {tuple(sorted(f)): i for i, f in enumerate(mesh.faces.tolist())} if exact else {}
+    chosen, labels, gaps, points = [], [], [], []
+    inside: list[tuple[int, int, np.ndarray]] = []  # (keypoint, loaded face, weights in its corner order)
     for k, keypoint in enumerate(model.keypoints):
         face, uv, semantic, xyz = _keypoint_fields(model, k, keypoint, len(file_faces), mesh_path)
         corners = file_vertices[file_faces[face]]
         point = uv @ corners
-        nearest_corner = corners[int(np.argmin(np.linalg.norm(corners - point, axis=1)))]
-        vertex = int(tree.query(nearest_corner)[1])
-        chosen.append(vertex)
-        distances.append(float(np.linalg.norm(point - mesh.vertices[vertex])) / scale)
+        ids = [int(i) for i in tree.query(corners)[1]]
+        loaded = face_of.get(tuple(sorted(ids)))
+        if exact and loaded is None:
+            warnings.warn(f"{model.where}: keypoint {k}: its face {face} is not in the repaired mesh; carried to "
+                          f"its nearest corner", stacklevel=2)
+        if loaded is not None and len(set(ids)) == 3:
+            inside.append((k, loaded, np.array([uv[ids.index(v)] for v in mesh.faces[loaded]])))
+        chosen.append(ids[int(np.argmin(np.linalg.norm(corners - point, axis=1)))])
+        points.append(point)
         labels.append(semantic)
         gaps.append(float(np.linalg.norm(point - xyz)) / scale if xyz is not None else float("nan"))
+    extra: dict = {"xyz_gap": np.asarray(gaps)}
+    if exact:
+        from geometry.insertion import insert_surface_points
+
+        before = mesh.n_vertices
+        mesh, inserted = insert_surface_points(mesh, [f for _, f, _ in inside], [w for _, _, w in inside])
+        for (k, _, _), vertex in zip(inside, inserted, strict=True):
+            chosen[k] = int(vertex)
+        extra["inserted"] = mesh.n_vertices - before
     vertices = np.asarray(chosen, dtype=np.int64)
+    distances = np.linalg.norm(np.asarray(points).reshape(-1, 3) - mesh.vertices[vertices], axis=1) / scale
     gt, duplicates = unique_vertices(vertices, model.where)
     sample = Sample(mesh_id=model.mesh_id, category=model.category, mesh=mesh, gt_points=gt)
-    record = CarryRecord(source=str(model.annotation), vertices=vertices,
-                         distances=np.asarray(distances, dtype=np.float64), labels=tuple(labels),
-                         duplicates=duplicates, split=split, extra={"xyz_gap": np.asarray(gaps)})
+    record = CarryRecord(source=str(model.annotation), vertices=vertices, distances=distances,
+                         labels=tuple(labels), duplicates=duplicates, split=split, extra=extra)
     return attach_record(sample, record)
 
 
-def load_keypointnet(root: str | Path, *, categories=None, progress=None) -> list[Sample]:
+def load_keypointnet(root: str | Path, *, categories=None, progress=None, exact: bool = False) -> list[Sample]:
     """Every annotated model under `root` (module docstring), optionally only some categories
-    (names as in the annotation file names, e.g. ``{"chair", "table"}``)."""
+    (names as in the annotation file names, e.g. ``{"chair", "table"}``); `exact` inserts every
+    keypoint as a vertex instead of moving it to a corner."""
     root = Path(root)
     base = find_base(root)
     models = [m for path in annotation_files(base) for m in read_annotation(path)]
@@ -397,5 +423,5 @@ def load_keypointnet(root: str | Path, *, categories=None, progress=None) -> lis
                                f"{model.model_id}.ply or ShapeNetCore.v2/{model.class_id}/{model.model_id}/models/"
                                f"model_normalized.obj in {', '.join(map(str, dirs))})")
         items.append((model, path))
-    return [carry_model(model, path, split_of.get(model.mesh_id))
+    return [carry_model(model, path, split_of.get(model.mesh_id), exact=exact)
             for model, path in (progress(items, desc="load keypointnet") if progress else items)]

@@ -18,6 +18,11 @@ Each landmark is a 3D position (mm, the scan's frame); it is carried to the near
 (a k-d tree over the loaded mesh's vertices) and its carry distance ``|p - vertex| / sqrt(mesh area)``
 is recorded with its class (`shapes.keypointnet.carry_record`). Two landmarks on one vertex count
 once (a warning and ``duplicates``). Category = jaw; mesh id = ``<patient id>_<jaw>``.
+
+Exactly on the mesh (``teethland[exact=true]``): each landmark's nearest point on the surface
+(not only the vertices) is inserted into the scan as a vertex (`geometry.insertion`), so that the
+carry distance is the landmark's own distance from the surface; the scan's vertices keep their
+ids, new ones are appended (``inserted`` in the carry record).
 """
 from __future__ import annotations
 
@@ -89,13 +94,18 @@ def _scan_for(kpt: Path, stem: str, index: dict[str, list[Path]], root: Path) ->
     return found[0]
 
 
-def carry_scan(kpt: Path, scan: Path) -> Sample:
+def carry_scan(kpt: Path, scan: Path, *, exact: bool = False) -> Sample:
     from scipy.spatial import cKDTree
 
     coords, classes = read_landmarks(kpt)
     mesh = load_mesh_checked(scan).mesh
     scale = math.sqrt(mesh.area) or 1.0
-    if len(coords):
+    extra = {}
+    if exact and len(coords):
+        mesh, vertices, inserted = _insert_nearest_surface_points(mesh, coords)
+        distances = np.linalg.norm(coords - mesh.vertices[vertices], axis=1)
+        extra["inserted"] = inserted
+    elif len(coords):
         distances, vertices = cKDTree(mesh.vertices).query(coords)
     else:
         distances, vertices = np.zeros(0), np.zeros(0, np.int64)
@@ -105,11 +115,29 @@ def carry_scan(kpt: Path, scan: Path) -> Sample:
     sample = Sample(mesh_id=stem, category=_STEM.match(stem)["jaw"], mesh=mesh, gt_points=gt)
     return attach_record(sample, CarryRecord(source=str(kpt), vertices=vertices,
                                              distances=np.asarray(distances, np.float64).reshape(-1) / scale,
-                                             labels=classes, duplicates=duplicates))
+                                             labels=classes, duplicates=duplicates, extra=extra))
 
 
-def load_teethland(root: str | Path, *, progress=None) -> list[Sample]:
-    """Every scan under `root` that has a landmark file (module docstring)."""
+def _insert_nearest_surface_points(mesh, coords: np.ndarray):
+    """(mesh with each landmark's nearest surface point as a vertex, (K,) their vertex ids,
+    how many vertices were added)."""
+    import igl
+    import trimesh
+
+    from geometry.insertion import insert_surface_points
+
+    _, faces, nearest = igl.point_mesh_squared_distance(np.asarray(coords, dtype=np.float64),
+                                                        np.asarray(mesh.vertices, dtype=np.float64),
+                                                        np.asarray(mesh.faces, dtype=np.int64))
+    weights = trimesh.triangles.points_to_barycentric(mesh.vertices[mesh.faces[faces]], nearest)
+    before = mesh.n_vertices
+    out, vertices = insert_surface_points(mesh, faces, weights)
+    return out, vertices, out.n_vertices - before
+
+
+def load_teethland(root: str | Path, *, progress=None, exact: bool = False) -> list[Sample]:
+    """Every scan under `root` that has a landmark file (module docstring); `exact` inserts each
+    landmark's nearest surface point as a vertex."""
     root = Path(root)
     if not root.is_dir():
         raise DatasetError(f"{root}: not a folder")
@@ -126,4 +154,5 @@ def load_teethland(root: str | Path, *, progress=None) -> list[Sample]:
             raise DatasetError(f"{kpt}: a second landmark file for {stem} (first: {seen[stem]})")
         seen[stem] = kpt
         items.append((kpt, _scan_for(kpt, stem, index, root)))
-    return [carry_scan(kpt, scan) for kpt, scan in (progress(items, desc="load teethland") if progress else items)]
+    return [carry_scan(kpt, scan, exact=exact)
+            for kpt, scan in (progress(items, desc="load teethland") if progress else items)]

@@ -112,7 +112,7 @@ def test_keypointnet_xyz_gap_category_filter_all_json_and_nested_root(tmp_path):
     assert canonical_dataset("keypointnet[category=table+chair]") == "keypointnet[category=chair+table]"
     with pytest.raises(DatasetError, match=r"annotations: no category table \(known: airplane, chair\)"):
         load_samples("keypointnet[category=chair+table]", data_root=tmp_path)
-    with pytest.raises(DatasetError, match=r"unknown option colour \(known: category\)"):
+    with pytest.raises(DatasetError, match=r"unknown option colour \(known: category, exact\)"):
         parse_dataset_ref("keypointnet[colour=red]")
     make_keypointnet(tmp_path / "only_all", chair=chair, all_only=True)
     samples = load_samples("keypointnet", data_root=tmp_path / "only_all")
@@ -282,7 +282,42 @@ def test_bench_datasets_describe_reads_the_fixture(tmp_path, capsys, dataset):
                      "--json", str(tmp_path / "d.json")]) == 0
     table = capsys.readouterr().out
     assert f"| statistic | {dataset} | real collection |" in table
-    assert re.search(r"\| meshes \| 2 \| 400 \|", table) and re.search(r"\| categories \| 2 \|", table)
+    assert re.search(r"\| meshes \| 2 \| 380 \|", table) and re.search(r"\| categories \| 2 \|", table)
     rows = json.loads((tmp_path / "d.json").read_text())["meshes"][dataset]
     assert sorted(r["category"] for r in rows) == (["airplane", "chair"] if dataset == "keypointnet"
                                                    else ["lower", "upper"])
+
+
+# ---- exactly on the mesh: annotated points inserted as vertices ---------------------------------
+
+def test_keypointnet_exact_puts_every_keypoint_on_a_vertex_at_its_point(tmp_path):
+    make_keypointnet(tmp_path)
+    assert canonical_dataset("keypointnet[exact=on]") == "keypointnet[exact=true]"
+    samples = {s.mesh_id: s for s in load_samples("keypointnet[exact=true]", data_root=tmp_path)}
+    chair, plane = samples[f"{CHAIR}-c1"], samples[f"{PLANE}-p1"]
+    np.testing.assert_array_equal(chair.mesh.vertices[:4], TETRA_V)  # the file's vertices keep their ids
+    record = carry_record(chair)
+    # P of each keypoint (CHAIR_KEYPOINTS): three inside faces, one on vertex 0 itself
+    expected = np.array([[0.6, 0.2, 0.2], [0.1, 0.8, 0.0], [0.0, 0.0, 0.0], [0.0, 0.9, 0.05]])
+    assert np.abs(chair.mesh.vertices[record.vertices] - expected).max() <= 1e-9 * math.sqrt(chair.mesh.area)
+    assert record.vertices.tolist() == [4, 5, 0, 6] and record.extra["inserted"] == 3 and record.duplicates == 0
+    assert float(record.distances.max()) <= 1e-9 and sorted(chair.gt_points.tolist()) == [0, 4, 5, 6]
+    assert chair.mesh.n_faces == 4 + 3 * 2 and chair.mesh.area == pytest.approx(TETRA_AREA, rel=1e-12)
+    # the OBJ's keypoint (file face 1 in file order, not trimesh's regrouped one) lands at (0.8, 0, 0.1)
+    np.testing.assert_allclose(plane.mesh.vertices[plane.gt_points[0]], [0.8, 0.0, 0.1], atol=1e-12)
+    with pytest.raises(DatasetError, match=r"exact= takes true or false, got 'maybe'"):
+        parse_dataset_ref("keypointnet[exact=maybe]")
+
+
+def test_teethland_exact_inserts_the_nearest_surface_point(tmp_path):
+    make_teethland(tmp_path, jaw="upper")
+    (exact,) = load_samples("teethland[exact=true]", data_root=tmp_path)
+    record = carry_record(exact)
+    sphere = scan_mesh()
+    n_scan = len(sphere.vertices)
+    assert record.extra["inserted"] >= 1 and exact.mesh.n_vertices == n_scan + record.extra["inserted"]
+    np.testing.assert_allclose(exact.mesh.vertices[:n_scan], sphere.vertices, atol=1e-6)
+    with pytest.warns(UserWarning, match="already took"):
+        (nearest_vertex,) = load_samples("teethland", data_root=tmp_path)
+    # each landmark's carry distance is now its distance from the surface, never more than to a vertex
+    assert (record.distances <= carry_record(nearest_vertex).distances + 1e-12).all()
