@@ -1,4 +1,10 @@
-"""The datasets the suite reads, by name, each with a one-line description."""
+"""The datasets the suite reads, by name, each with a one-line description.
+
+Datasets from outside the suite: an installed distribution that declares an entry point in the
+group ``schelling_bench.datasets`` (``my-scans = "mypackage.data:load"``) adds ``my-scans``;
+the target is a function ``load(data_root, *, progress=None) -> list[Sample]``. A plugin that
+fails to import is named in one warning line and left out (`plugin_datasets`).
+"""
 from __future__ import annotations
 
 import difflib
@@ -15,6 +21,43 @@ class DatasetSpec:
     name: str
     description: str
     needs_root: bool
+    source: str = "built-in"  # or "plugin: <distribution> <version>"
+    target: str | None = None  # a plugin's loader, "module:function"
+
+
+DATASET_GROUP = "schelling_bench.datasets"
+_PLUGIN_DATASETS: dict[str, DatasetSpec] | None = None
+
+
+def plugin_datasets() -> dict[str, DatasetSpec]:
+    """{name: spec} of the installed dataset plugins that load (module docstring), found once per
+    process; one that does not import, or takes a built-in name, is warned about and left out."""
+    global _PLUGIN_DATASETS
+    if _PLUGIN_DATASETS is None:
+        import importlib
+        import inspect
+        import warnings
+        from importlib import metadata
+
+        found: dict[str, DatasetSpec] = {}
+        for point in sorted(metadata.entry_points(group=DATASET_GROUP), key=lambda p: p.name):
+            where = f"{point.dist.name} {point.dist.version}" if point.dist is not None else "?"
+            try:
+                if point.name in DATASETS or point.name == "synthetic":
+                    raise ValueError("the name is a built-in dataset's")
+                module_name, _, attribute = point.value.partition(":")
+                loader = getattr(importlib.import_module(module_name), attribute)
+                if not callable(loader):
+                    raise TypeError(f"{point.value} is not a function")
+            except Exception as exc:  # any failure of a plugin is the plugin's, named
+                first = str(exc).splitlines()[0] if str(exc) else ""
+                warnings.warn(f"dataset plugin {point.name} ({point.value}, from {where}) does not load: "
+                              f"{type(exc).__name__}: {first}; left out", stacklevel=2)
+                continue
+            doc = (inspect.getdoc(loader) or point.name).splitlines()[0]
+            found[point.name] = DatasetSpec(point.name, doc, True, source=f"plugin: {where}", target=point.value)
+        _PLUGIN_DATASETS = found
+    return _PLUGIN_DATASETS
 
 
 DEFAULT_SYNTHETIC = "synthetic-v2"  # what `--dataset synthetic` means
@@ -67,26 +110,17 @@ def parse_dataset_ref(ref: str) -> tuple[str, dict]:
                 raise DatasetError(f"dataset {ref!r}: expected key=value, got {item!r}")
             options[key.strip()] = value.strip()
     name = DEFAULT_SYNTHETIC if name == "synthetic" else name
-    if name not in DATASETS:
-        close = difflib.get_close_matches(name, [*DATASETS, "synthetic"], n=2)
+    if name not in DATASETS and name not in plugin_datasets():
+        known = [*DATASETS, *plugin_datasets()]
+        close = difflib.get_close_matches(name, [*known, "synthetic"], n=2)
         raise DatasetError(f"unknown dataset {name!r}" + (f"; did you mean {', '.join(close)}?" if close else "")
-                           + f" (known: synthetic, {', '.join(DATASETS)})")
-    if options and name in DATASET_OPTIONS:
-        unknown = sorted(set(options) - set(DATASET_OPTIONS[name]))
-        if unknown:
-            raise DatasetError(f"dataset {ref!r}: unknown option {', '.join(unknown)} "
-                               f"(known: {', '.join(DATASET_OPTIONS[name])})")
-        if "category" in options:  # one spelling per set: "chair+table", sorted
-            names = sorted({c.strip().lower() for c in options["category"].split("+") if c.strip()})
-            if not names:
-                raise DatasetError(f"dataset {ref!r}: category= needs a name (category=chair+table)")
-            options["category"] = "+".join(names)
-        if "exact" in options:  # annotated points inserted as vertices (shapes.keypointnet)
-            value = options["exact"].lower()
-            if value not in ("true", "false", "on", "off"):
-                raise DatasetError(f"dataset {ref!r}: exact= takes true or false, got {options['exact']!r}")
-            options["exact"] = "true" if value in ("true", "on") else "false"
+                           + f" (known: synthetic, {', '.join(known)})")
+    if name in plugin_datasets():
+        if options:
+            raise DatasetError(f"dataset {ref!r}: a plugin dataset takes no options")
         return name, options
+    if options and name in DATASET_OPTIONS:
+        return name, _real_dataset_options(ref, name, options)
     if options and name not in SYNTHETIC_OPTIONS:
         raise DatasetError(f"dataset {ref!r}: only {', '.join(SYNTHETIC_OPTIONS)} take options "
                            f"(and keypointnet: category=, exact=; teethland: exact=)")
@@ -100,6 +134,25 @@ def parse_dataset_ref(ref: str) -> tuple[str, dict]:
             raise DatasetError(f"dataset {ref!r}: {exc}" if isinstance(exc, ValueError)
                                else f"dataset {ref!r}: unknown option (known: {known})") from None
     return name, options
+
+
+def _real_dataset_options(ref: str, name: str, options: dict) -> dict:
+    """The options of a real dataset (`DATASET_OPTIONS`) checked and spelled one way each."""
+    unknown = sorted(set(options) - set(DATASET_OPTIONS[name]))
+    if unknown:
+        raise DatasetError(f"dataset {ref!r}: unknown option {', '.join(unknown)} "
+                           f"(known: {', '.join(DATASET_OPTIONS[name])})")
+    if "category" in options:  # one spelling per set: "chair+table", sorted
+        names = sorted({c.strip().lower() for c in options["category"].split("+") if c.strip()})
+        if not names:
+            raise DatasetError(f"dataset {ref!r}: category= needs a name (category=chair+table)")
+        options["category"] = "+".join(names)
+    if "exact" in options:  # annotated points inserted as vertices (shapes.keypointnet)
+        value = options["exact"].lower()
+        if value not in ("true", "false", "on", "off"):
+            raise DatasetError(f"dataset {ref!r}: exact= takes true or false, got {options['exact']!r}")
+        options["exact"] = "true" if value in ("true", "on") else "false"
+    return options
 
 
 def canonical_dataset(ref: str) -> str:
@@ -143,6 +196,14 @@ def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: in
 
 def _load(name: str, *, data_root, n_shapes: int, seed: int, cache, progress, map_fn, wanted) -> list[Sample]:
     name, options = parse_dataset_ref(name)
+    plugin = plugin_datasets().get(name)
+    if plugin is not None:
+        if data_root is None:
+            raise DatasetError(f"dataset {name!r} needs --data-root DIR")
+        import importlib
+
+        module_name, _, attribute = str(plugin.target).partition(":")
+        return list(getattr(importlib.import_module(module_name), attribute)(data_root, progress=progress))
     if DATASETS[name].needs_root and data_root is None:
         raise DatasetError(f"dataset {name!r} needs --data-root DIR")
     if name in ("synthetic-v1", "synthetic-v2", "synthetic-v3"):

@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.runs import TINY
@@ -52,6 +53,25 @@ def test_bench_ls_lists_the_plugins_with_their_distribution_and_names_the_broken
     assert len(broken) == 1 and "does not load: ImportError: example_plugin.broken needs a library" in broken[0]
     assert sum("broken-import" in line for line in listing.stderr.splitlines()) == 1  # one warning line
     assert any(line.strip().startswith("curvature ") for line in lines)  # the built-ins still there
+    tops = next(line for line in lines if line.strip().startswith("tops "))
+    assert "Meshes of a folder, each with its highest vertex" in tops and "(plugin: schelling-example-plugin" in tops
+
+
+@pytest.mark.slow
+def test_a_dataset_plugin_is_scored_like_a_built_in_dataset(installed, tmp_path):
+    import trimesh
+
+    data = tmp_path / "blobs"
+    data.mkdir()
+    for k in range(12):
+        sphere = trimesh.creation.icosphere(subdivisions=2)
+        bumps = np.random.default_rng(k).normal(scale=0.05, size=(len(sphere.vertices), 1))
+        trimesh.Trimesh(sphere.vertices * (1 + bumps), sphere.faces).export(data / f"blob{k:02d}.off")
+    run = _run(installed, "run", "--methods", "curvature,centroid", "--dataset", "tops", "--data-root", str(data),
+               "--out", str(tmp_path / "run"), "--cache-dir", str(tmp_path / "cache"))
+    assert run.returncode == 0, run.stderr[-2000:]
+    record = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert record["config"]["dataset"] == "tops" and set(record["units"]) == {"curvature__seed0", "centroid__seed0"}
 
 
 def test_all_plus_plugins_adds_the_installed_ones_and_all_stays_the_papers(installed):
