@@ -87,7 +87,8 @@ def config_key(method_config: dict) -> str:
     fields left out), so that equal options reached by two stages are trained once."""
     from methods.learning.config import RUNTIME_FIELDS
 
-    kept = {k: v for k, v in method_config.items() if k not in RUNTIME_FIELDS}
+    kept = {k: v for k, v in method_config.items() if k not in RUNTIME_FIELDS
+            and not (k == "network" and v is None)}  # keys of cells trained before the field existed
     return hashlib.sha256(json.dumps(kept, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

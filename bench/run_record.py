@@ -24,7 +24,7 @@ class UnitRecord:
 
     Attributes:
         method: the method's name, options included (``schellingformer[width=0.22]``).
-        seed: the training seed (0 for classical methods).
+        seed: the training seed (0 for classical methods; None when a record lacks it).
         extraction: the chosen ``top_percent`` and ``min_separation`` on the tuning split, with
             the grid's extensions; ``given_points`` for a unit scored from given points.
         times: seconds per stage (``fit_s``, ``predict_s``, ...).
@@ -36,7 +36,7 @@ class UnitRecord:
     """
 
     method: str
-    seed: int
+    seed: int | None
     extraction: dict = field(default_factory=dict)
     times: dict = field(default_factory=dict)
     method_config: dict = field(default_factory=dict)
@@ -47,7 +47,8 @@ class UnitRecord:
     @classmethod
     def from_dict(cls, raw: dict) -> UnitRecord:
         known = {"method", "seed", "extraction", "times", "method_config", "geodesic_backends_used", "training"}
-        return cls(method=str(raw.get("method", "")), seed=int(raw.get("seed", 0)),
+        seed = raw.get("seed")
+        return cls(method=str(raw.get("method", "")), seed=None if seed is None else int(seed),
                    extraction=dict(raw.get("extraction") or {}), times=dict(raw.get("times") or {}),
                    method_config=dict(raw.get("method_config") or {}),
                    geodesic_backends_used=list(raw.get("geodesic_backends_used") or []),
@@ -116,8 +117,8 @@ class RunRecord:
     @classmethod
     def from_dict(cls, raw: dict) -> RunRecord:
         """The record of a parsed run.json (any schema version; unknown fields kept in `extra`)."""
-        units = raw.get("units") or {}
-        return cls(schema_version=int(raw.get("schema_version", 0)), status=raw.get("status"),
+        units = {name: unit for name, unit in (raw.get("units") or {}).items() if isinstance(unit, dict)}
+        return cls(schema_version=int(raw.get("schema_version") or 0), status=raw.get("status"),
                    config=dict(raw.get("config") or {}), split=dict(raw.get("split") or {}),
                    units={name: UnitRecord.from_dict(unit) for name, unit in units.items()},
                    unit_order=list(raw.get("unit_order") or []), provenance=dict(raw.get("provenance") or {}),

@@ -390,11 +390,15 @@ def write_run_json(store: RunStore, config: RunConfig, data: PreparedData, meta:
 
 
 def _plugin_changed(store: RunStore, name: str, seed: int, log) -> bool:
-    """A finished plugin unit whose plugin is no longer the one that computed it (another
-    distribution version or class source, `methods.plugins.plugin_identity`): logged, True."""
+    """A plugin unit whose plugin may not be the one that computed what the folder holds of it
+    (`methods.plugins.plugin_identity`: distribution version and source hashes): a finished unit
+    recorded with another identity (logged), or an unfinished one, whose stored maps and
+    checkpoints carry no identity at all. True: the caller discards what the folder holds."""
     identity = plugin_identity(get_spec(name))
     if identity is None:
         return False
+    if not store.is_done(store.unit_name(name, seed)):
+        return True
     recorded = (store.read_unit(store.unit_name(name, seed)) or {}).get("plugin")
     if recorded == identity:
         return False
@@ -442,7 +446,7 @@ def run(config: RunConfig, out: str | Path, *, jobs: int = 1, cache: GeometryCac
     for name in config.methods:
         for seed in config.seeds:
             unit = store.unit_name(name, seed)
-            if store.is_done(unit) and _plugin_changed(store, name, seed, log):
+            if _plugin_changed(store, name, seed, log):
                 store.discard_unit(name, seed)
             if store.is_done(unit):
                 log(f"{unit}: already finished, kept")

@@ -241,12 +241,14 @@ class RunStore:
                                                      "json": _sha256(self.unit_json(unit))})
 
     def discard_unit(self, method: str, seed: int) -> None:
-        """Remove a finished unit's rows, record, checksum, stored maps and model folder, so that
-        the next run computes it afresh (a plugin whose code changed: `methods.plugins`)."""
+        """Remove a unit's rows, record and checksum, those of its perturbed copies
+        (``<unit>~<kind>@<level>``, `bench robustness`), its stored maps and its model folder, so
+        that the next run computes it afresh (a plugin whose code changed: `methods.plugins`)."""
         import shutil
 
         unit = self.unit_name(method, seed)
-        for path in (self.unit_csv(unit), self.unit_json(unit), self.unit_checksum(unit)):
+        for path in (self.unit_csv(unit), self.unit_json(unit), self.unit_checksum(unit),
+                     *(self.root / "units").glob(f"{glob.escape(unit)}~*")):
             path.unlink(missing_ok=True)
         for folder in (self.root / "saliency" / method / f"seed{seed}", self.model_dir(method, seed)):
             shutil.rmtree(folder, ignore_errors=True)

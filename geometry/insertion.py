@@ -9,9 +9,11 @@ For each point, in order (`insert_surface_points`):
   no T-junction opens a crack;
 - otherwise the triangle is split into three at the point.
 A point that lands in a triangle an earlier point split is located among that triangle's
-descendants. The mesh's vertices keep their ids and positions; new vertices are appended in the
-order of the points that made them; faces keep their orientation. Distances of the returned
-vertices from their points: 0 for a face split, at most `snap` x sqrt(area) otherwise.
+descendants. Weights are clamped at 0 and normalised to sum 1 first (an annotation's weights may
+be off by rounding), so every point lies in its face; a zero-area face is refused. The mesh's
+vertices keep their ids and positions; new vertices are appended in the order of the points that
+made them; faces keep their orientation. Distances of the returned vertices from their points: 0
+for a face split, at most `snap` x sqrt(area) otherwise.
 """
 from __future__ import annotations
 
@@ -42,6 +44,13 @@ def insert_surface_points(mesh: Mesh, faces: np.ndarray, barycentric: np.ndarray
         raise ValueError(f"{len(faces)} faces for {len(weights)} barycentric triples")
     if len(faces) and (faces.min() < 0 or faces.max() >= mesh.n_faces):
         raise ValueError(f"face index out of range 0..{mesh.n_faces - 1}")
+    if not np.isfinite(weights).all():
+        raise ValueError("barycentric weights must be finite")
+    weights = np.maximum(weights, 0.0)
+    totals = weights.sum(axis=1, keepdims=True)
+    if len(weights) and (totals <= 0).any():
+        raise ValueError("barycentric weights must not all be 0")
+    weights = weights / np.where(totals > 0, totals, 1.0)
     vertices = [row for row in np.asarray(mesh.vertices, dtype=np.float64)]
     triangles = [list(map(int, f)) for f in mesh.faces]
     origin = list(range(mesh.n_faces))  # the input face each current face descends from
@@ -57,6 +66,8 @@ def _insert_one(vertices: list, triangles: list, origin: list, face: int, point:
     """Insert one point (module docstring) into the descendant of input face `face` holding it;
     returns its vertex id. `vertices`, `triangles` and `origin` are edited in place."""
     current = _containing(vertices, triangles, origin, face, point)
+    if current < 0:
+        raise ValueError(f"face {face} has no area: a point cannot be inserted into it")
     corners = triangles[current]
     positions = np.asarray([vertices[i] for i in corners])
     gaps = np.linalg.norm(positions - point, axis=1)
@@ -86,7 +97,7 @@ def _containing(vertices: list, triangles: list, origin: list, face: int, point:
         if source != face:
             continue
         weight = float(_barycentric(point, *(vertices[i] for i in triangles[index])).min())
-        if weight > best_weight:
+        if math.isfinite(weight) and weight > best_weight:
             best, best_weight = index, weight
     return best
 

@@ -18,15 +18,19 @@ A learned plugin derives from `methods.learning.method.LearnedMethod` with its o
 (``class Mine(LearnedMethod, inputs="dgcnn", loss="bce", network=build)``, docs/methods.md) and
 is trained by the shared trainer like the built-in networks.
 
-`plugin_identity` (the distribution and version, and the SHA-256 of the class's source file) is
-recorded with every unit a plugin computes; a run folder recomputes a plugin unit whose
-identity changed instead of keeping it.
+`plugin_identity` (the distribution and version, and the SHA-256 of the class's source file and,
+for a learned plugin, of its network's module) is recorded with every unit a plugin computes; a
+run folder recomputes a plugin unit whose identity changed instead of keeping it, and one it did
+not finish (its stored maps and checkpoints carry no identity). Edits to other modules a plugin
+imports are not seen: bump the distribution's version. A plugin's name must be letters, digits
+and ``. _ + -`` (it names a run's files), and not one of the ``--methods`` groups.
 """
 from __future__ import annotations
 
 import hashlib
 import importlib
 import inspect
+import re
 import warnings
 from collections.abc import Collection
 from importlib import metadata
@@ -35,6 +39,9 @@ from pathlib import Path
 from methods.spec import MethodSpec
 
 METHOD_GROUP = "schelling_bench.methods"
+# a plugin's name becomes file and folder names of a run and an entry of --methods lists
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
+RESERVED = ("all", "capacity", "plugins", "all+plugins")  # the --methods groups
 
 _DISCOVERED: dict[str, MethodSpec] | None = None
 _BROKEN: dict[str, str] = {}  # plugin name -> why it was left out
@@ -87,8 +94,11 @@ def discovered(taken: Collection[str] = ()) -> dict[str, MethodSpec]:
             dist = point.dist.name if point.dist is not None else "?"
             version = point.dist.version if point.dist is not None else "?"
             where = f"{dist} {version}"
-            if point.name in taken or point.name in found:
+            if point.name in taken or point.name in found or point.name in RESERVED:
                 _BROKEN[point.name] = f"plugin {point.name} ({point.value}, from {where}): the name is taken; left out"
+            elif not _NAME.match(point.name):
+                _BROKEN[point.name] = (f"plugin {point.name!r} ({point.value}, from {where}): a name must be letters, "
+                                       f"digits and . _ + - (it names files of a run); left out")
             else:
                 try:
                     cls = _import_class(point.value)
@@ -130,12 +140,22 @@ def plugin_identity(spec: MethodSpec) -> dict | None:
     if spec.source == "built-in":
         return None
     cls = _import_class(spec.target)
-    source = inspect.getsourcefile(cls)
-    digest = hashlib.sha256(Path(source).read_bytes()).hexdigest() if source else None
+    digest = hashlib.sha256()
+    for obj in (cls, *_network_builder(cls)):  # a learned plugin's network module counts too
+        source = inspect.getsourcefile(obj)
+        digest.update(Path(source).read_bytes() if source else repr(obj).encode())
     dist, version = _DISTRIBUTIONS.get(spec.target, (None, None))
     if dist is None:
         dist, version = _distribution_of(cls)
-    return {"target": spec.target, "distribution": dist, "version": version, "source_sha256": digest}
+    return {"target": spec.target, "distribution": dist, "version": version, "source_sha256": digest.hexdigest()}
+
+
+def _network_builder(cls: type) -> list:
+    """The module of a learned plugin's own network (`LearnedMethod` ``network=``), [] otherwise."""
+    target = getattr(cls, "network_target", None)
+    if not target:
+        return []
+    return [importlib.import_module(str(target).partition(":")[0])]
 
 
 def _distribution_of(cls: type) -> tuple[str | None, str | None]:

@@ -231,23 +231,28 @@ CAPACITY_METHODS = (
 CAPACITY_OPTIONS = frozenset({"width", "dgcnn_emb"})
 
 
-def method_groups() -> dict[str, list[str]]:
-    """Names that stand for several methods in a --methods list: "all" (every method of
-    `--methods all`), "capacity" (the plain learned networks and `CAPACITY_METHODS`),
-    "plugins" (every installed plugin that loads, `methods.plugins`) and "all+plugins"."""
-    plain = [s.name for s in _SPECS if s.learned and s.in_all]
+GROUPS = ("all", "capacity", "plugins", "all+plugins")
+
+
+def _group(group: str) -> list[str]:
+    """The methods of one of the --methods `GROUPS`: "all" (every method of `--methods all`),
+    "capacity" (the plain learned networks and `CAPACITY_METHODS`), "plugins" (every installed
+    plugin that loads, `methods.plugins`) and "all+plugins". The plugins are looked for only when
+    a group names them."""
+    if group == "all":
+        return method_names()
+    if group == "capacity":
+        return [*(s.name for s in _SPECS if s.learned and s.in_all), *CAPACITY_METHODS]
     installed = list(installed_plugins())
-    return {"all": method_names(), "capacity": [*plain, *CAPACITY_METHODS], "plugins": installed,
-            "all+plugins": [*method_names(), *installed]}
+    return installed if group == "plugins" else [*method_names(), *installed]
 
 
 def resolve_method_list(text: str) -> list[str]:
-    """Parse a comma-separated list of names, variants and groups (`method_groups`: "all",
-    "capacity") into validated names, each once, in order."""
-    groups = method_groups()
+    """Parse a comma-separated list of names, variants and `GROUPS` into validated names, each
+    once, in order."""
     names: list[str] = []
     for part in _split_top_level(text):
-        names.extend(groups.get(part, [part]))
+        names.extend(_group(part) if part in GROUPS else [part])
     names = list(dict.fromkeys(names))
     for name in names:
         get_spec(name)

@@ -320,7 +320,7 @@ def tuning_grids(run, out_path: str | Path, *, max_units: int = 15) -> Path | No
     chosen = []
     for method in method_display_order(data):
         mine = sorted((rec for rec in units.values() if rec.method == method and rec.extraction.get("grid_f1")),
-                      key=lambda rec: rec.seed)
+                      key=lambda rec: -1 if rec.seed is None else rec.seed)
         if mine:
             chosen.append(mine[0])
     chosen = chosen[:max_units]

@@ -104,7 +104,7 @@ def training_table(data: RunData) -> Table | None:
         share = (training.get("in_region_share") or {}).get("mean")
         capacity = training.get("capacity") or {}
         clipped = (training.get("gradients") or {}).get("clipped_share")
-        rows.append([Cell(rec.method or unit), Cell(str(rec.seed)),
+        rows.append([Cell(rec.method or unit), Cell(NA if rec.seed is None else str(rec.seed)),
                      Cell(_count(training.get("steps"))), Cell(_count(training.get("best_step"))),
                      Cell(fmt(best_f1, DIGITS["f1"])),
                      Cell(str(training.get("stop_reason") or NA)), Cell(optimizer_text(config)),

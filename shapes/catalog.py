@@ -152,6 +152,8 @@ def _real_dataset_options(ref: str, name: str, options: dict) -> dict:
         if value not in ("true", "false", "on", "off"):
             raise DatasetError(f"dataset {ref!r}: exact= takes true or false, got {options['exact']!r}")
         options["exact"] = "true" if value in ("true", "on") else "false"
+        if options["exact"] == "false":  # the default: the same dataset as without the option
+            del options["exact"]
     return options
 
 

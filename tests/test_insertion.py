@@ -67,3 +67,14 @@ def test_an_icosphere_stays_closed_with_the_same_topology_and_area():
     assert trimesh.Trimesh(out.vertices, out.faces, process=False).is_watertight
     assert out.area == pytest.approx(mesh.area, rel=1e-12)
     np.testing.assert_array_equal(out.vertices[:mesh.n_vertices], mesh.vertices)
+
+
+def test_weights_off_by_rounding_are_clamped_and_normalised_and_bad_input_is_refused():
+    mesh, ids = insert_surface_points(square(), [0], [[0.5005, -0.0005, 0.5005]])  # KeypointNet allows 1e-3
+    assert (_normals(mesh)[:, 2] > 0).all() and mesh.area == pytest.approx(1.0, abs=1e-15)
+    np.testing.assert_allclose(mesh.vertices[ids[0]], [0.5, 0.5, 0.0], atol=1e-12)  # on the diagonal
+    with pytest.raises(ValueError, match="finite"):
+        insert_surface_points(square(), [0], [[np.nan, 0.5, 0.5]])
+    flat = Mesh(np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 1, 3]]), name="f")
+    with pytest.raises(ValueError, match="face 0 has no area"):
+        insert_surface_points(flat, [0], [[0.2, 0.3, 0.5]])

@@ -137,3 +137,32 @@ def test_a_learned_plugin_must_name_its_inputs_and_loss():
 
     with pytest.raises(TypeError, match="give inputs= one of pointnet2, dgcnn, schellingformer"):
         type("NoInputs", (LearnedMethod,), {}, loss="bce", network=build)
+
+
+def test_a_built_in_network_cannot_be_swapped_by_an_option():
+    from methods.registry import UnknownMethodError, check_method_options, create_method
+
+    with pytest.raises(UnknownMethodError, match="pointnet2 has no option 'network'"):
+        check_method_options("pointnet2", {"network": "mypackage.nets:build"})
+    with pytest.raises(TypeError, match="'network' is set by a learned plugin's class"):
+        create_method("pointnet2", profile="tiny", network="mypackage.nets:build")
+
+
+def test_plugin_names_that_would_break_a_run_folder_are_left_out(monkeypatch):
+    from importlib import metadata
+
+    from methods import plugins
+
+    points = [metadata.EntryPoint(name, "methods.floors:CentroidDistance", plugins.METHOD_GROUP)
+              for name in ("ok-name", "bad/name", "all", "curvature")]
+    monkeypatch.setattr(metadata, "entry_points", lambda group: points if group == plugins.METHOD_GROUP else [])
+    plugins.forget()
+    try:
+        with pytest.warns(plugins.PluginWarning):
+            found = plugins.discovered(taken={"curvature"})
+        assert list(found) == ["ok-name"]
+        reasons = plugins.broken()
+        assert "letters, digits" in reasons["bad/name"]
+        assert "taken" in reasons["all"] and "taken" in reasons["curvature"]
+    finally:
+        plugins.forget()

@@ -293,6 +293,7 @@ def test_bench_datasets_describe_reads_the_fixture(tmp_path, capsys, dataset):
 def test_keypointnet_exact_puts_every_keypoint_on_a_vertex_at_its_point(tmp_path):
     make_keypointnet(tmp_path)
     assert canonical_dataset("keypointnet[exact=on]") == "keypointnet[exact=true]"
+    assert canonical_dataset("keypointnet[exact=false]") == "keypointnet"  # the default, one name
     samples = {s.mesh_id: s for s in load_samples("keypointnet[exact=true]", data_root=tmp_path)}
     chair, plane = samples[f"{CHAIR}-c1"], samples[f"{PLANE}-p1"]
     np.testing.assert_array_equal(chair.mesh.vertices[:4], TETRA_V)  # the file's vertices keep their ids

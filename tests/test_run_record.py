@@ -80,3 +80,14 @@ def test_a_record_that_is_not_an_object_is_named(tmp_path):
     (tmp_path / "run.json").write_text("[1, 2]")
     with pytest.raises(RunFolderError, match=r"run\.json: not a run record"):
         RunStore(tmp_path).read_run()
+
+
+def test_a_hand_edited_record_with_gaps_still_reads(tmp_path):
+    def gaps(record):
+        record["schema_version"] = None
+        record["units"]["broken__seed0"] = None
+        del record["units"]["random__seed0"]["seed"]
+
+    record = RunStore(_copy(tmp_path, gaps)).read_run()
+    assert record.schema_version == 0 and "broken__seed0" not in record.units
+    assert record.units["random__seed0"].seed is None

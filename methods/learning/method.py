@@ -83,6 +83,9 @@ class LearnedMethod:
         target of the plain baselines); `calibration` the built-in loss options
         (`resolve_config`; {} resolves from the profile alone, as `bench calibrate`'s cells do);
         any other keyword is a `LearnConfig` field."""
+        if "network" in overrides:
+            raise TypeError(f"{self.name}: 'network' is set by a learned plugin's class (network=...), not as an "
+                            f"option")
         if self.network_target is not None:
             overrides = {"network": self.network_target, **overrides}
         self._cfg = resolve_config(self.model_kind, loss or self.loss_kind, profile, calibration, device=device,
@@ -101,7 +104,7 @@ class LearnedMethod:
         from methods.learning.config import LearnConfig
 
         return {f.name: (None if f.default is MISSING else f.default) for f in fields(LearnConfig)
-                if f.name not in ("model", "loss", "profile")}
+                if f.name not in ("model", "loss", "profile", "network")}
 
     def fit(self, train: Sequence, *, seed: int, workdir: Path | None = None, validation: Sequence = (),
             val_score: ValidationScore | None = None) -> None:
@@ -141,8 +144,8 @@ class LearnedMethod:
         """A ready-to-predict method from `save()`'s file or a trainer checkpoint (best.pt / last.pt)."""
         ck = torch.load(Path(path), map_location="cpu", weights_only=True)
         cfg = replace(config_from_dict(ck["config"]), device=device)
-        if cfg.model != cls.model_kind:
-            raise ValueError(f"{path} holds a {cfg.model}/{cfg.loss} model, not {cls.name}")
+        if cfg.model != cls.model_kind or cfg.network != cls.network_target:
+            raise ValueError(f"{path} holds a {cfg.network or cfg.model}/{cfg.loss} model, not {cls.name}")
         method = cls.__new__(cls)
         method._cfg = cfg
         method.training_summary = None
