@@ -82,15 +82,15 @@ MUTANTS: tuple[Mutant, ...] = (
            (f"{T_HAND}::test_flat_map_extraction_is_decided_by_index_alone",)),
     Mutant("metrics/aggregate.py", "alpha = (1.0 - confidence) / 2.0", "alpha = 1.0 - confidence",
            "a 90% CI labelled 95%", (f"{T_HAND}::test_ci_level_is_the_stated_confidence",)),
-    # bench/evaluate.py: where geodesics meet the metrics
-    Mutant("bench/evaluate.py", "radius = None if within is None else within * self.scale",
+    # bench/mesh_evaluator.py: where geodesics meet the metrics
+    Mutant("bench/mesh_evaluator.py", "radius = None if within is None else within * self.scale",
            "radius = within", "the extraction's separation radius passed unnormalised",
            (f"{T_HAND}::test_evaluator_normalises_by_sqrt_area_for_every_backend",
             f"{T_HAND}::test_evaluator_separation_is_in_normalised_units")),
-    Mutant("bench/evaluate.py", "sample.gt_points, radius=params.largest_tolerance() * self.scale) / self.scale",
+    Mutant("bench/mesh_evaluator.py", "sample.gt_points, radius=params.largest_tolerance() * self.scale) / self.scale",
            "sample.gt_points, radius=params.largest_tolerance() * self.scale)",
            "GT distances left in mesh units", (f"{T_HAND}::test_evaluator_normalises_by_sqrt_area_for_every_backend",)),
-    Mutant("bench/evaluate.py", "self.scale = float(np.sqrt(sample.mesh.area))", "self.scale = float(sample.mesh.area)",
+    Mutant("bench/mesh_evaluator.py", "self.scale = float(np.sqrt(sample.mesh.area))", "self.scale = float(sample.mesh.area)",
            "normalised by the area instead of its square root",
            (f"{T_HAND}::test_evaluator_normalises_by_sqrt_area_for_every_backend",)),
     # reports/summary.py
@@ -145,8 +145,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("methods/learning/network.py", "    values = (kept[item[\"up_idx\"]] * item[\"up_w\"]).sum(1)",
            "    values = kept[item[\"nn_full\"]]", "predictions copied from the nearest sample",
            (f"{T_PROTOCOL}::test_predictions_reach_every_vertex_by_three_nn_interpolation",)),
-    Mutant("methods/learning/loop.py", "            best_state = copy.deepcopy(scored.state_dict())",
-           "            best_state = copy.deepcopy(net.state_dict())", "the kept model is not the scored one",
+    Mutant("methods/learning/loop.py", "        fit.best_state = copy.deepcopy(scored.state_dict())",
+           "        fit.best_state = copy.deepcopy(fit.net.state_dict())", "the kept model is not the scored one",
            (f"{T_PROTOCOL}::test_the_scored_checkpoint_is_the_deployed_model",)),
     # metrics/: the neighbouring benchmarks' protocols
     Mutant("metrics/ranked.py", "if distances[rank, gt] <= threshold and not claimed[gt]:",
