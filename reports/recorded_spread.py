@@ -22,10 +22,10 @@ class RecordedSpread:
 
 RECORDED: dict[tuple[str, str], RecordedSpread] = {
     ("synthetic-v2", "quick"): RecordedSpread(
-        source="docs/calibration.md: bench run --methods all, quick, seeds 0-2, 64 test meshes, at the earlier "
-               "built-in options (SGD lr 0.05; not yet measured again at AdamW)",
-        f1_sd={"schellingformer": 0.013, "schellingformer-bce": 0.003, "pointnet2": 0.011, "dgcnn": 0.004,
-               "pointnet2-sphm": 0.027, "dgcnn-sphm": 0.008}),
+        source="docs/calibration.md: bench run --methods all, quick, seeds 0-2, 64 test meshes, at the built-in "
+               "options (AdamW lr 3e-3)",
+        f1_sd={"schellingformer": 0.005, "schellingformer-bce": 0.025, "pointnet2": 0.002, "dgcnn": 0.013,
+               "pointnet2-sphm": 0.013, "dgcnn-sphm": 0.004}),
 }
 
 
