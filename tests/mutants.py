@@ -90,8 +90,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("bench/mesh_evaluator.py", "sample.gt_points, radius=params.largest_tolerance() * self.scale) / self.scale",
            "sample.gt_points, radius=params.largest_tolerance() * self.scale)",
            "GT distances left in mesh units", (f"{T_HAND}::test_evaluator_normalises_by_sqrt_area_for_every_backend",)),
-    Mutant("bench/mesh_evaluator.py", "self.scale = float(np.sqrt(sample.mesh.area))", "self.scale = float(sample.mesh.area)",
-           "normalised by the area instead of its square root",
+    Mutant("bench/mesh_evaluator.py", "self.scale = float(np.sqrt(sample.mesh.area))",
+           "self.scale = float(sample.mesh.area)", "normalised by the area instead of its square root",
            (f"{T_HAND}::test_evaluator_normalises_by_sqrt_area_for_every_backend",)),
     # reports/summary.py
     Mutant("reports/summary.py",
