@@ -67,7 +67,8 @@ LEGACY_SYNTHETIC = "synthetic-v1"
 DATASETS: dict[str, DatasetSpec] = {spec.name: spec for spec in (
     DatasetSpec("synthetic-v2", "embedded default (`synthetic`): 400 generated shapes in 16 real-like classes, "
                                 "canonical pose, interior landmarks, real-like resolution and triangles; options "
-                                "[pose=random, landmarks=extremities, resolution=v1] (deterministic, no download)",
+                                "[pose=random, landmarks=extremities, resolution=v1|real-size] (deterministic, no "
+                                "download)",
                 False),
     DatasetSpec("synthetic-v3", "400 generated shapes in 20 classes, landmarks from a simulated annotation "
                                 "study (24 annotators, consensus points with vote counts and click "

@@ -115,6 +115,16 @@ def test_resolution_ablation_uses_v1_face_counts():
         assert len(s.faces) <= 1.3 * 8000 + 200
 
 
+@pytest.mark.slow
+def test_real_size_resolution_draws_the_real_face_counts_and_leaves_real_like_alone():
+    from shapes.synthetic.v2 import FACE_RANGES, MAX_MC_FACES
+
+    faces = [len(generate_shape(i, options=V2Options(resolution="real-size")).faces) for i in range(8)]
+    assert min(faces) >= 0.7 * 4000 and max(faces) <= 1.3 * 56000 and max(faces) > 36000
+    # the marching-cubes cap grows with the target only past every real-like target
+    assert max(high for _, (_, high) in FACE_RANGES["real-like"]) * 2.5 <= MAX_MC_FACES
+
+
 def test_bad_option_names_the_option():
     with pytest.raises(ValueError, match="pose='sideways'"):
         V2Options(pose="sideways")

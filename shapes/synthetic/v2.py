@@ -25,7 +25,9 @@ v2 removes, each a named parameter below:
   triangulations (``TRIANGULATION_SHARES``): relaxed (near-equilateral), graded (quadric
   simplification: decimated-scan triangles of a few degrees) and stretched (marching cubes on a
   grid ``STRETCH_RANGE`` times coarser along one axis: strips of long thin triangles).
-  ``"v1"`` restores v1's face range and triangulation mix.
+  ``"v1"`` restores v1's face range and triangulation mix; ``"real-size"`` draws the real
+  collection's face counts (half 4k-18k, half 18k-56k; the marching-cubes cap grows with the
+  target, so every draw of ``"real-like"`` is unchanged).
 
 Construction
 ------------
@@ -66,9 +68,10 @@ MAX_GT = 40  # the real collections: 2-36 per mesh
 V1_LIKE_KINDS = ("extremity", "corner")
 # (share of meshes, (fewest, most) target faces drawn log-uniformly)
 FACE_RANGES = {"real-like": ((0.6, (2500, 12000)), (0.4, (12000, 36000))),
+               "real-size": ((0.5, (4000, 18000)), (0.5, (18000, 56000))),
                "v1": ((1.0, (1500, 8000)),)}
 # share of the relaxed, graded and stretched triangulations
-TRIANGULATION_SHARES = {"real-like": (0.5, 0.3, 0.2), "v1": (0.6, 0.4, 0.0)}
+TRIANGULATION_SHARES = {"real-like": (0.5, 0.3, 0.2), "real-size": (0.5, 0.3, 0.2), "v1": (0.6, 0.4, 0.0)}
 STRETCH_RANGE = (2.5, 4.0)
 MAX_MC_FACES = 90000  # a draw whose thin parts need a finer marching-cubes mesh is redrawn
 SIMPLIFY_ABOVE = 1.3  # a relaxed or stretched mesh above this x its target is simplified to it
@@ -135,7 +138,7 @@ class V2Options:
 
     pose: str = "canonical"  # or "random": a uniform random rotation, as v1
     landmarks: str = "all"  # or "extremities": v1's kinds only (see V1_LIKE_KINDS)
-    resolution: str = "real-like"  # or "v1": v1's face range and triangulations
+    resolution: str = "real-like"  # or "v1": v1's face range and triangulations; "real-size": the real counts
 
     def __post_init__(self) -> None:
         for name, allowed in (("pose", ("canonical", "random")), ("landmarks", ("all", "extremities")),
@@ -162,15 +165,16 @@ def draw_mesh_spec(rng: np.random.Generator, resolution: str) -> MeshSpec:
     band = ranges[int(rng.choice(len(ranges), p=[share for share, _ in ranges]))][1]
     target = int(pm.exp(rng.uniform(pm.log(band[0]), pm.log(band[1]))))
     style = int(rng.choice(3, p=TRIANGULATION_SHARES[resolution]))
+    mc_cap = max(MAX_MC_FACES, int(2.5 * target))  # the cap of "real-like" for every one of its targets
     if style == 0:  # relaxed
-        return MeshSpec(target, adaptive=False, max_faces=int(SIMPLIFY_ABOVE * target), max_mc_faces=MAX_MC_FACES,
+        return MeshSpec(target, adaptive=False, max_faces=int(SIMPLIFY_ABOVE * target), max_mc_faces=mc_cap,
                         check_spacing=False)
     if style == 1:  # graded: decimated, its slivers kept
-        return MeshSpec(target, adaptive=True, max_mc_faces=MAX_MC_FACES, relax_after_simplify=0,
+        return MeshSpec(target, adaptive=True, max_mc_faces=mc_cap, relax_after_simplify=0,
                         check_spacing=False)
     return MeshSpec(target, adaptive=False, stretch=float(rng.uniform(*STRETCH_RANGE)),  # stretched
                     stretch_axis=int(rng.integers(3)), max_faces=int(SIMPLIFY_ABOVE * target),
-                    max_mc_faces=MAX_MC_FACES, relax_iters=1, relax_after_simplify=0, check_spacing=False)
+                    max_mc_faces=mc_cap, relax_iters=1, relax_after_simplify=0, check_spacing=False)
 
 
 def draw_pose(rng: np.random.Generator, pose: str) -> np.ndarray:
