@@ -57,10 +57,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench.api import load_run
 from bench.store import RunStore
 from reports.summary import HEADLINE, summarise
-from reports.tables import report_data
+from reports.tables import RunData, report_data
 
 FORMAT = "schelling-bench-golden/1"
 DEFAULT_TOLERANCES = {"deterministic": 1e-9, "learned": 1e-9, "first_loss_relative": 1e-4,
@@ -128,11 +127,11 @@ def _is_learned(method: str, run_dir: Path) -> bool:
     return RunStore(run_dir).has_models(method)
 
 
-def run_entries(run_dir: str | Path) -> dict[str, tuple[float | int | None, str, str]]:
+def run_entries(run_dir: str | Path, data: RunData | None = None) -> dict[str, tuple[float | int | None, str, str]]:
     """{entry: (value, tolerance class, scope)} of a run folder; scope is ``ALWAYS`` or
     ``SAME_KERNELS`` (compared only on the golden's float kernels)."""
     run_dir = Path(run_dir)
-    data = report_data(run_dir)
+    data = data if data is not None else report_data(run_dir)
     # means only: the CI is not part of the golden check, so a tiny bootstrap is enough
     summary = summarise(data.results, methods_order=data.methods, n_resamples=10)
     out: dict = _summary_entries(summary, run_dir, "")
@@ -205,10 +204,11 @@ def _policy(tolerances: dict | None) -> dict:
 def make_golden(run_dir: str | Path, *, tolerances: dict | None = None) -> dict:
     """The golden record of a run folder (see module docstring for entries and tolerances)."""
     run_dir = Path(run_dir)
-    record = load_run(run_dir).record
+    data = report_data(run_dir)
+    record = data.record
     policy = _policy(tolerances)
     entries = {name: {"value": value, "tolerance": tolerance_for(name, cls, policy, value), "compare": scope}
-               for name, (value, cls, scope) in sorted(run_entries(run_dir).items())}
+               for name, (value, cls, scope) in sorted(run_entries(run_dir, data).items())}
     prov, git = record.provenance, record.provenance.get("git", {})
     return {
         "format": FORMAT,
@@ -275,9 +275,10 @@ def compare_with_golden(run_dir: str | Path, golden: dict) -> GoldenCheck:
     definition is named as such.
     """
     run_dir = Path(run_dir)
-    record = load_run(run_dir).record
+    data = report_data(run_dir)
+    record = data.record
     entries = golden.get("entries", {})
-    current = run_entries(run_dir)
+    current = run_entries(run_dir, data)
     golden_kernels = golden.get("provenance", {}).get("float_kernels")
     run_kernels = record.float_kernels
     same_kernels = golden_kernels is not None and golden_kernels == run_kernels
