@@ -76,7 +76,7 @@ REAL_PER_CLASS: dict[str, RealClass] = {
 }  # Vase: no BIM points
 
 # The real class a synthetic category stands for (the synthetic names are lower case; v2 and v3
-# call the real "Plane" an airplane); a category without one (v3's lid, mouse) compares with none.
+# call the real "Plane" an airplane); a category without one (the vase) compares with none.
 REAL_CLASS_OF = {"human": "Human", "cup": "Cup", "glasses": "Glasses", "mug": "Cup", "airplane": "Plane", "ant": "Ant",
                  "chair": "Chair", "octopus": "Octopus", "table": "Table", "teddy": "Teddy", "hand": "Hand",
                  "plier": "Plier", "fish": "Fish", "bird": "Bird", "spring": "Spring", "armadillo": "Armadillo",

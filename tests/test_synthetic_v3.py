@@ -7,9 +7,10 @@ import trimesh
 
 from shapes.catalog import canonical_dataset, load_samples
 from shapes.errors import DatasetError
+from shapes.statistics import REAL_PER_CLASS, real_class
 from shapes.synthetic.annotators import StudyParams, edge_graph, simulate_study, vertex_areas
 from shapes.synthetic.meshing import Reject
-from shapes.synthetic.v3 import CATEGORIES, SALIENCE, V3Options, generate_shape
+from shapes.synthetic.v3 import CATEGORIES, CLASS_SALIENCE_SHIFT, SALIENCE, V3Options, class_salience, generate_shape
 
 
 def _sphere(subdivisions: int = 3):
@@ -84,28 +85,33 @@ def v3_shapes():
 
 @pytest.mark.slow
 def test_v3_shapes_carry_votes_and_a_click_distribution(v3_shapes):
-    assert len(CATEGORIES) == 20 and {"bust", "teddy", "lid", "mouse"} <= set(CATEGORIES)
+    assert len(CATEGORIES) == 20 and {"bust", "teddy", "armadillo", "bearing"} <= set(CATEGORIES)
     for shape in v3_shapes:
         mesh = trimesh.Trimesh(shape.vertices, shape.faces, process=False)
         assert mesh.is_watertight and len(mesh.split(only_watertight=False)) == 1, shape.mesh_id
+        assert mesh.euler_number == (0 if shape.category == "bearing" else 2), shape.mesh_id
         assert len(shape.gt_votes) == len(shape.gt_points) >= 2
         assert shape.gt_votes.min() >= np.ceil(0.3 * 24) and shape.gt_votes.max() <= 24
         assert shape.gt_distribution.shape == (len(shape.vertices),) and shape.gt_distribution.max() == 1.0
         assert (shape.gt_distribution[shape.gt_points] > 0.2).all(), shape.mesh_id
 
 
-@pytest.mark.slow
-def test_minor_extremities_are_rarely_gt(v3_shapes):
-    """The lid's corners and the mouse's cable end are the farthest points from the centre; with
-    a salience of SALIENCE["minor"] almost nobody clicks them, so they are not GT."""
-    assert SALIENCE["minor"] < 0.1
-    for shape in v3_shapes[3:]:
-        centre = shape.vertices.mean(axis=0)
-        far = np.argsort(-np.linalg.norm(shape.vertices - centre, axis=1))[:20]
-        gt = shape.vertices[shape.gt_points]
-        scale = np.sqrt(trimesh.Trimesh(shape.vertices, shape.faces, process=False).area)
-        nearest = np.linalg.norm(gt[None] - shape.vertices[far][:, None], axis=-1).min(axis=1) / scale
-        assert nearest.min() > 0.05, shape.mesh_id
+def test_the_classes_are_the_real_collections_and_their_shifts_move_every_salience_but_minor():
+    assert {real_class(c) for c in CATEGORIES} == set(REAL_PER_CLASS) | {None}
+    assert [c for c in CATEGORIES if real_class(c) is None] == ["vase"]
+    assert set(CLASS_SALIENCE_SHIFT) <= set(CATEGORIES)
+    from shapes.synthetic import v3
+
+    before = dict(v3.CLASS_SALIENCE_SHIFT)
+    try:
+        v3.CLASS_SALIENCE_SHIFT["human"] = np.log(3.0)  # odds x 3
+        shifted = class_salience("human")
+    finally:
+        v3.CLASS_SALIENCE_SHIFT.clear()
+        v3.CLASS_SALIENCE_SHIFT.update(before)
+    assert shifted["minor"] == SALIENCE["minor"]
+    odds = {k: shifted[k] / (1 - shifted[k]) / (SALIENCE[k] / (1 - SALIENCE[k])) for k in SALIENCE if k != "minor"}
+    assert np.allclose(list(odds.values()), 3.0)
 
 
 @pytest.mark.slow

@@ -46,9 +46,9 @@ class StudyParams:
     n_annotators: int = 24  # Dutagaci et al. 2012: 23 subjects per model
     diligence_sd: float = 0.6  # per annotator, log-odds: some click a few points, some many
     preference_sd: float = 0.8  # per annotator and kind, log-odds: personal taste for joints, centres...
-    click_sigma: float = 0.012  # placement noise: well inside the 0.05 matching tolerance
+    click_sigma: float = 0.025  # placement noise: people click a tip's cap, not its extremum (docs/synthetic_v3.md)
     stray_rate: float = 0.5  # stray clicks per annotator (Poisson mean): idiosyncratic picks
-    consensus_radius: float = 0.04  # clicks this close to a peak count as the same point
+    consensus_radius: float = 0.05  # clicks this close to a peak count as the same point (2 click_sigma)
     min_share: float = 0.3  # a point needs this share of the panel (7 of 24)
     distribution_sigma: float = 0.02  # Gaussian of the click distribution (Chen's maps are smooth blobs)
 

@@ -8,7 +8,7 @@ import numpy as np
 from geometry.mesh import Mesh
 from shapes.sample import Sample
 
-GENERATOR_VERSION = {1: 3, 2: 3, 3: 3}  # per dataset version: bump whenever its generator changes its output
+GENERATOR_VERSION = {1: 3, 2: 3, 3: 4}  # per dataset version: bump whenever its generator changes its output
 
 
 def options_type(version: int) -> type:

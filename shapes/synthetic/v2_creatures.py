@@ -53,11 +53,11 @@ def add_surface_detail(rng: np.random.Generator, a: Assembly, centre, radii, n_r
             a.field.sphere(on_surface + 0.5 * r * d, r, 0.015, subtract=True)
 
 
-def build_humanoid(rng: np.random.Generator, spec: MeshSpec, *, poses: Articulation = V2_POSES,
-                   features: bool = False):
-    """Standing person, feet on z = 0, facing +x; arms raised 15-80 degrees, bent elbows and knees.
-
-    With features (v3): eyes and nipples (bumps) and the navel (a dent), marked ``feature``."""
+def humanoid_assembly(rng: np.random.Generator, *, poses: Articulation = V2_POSES,
+                      features: bool = False) -> tuple[Assembly, dict]:
+    """The standing person of ``build_humanoid`` before meshing, and its key points (head_c,
+    torso_c, build w, and per side (+1, -1) the shoulder, elbow, wrist, hand, hip, knee and ankle)
+    for builders that add parts to it (synthetic v3's armadillo)."""
     w = rng.uniform(0.85, 1.15)  # build
     torso_c, torso_r = np.array([0.0, 0.0, 1.2]), np.array([0.13, 0.21 * w, 0.33])
     base, lo, hi = _ellipsoid_base(torso_c, torso_r)
@@ -68,6 +68,7 @@ def build_humanoid(rng: np.random.Generator, spec: MeshSpec, *, poses: Articulat
     a.ellipsoid(head_c, [0.11, 0.095, 0.125], k=0.04)
     a.mark(head_c, [0.0, 0.0, 1.0], "extremity")  # top of the head
     a.limb([head_c + [0.07, 0.0, -0.02], head_c + [0.13, 0.0, -0.04]], [0.03, 0.025], k=0.02)  # nose tip
+    points: dict = {"head_c": head_c, "torso_c": torso_c, "w": w}
     for side in (1.0, -1.0):
         shoulder = np.array([0.0, side * 0.23 * w, 1.45])
         lift = np.deg2rad(rng.uniform(15.0, 80.0))
@@ -89,15 +90,46 @@ def build_humanoid(rng: np.random.Generator, spec: MeshSpec, *, poses: Articulat
                joints=[1], joint_hint=[1.0, 0.0, 0.0])
         a.limb([ankle, ankle + [0.17, side * 0.02, -0.035]], [0.045, 0.035], k=0.02)  # toe tip
         a.mark(ankle, [-1.0, 0.0, -0.6], "extremity")  # heel
+        points[side] = {"shoulder": shoulder, "elbow": elbow, "wrist": wrist, "hand": hand, "forearm": d2,
+                        "hip": hip, "knee": knee, "ankle": ankle}
     a.mark([0.0, 0.0, 0.93], [0.0, 0.0, -1.0], "junction")  # crotch
     a.mark(torso_c + [0.0, 0.0, 0.12], [1.0, 0.0, 0.0], "centre")  # chest
     a.mark(torso_c - [0.0, 0.0, 0.12], [1.0, 0.0, 0.0], "centre")  # navel
     if features:
-        for side in (1.0, -1.0):
-            a.feature(head_c + [0.0, side * 0.035, 0.02], [1.0, side * 0.4, 0.1], 0.03, dent=True)  # eye
-            a.feature(head_c + [0.0, side * 0.03, -0.07], [1.0, side * 0.3, -0.2], 0.022, dent=True)  # mouth corner
-            a.feature(torso_c + [0.0, side * 0.09 * w, 0.16], [1.0, side * 0.2, 0.0], 0.035)  # nipple
-        a.feature(torso_c - [0.0, 0.0, 0.1], [1.0, 0.0, 0.0], 0.04, dent=True)  # navel
+        _humanoid_features(a, points)
+    return a, points
+
+
+def _humanoid_features(a: Assembly, points: dict) -> None:
+    """Synthetic v3's candidates on a person: the face (eyes, mouth corners, ears, chin), the
+    torso (nipples, navel, collarbones, the neck's notch and nape, shoulder blades, buttocks),
+    and the wrists, hips and ankle bones. Sized by the real Human class's 36 landmarks per mesh
+    (``shapes.statistics.REAL_PER_CLASS``), most of them away from the extremities."""
+    head_c, torso_c, w = points["head_c"], points["torso_c"], points["w"]
+    for side in (1.0, -1.0):
+        limb = points[side]
+        a.feature(head_c + [0.0, side * 0.035, 0.02], [1.0, side * 0.4, 0.1], 0.03, dent=True)  # eye
+        a.feature(head_c + [0.0, side * 0.03, -0.07], [1.0, side * 0.3, -0.2], 0.022, dent=True)  # mouth corner
+        a.feature(torso_c + [0.0, side * 0.09 * w, 0.16], [1.0, side * 0.2, 0.0], 0.035)  # nipple
+        a.feature(head_c + [-0.01, 0.0, -0.01], [0.0, side, 0.0], 0.03)  # ear
+        a.feature(torso_c + [0.0, side * 0.11 * w, 0.27], [1.0, 0.0, 0.6], 0.025)  # collarbone
+        a.feature(limb["ankle"], [0.0, side, 0.1], 0.028)  # ankle bone
+        a.mark(limb["wrist"], unit(np.cross(limb["forearm"], [0.0, side, 0.0])) + [0.0, 0.0, 0.3], "joint")  # wrist
+        a.mark(limb["hip"], [0.2, side, 0.2], "junction")  # side of the hip
+        a.mark(torso_c + [0.0, side * 0.1 * w, 0.13], [-1.0, 0.0, 0.0], "centre")  # shoulder blade
+        a.mark(torso_c + [0.0, side * 0.08 * w, -0.26], [-1.0, 0.0, -0.3], "centre")  # buttock
+    a.feature(torso_c - [0.0, 0.0, 0.1], [1.0, 0.0, 0.0], 0.04, dent=True)  # navel
+    a.feature(head_c + [0.05, 0.0, -0.09], [1.0, 0.0, -0.8], 0.025)  # chin
+    a.mark([0.0, 0.0, 1.47], [1.0, 0.0, 0.2], "centre")  # the notch at the front of the neck
+    a.mark([0.0, 0.0, 1.5], [-1.0, 0.0, 0.2], "centre")  # nape
+
+
+def build_humanoid(rng: np.random.Generator, spec: MeshSpec, *, poses: Articulation = V2_POSES,
+                   features: bool = False):
+    """Standing person, feet on z = 0, facing +x; arms raised 15-80 degrees, bent elbows and knees.
+
+    With features (v3): the candidates of ``_humanoid_features``."""
+    a, _ = humanoid_assembly(rng, poses=poses, features=features)
     return (*a.mesh(spec, genus=0), 0)
 
 
@@ -141,6 +173,12 @@ def build_fourleg(rng: np.random.Generator, spec: MeshSpec, *, poses: Articulati
         for side in (1.0, -1.0):
             a.feature(head_c, 0.35 * snout + side * side_axis + [0.0, 0.0, 0.45], 0.04)  # eye
             a.feature(head_c, snout + 0.25 * side * side_axis + [0.0, 0.0, 0.2], 0.025, dent=True)  # nostril
+        # Sized by the real Four-legged class (21 landmarks per mesh, 0.90 away from extremities):
+        a.feature(head_c, snout - [0.0, 0.0, 0.8], 0.03)  # chin
+        a.mark(head_c, [-0.2, 0.0, 1.0], "centre")  # forehead, between the ears
+        a.mark(neck_base, [0.5, 0.0, -1.0], "centre")  # throat
+        a.mark(body_c + [0.6 * bl, 0.0, 0.0], [0.0, 0.0, 1.0], "centre")  # withers
+        a.mark(body_c + [-0.6 * bl, 0.0, 0.0], [0.0, 0.0, 1.0], "centre")  # croup
     return (*a.mesh(spec, genus=0), 0)
 
 
@@ -178,11 +216,16 @@ def build_insect(rng: np.random.Generator, spec: MeshSpec, *, features: bool = F
     if features:
         for side in (1.0, -1.0):
             a.feature(head_c, [0.3, side, 0.25], 0.035 * s)  # compound eye
+        # Sized by the real Ant class (21 landmarks per mesh):
+        a.mark(head_c, [-0.2, 0.0, 1.0], "centre")  # top of the head
+        a.mark(abdomen_c, [0.0, 0.0, 1.0], "centre")  # top of the abdomen
+        a.mark(thorax_c + [0.2 * s, 0.0, 0.0], [0.3, 0.0, 1.0], "junction")  # neck
     return (*a.mesh(spec, genus=0), 0)
 
 
-def build_octopus(rng: np.random.Generator, spec: MeshSpec):
-    """Octopus: a mantle above eight tentacles that spread on the ground and curl at the tips."""
+def build_octopus(rng: np.random.Generator, spec: MeshSpec, *, features: bool = False):
+    """Octopus: a mantle above eight tentacles that spread on the ground and curl at the tips.
+    With features (v3): the siphon (a bump) and where the mantle meets the head, front and back."""
     mantle_c = np.array([0.0, 0.0, 0.62])
     mantle_r = np.array([rng.uniform(0.3, 0.4), rng.uniform(0.28, 0.36), rng.uniform(0.38, 0.5)])
     base, lo, hi = _ellipsoid_base(mantle_c, mantle_r)
@@ -209,6 +252,10 @@ def build_octopus(rng: np.random.Generator, spec: MeshSpec):
         a.limb(pts, np.linspace(0.085, 0.03, len(pts)), k=0.02, root_k=0.06)
         a.mark(pts[1], [0.0, 0.0, 1.0], "junction")  # top of the tentacle where it leaves the mantle
     a.mark([0.0, 0.0, 0.3], [0.0, 0.0, -1.0], "centre")  # mouth, between the tentacles
+    if features:  # sized by the real Octopus class (18 landmarks per mesh)
+        a.feature(mantle_c - [0.0, 0.0, 0.15], [-1.0, 0.3, -0.4], 0.04)  # siphon
+        for front in (1.0, -1.0):
+            a.mark([0.0, 0.0, 0.4], [front, 0.0, 0.25], "junction")  # mantle over the head
     return (*a.mesh(spec, genus=0), 0)
 
 
@@ -243,6 +290,7 @@ def build_bird(rng: np.random.Generator, spec: MeshSpec, *, features: bool = Fal
     if features:
         for side in (1.0, -1.0):
             a.feature(head_c, [0.45, side, 0.3], 0.035)  # eye
+        a.mark(tail_c + [0.15, 0.0, 0.0], [0.0, 0.0, 1.0], "junction")  # root of the tail (real Bird: 12 per mesh)
     return (*a.mesh(spec, genus=0), 0)
 
 
@@ -270,6 +318,7 @@ def build_fish(rng: np.random.Generator, spec: MeshSpec, *, features: bool = Fal
     if features:
         for side in (1.0, -1.0):
             a.feature([0.7 * body_r[0], 0.0, 0.2 * body_r[2]], [0.0, side, 0.0], 0.035)
+            a.feature([0.4 * body_r[0], 0.0, 0.0], [0.0, side, 0.0], 0.035, dent=True)  # gill (real Fish: 11)
     return (*a.mesh(spec, genus=0), 0)
 
 

@@ -14,8 +14,9 @@ from shapes.synthetic.revolution import RevolutionProfile, revolved_sdf
 from shapes.synthetic.v1_solids import build_vase as build_v1_vase
 
 
-def build_airplane(rng: np.random.Generator, spec: MeshSpec):
-    """Airliner along +x: fuselage, swept wings with engines, stabilisers and a fin."""
+def build_airplane(rng: np.random.Generator, spec: MeshSpec, *, features: bool = False):
+    """Airliner along +x: fuselage, swept wings with engines, stabilisers and a fin.
+    With features (v3): the cockpit window (a dent), the wings' trailing roots and the fin's root."""
     length, radius = rng.uniform(0.9, 1.1), rng.uniform(0.09, 0.13)
     fus_r = np.array([length, radius, radius])
     a = Assembly(lambda p: sd_ellipsoid(p, np.zeros(3), fus_r), -fus_r, fus_r)
@@ -43,6 +44,11 @@ def build_airplane(rng: np.random.Generator, spec: MeshSpec):
     fin_c = np.array([-0.8 * length, 0.0, radius + 0.1])
     a.ellipsoid(fin_c, [0.16, 0.13, 0.03], k=0.03, axes=frame([-0.6, 0.0, 1.0], [0.0, 1.0, 0.0]))
     a.mark(fin_c, unit([-0.6, 0.0, 1.0]), "extremity")
+    if features:  # sized by the real Plane class (11 landmarks per mesh, 0.79 away from extremities)
+        a.feature([0.8 * length, 0.0, 0.0], [0.4, 0.0, 1.0], 0.035, dent=True)  # cockpit window
+        for side in (1.0, -1.0):
+            a.mark([-0.12, side * 0.6 * radius, -0.3 * radius], [-1.0, side * 0.6, 0.0], "junction")  # trailing root
+        a.mark([-0.6 * length, 0.0, 0.5 * radius], [0.0, 0.0, 1.0], "junction")  # fin root
     return (*a.mesh(spec, genus=0), 0)
 
 
@@ -64,15 +70,17 @@ def build_plier(rng: np.random.Generator, spec: MeshSpec, *, features: bool = Fa
         a.limb([end, bend, np.zeros(3), jaw_tip], [0.05, 0.045, 0.055, 0.028], k=0.015, joints=[1],
                joint_hint=[0.0, side, 0.0])
         a.mark(bend + 0.01 * (end - bend), end - bend, "extremity")  # handle end
-        a.mark([0.12, side * 0.02, 0.0], [0.0, side, 0.0], "junction")  # jaw root
+        if not features:  # v3 leaves the jaw roots out: the real Plier class has 7 landmarks per mesh
+            a.mark([0.12, side * 0.02, 0.0], [0.0, side, 0.0], "junction")  # jaw root
     if features:
         for up in (1.0, -1.0):
             a.feature(np.zeros(3), [0.0, 0.0, up], 0.035)
     return (*a.mesh(spec, genus=0), 0)
 
 
-def build_chair(rng: np.random.Generator, spec: MeshSpec):
-    """Four-legged chair facing +x; the back is solid, or a frame with an opening (genus 1)."""
+def build_chair(rng: np.random.Generator, spec: MeshSpec, *, features: bool = False):
+    """Four-legged chair facing +x; the back is solid, or a frame with an opening (genus 1).
+    With features (v3): where the legs meet the seat, where the back meets it, the seat's front edge."""
     seat_h, half = rng.uniform(0.42, 0.55), np.array([rng.uniform(0.22, 0.3), rng.uniform(0.22, 0.3), 0.035])
     seat_c = np.array([0.0, 0.0, seat_h])
     a = Assembly(lambda p: sd_round_box(p - seat_c, half, 0.02), seat_c - half, seat_c + half)
@@ -101,11 +109,21 @@ def build_chair(rng: np.random.Generator, spec: MeshSpec):
         genus = 1
     else:
         a.mark(back_c, [1.0, 0.0, 0.0], "centre")  # middle of the back rest
+    if features:  # sized by the real Chair class (17 landmarks per mesh)
+        for sx in (1.0, -1.0):
+            for sy in (1.0, -1.0):
+                a.mark(seat_c + [sx * (half[0] - 0.04), sy * (half[1] - 0.04), -half[2]], [0.0, 0.0, -1.0],
+                       "junction")  # leg under the seat
+        for sy in (1.0, -1.0):
+            a.mark(seat_c + [-half[0] + 0.05, sy * (half[1] - 0.03), 0.0], [0.3, sy * 0.3, 1.0],
+                   "corner")  # where the seat meets the back
+        a.mark(seat_c, [1.0, 0.0, 0.3], "centre")  # middle of the seat's front edge
     return (*a.mesh(spec, genus=genus), genus)
 
 
-def build_table(rng: np.random.Generator, spec: MeshSpec):
-    """Table: a rectangular top on four legs."""
+def build_table(rng: np.random.Generator, spec: MeshSpec, *, features: bool = False):
+    """Table: a rectangular top on four legs. With features (v3): the middles of the top's four
+    edges and of its underside."""
     height = rng.uniform(0.6, 0.8)
     half = np.array([rng.uniform(0.5, 0.85), rng.uniform(0.3, 0.5), rng.uniform(0.025, 0.04)])
     top_c = np.array([0.0, 0.0, height])
@@ -119,11 +137,17 @@ def build_table(rng: np.random.Generator, spec: MeshSpec):
             a.limb([[x, y, height], [x, y, r_leg]], [r_leg, r_leg * 0.9], k=0.02, root_k=0.03)
             a.mark(top_c + [sx * (half[0] - 0.01), sy * (half[1] - 0.01), 0.0], [sx, sy, 0.3], "corner")
             a.mark([x, y, height - half[2] - 2.5 * r_leg], [sx, sy, 0.0], "junction")  # leg under the top
+    if features:  # sized by the real Table class (18 landmarks per mesh)
+        for axis in (np.array([1.0, 0.0, 0.1]), np.array([-1.0, 0.0, 0.1]), np.array([0.0, 1.0, 0.1]),
+                     np.array([0.0, -1.0, 0.1])):
+            a.mark(top_c, axis, "centre")  # middle of an edge of the top
+        a.mark(top_c, [0.0, 0.0, -1.0], "centre")  # middle of the underside
     return (*a.mesh(spec, genus=0), 0)
 
 
-def build_glasses(rng: np.random.Generator, spec: MeshSpec):
-    """Spectacles facing +x: two lens rims (genus 2), a bridge, temples bent down at the ears."""
+def build_glasses(rng: np.random.Generator, spec: MeshSpec, *, features: bool = False):
+    """Spectacles facing +x: two lens rims (genus 2), a bridge, temples bent down at the ears.
+    With features (v3): the nose pads (bumps on the inner rims)."""
     ry, rz = rng.uniform(0.18, 0.25), rng.uniform(0.12, 0.18)
     tube = rng.uniform(0.028, 0.038)
     centre_y = ry + rng.uniform(0.07, 0.1)
@@ -152,11 +176,15 @@ def build_glasses(rng: np.random.Generator, spec: MeshSpec):
         a.mark(hinge, [0.5, side, 0.0], "junction")
         a.mark([0.0, side * centre_y, -rz], [0.0, 0.0, -1.0], "corner")  # bottom of the rim
         a.mark([0.0, side * centre_y, rz], [0.0, 0.0, 1.0], "corner")  # top of the rim
+    if features:  # the real Glasses class: 10 landmarks per mesh
+        for side in (1.0, -1.0):
+            a.feature([0.0, side * (centre_y - 0.8 * ry), -0.5 * rz], [-1.0, -side * 0.5, 0.0], 0.8 * tube)  # nose pad
     return (*a.mesh(spec, genus=2), 2)
 
 
-def build_cup(rng: np.random.Generator, spec: MeshSpec):
-    """Cup about +z with one handle towards +y (genus 1)."""
+def build_cup(rng: np.random.Generator, spec: MeshSpec, *, features: bool = False):
+    """Cup about +z with one handle towards +y (genus 1). With features (v3): the lip at the
+    sides, the base's rim and where the handle meets the wall on the outside."""
     height = rng.uniform(0.8, 1.3)
     r_mid = rng.uniform(0.32, 0.5)
     radii = r_mid + rng.uniform(-0.1, 0.12) * np.linspace(-1, 1, 5) + rng.uniform(-0.03, 0.03, 5)
@@ -194,6 +222,14 @@ def build_cup(rng: np.random.Generator, spec: MeshSpec):
         zj = zc + sgn * 0.8 * half_h
         yj = r_wall + ell * half_h * np.sqrt(1.0 - 0.64)
         a.mark([0.0, yj, zj], [0.0, -0.4, sgn], "junction")  # inner side of the handle joins
+        if features:
+            a.mark([0.0, yj, zj], [0.0, 0.25, sgn], "junction")  # outer side of the handle join
+    if features:  # sized by the real Cup class (11 landmarks per mesh, 0.87 away from extremities)
+        r_base = float(profile(np.array([0.0]))[0])
+        for sx in (1.0, -1.0):
+            a.mark([sx * (r_top - 0.5 * wall), 0.0, height - 0.02], [sx * 0.3, 0.0, 1.0], "corner")  # lip at the side
+            a.mark([sx * (r_base - 0.05), 0.0, 0.05], [sx, 0.0, -1.0], "corner")  # rim of the base
+        a.mark([0.0, -(r_base - 0.05), 0.05], [0.0, -1.0, -1.0], "corner")  # rim of the base, opposite the handle
     return (*a.mesh(spec, genus=1), 1)
 
 
@@ -254,5 +290,9 @@ def build_mech(rng: np.random.Generator, spec: MeshSpec, *, features: bool = Fal
     if features:
         for sy in (1.0, -1.0):
             a.feature([0.7 * half[0], sy * 0.6 * half[1], 0.0], [0.0, 0.0, 1.0], 0.03, dent=True)
+            a.feature([0.7 * half[0], sy * 0.6 * half[1], 0.0], [0.0, 0.0, -1.0], 0.03, dent=True)  # underneath
+            a.mark([0.0, 0.0, 0.0], [0.0, sy, 0.0], "centre")  # middle of a long side
+        for sz in (1.0, -1.0):  # the through hole's rim, on the side towards the block's middle
+            a.mark([hole_c[0] + hole_r + 0.03, 0.0, 0.0], [0.0, 0.0, sz], "corner")
     return (*a.mesh(spec, genus=1), 1)
 

@@ -17,9 +17,9 @@ v3 changes three things, each a named option:
 - **Poses** (``V3Options.poses``): ``"articulated"`` widens the creatures' pose ranges
   (``V3_POSES``: hands before the chest, crouching knees, a grazing head), which moves
   extremities toward the centroid; ``"v2"`` keeps v2's ranges.
-- **Classes**: v2's 16 (with the small features) and four more (``v3_builders``): bust and teddy
-  (real classes v2 lacked, whose landmarks are mostly facial features) and a lid and a mouse with
-  its cable, whose farthest points are not landmarks.
+- **Classes**: the real collection's 20 (``v3_builders`` adds the bust, teddy, armadillo and
+  bearing to v2's 16), with each class's candidates and salience sized by the real class's GT
+  count per mesh (``shapes.statistics.REAL_PER_CLASS``; ``CLASS_SALIENCE_SHIFT``).
 
 The salience of a kind (``SALIENCE``, the base rate at which an annotator clicks a candidate of
 that kind) follows Chen et al. 2012's finding that tips of protrusions are the most obvious
@@ -33,6 +33,7 @@ every x86-64 CPU (``portable``).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import partial
 
@@ -40,7 +41,6 @@ import numpy as np
 
 from shapes.synthetic import portable as pm
 from shapes.synthetic import v2_creatures as creatures
-from shapes.synthetic import v2_objects as objects
 from shapes.synthetic import v3_builders as added
 from shapes.synthetic.annotators import StudyParams, simulate_study
 from shapes.synthetic.assembly import KIND_PRIORITY
@@ -57,26 +57,30 @@ __all__ = ["CATEGORIES", "SALIENCE", "STUDY", "V3Options", "V3_POSES", "generate
 SALIENCE = {"extremity": 0.75, "feature": 0.8, "corner": 0.45, "joint": 0.45, "centre": 0.35,
             "junction": 0.3, "minor": 0.06}
 STUDY = StudyParams()
+# Per class, a shift (log-odds) of every candidate's salience but the minor ones [suite choice]:
+# on the grid -1.5, -1, ..., 2.5, the one whose median consensus count over the class's first 6
+# shapes of data seed 0 is nearest the real class's GT count per mesh
+# (``shapes.statistics.REAL_PER_CLASS``), ties to the smaller shift; docs/synthetic_v3.md has the fit.
+CLASS_SALIENCE_SHIFT: dict[str, float] = {"human": 1.0, "chair": 2.0, "table": 1.5, "cup": 0.5, "mech": 0.5,
+                                           "teddy": 1.5, "armadillo": -0.5, "bearing": -0.5}
 V3_POSES = creatures.Articulation(arm_forward=(-0.2, 1.0), elbow_deg=(5.0, 120.0), knee_deg=(0.0, 55.0),
                                   head_rise=(-0.45, 0.55), tail_droop=(-1.0, 0.4))
 
 
 def _builders(poses: creatures.Articulation) -> dict:
-    """v2's builders (``v2.BUILDERS``), the creatures with ``poses`` and the small features, and the
-    four added classes."""
+    """The real collection's classes: v2's builders (``v2.BUILDERS``) with the creatures in
+    ``poses`` and every class's v3 candidates (``features=True``), and the four classes v2 lacks."""
+    with_candidates = ("ant", "bird", "fish", "plier", "mech", "airplane", "chair", "table", "glasses", "cup",
+                       "octopus")
     return {
         **BUILDERS,
+        **{name: partial(BUILDERS[name], features=True) for name in with_candidates},
         "human": partial(creatures.build_humanoid, poses=poses, features=True),
         "fourleg": partial(creatures.build_fourleg, poses=poses, features=True),
-        "ant": partial(creatures.build_insect, features=True),
-        "bird": partial(creatures.build_bird, features=True),
-        "fish": partial(creatures.build_fish, features=True),
-        "plier": partial(objects.build_plier, features=True),
-        "mech": partial(objects.build_mech, features=True),
         "bust": added.build_bust,
         "teddy": added.build_teddy,
-        "lid": added.build_lid,
-        "mouse": added.build_mouse,
+        "armadillo": partial(added.build_armadillo, poses=poses),
+        "bearing": added.build_bearing,
     }
 
 
@@ -97,13 +101,29 @@ class V3Options:
                                  f"{', '.join(allowed)}")
 
 
+def class_salience(category: str) -> dict[str, float]:
+    """SALIENCE moved by the class's CLASS_SALIENCE_SHIFT in log-odds (minor candidates keep theirs)."""
+    shift = CLASS_SALIENCE_SHIFT.get(category, 0.0)
+    if shift == 0.0:
+        return dict(SALIENCE)
+    return {kind: base if kind == "minor" else 1.0 / (1.0 + math.exp(math.log(1.0 - base) - math.log(base) - shift))
+            for kind, base in SALIENCE.items()}
+
+
 def _stream(seed: int, index: int, which: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, index, 3, which]))
 
 
 def _rule_gt(mesh, anchors: np.ndarray, kinds: tuple[str, ...]) -> tuple[np.ndarray, tuple[str, ...]]:
+    """v2's rule GT on a v3 mesh: every candidate but the minor ones, spaced as v2 spaces them;
+    where more than MAX_GT remain (the armadillo), the first MAX_GT in ``KIND_PRIORITY`` order."""
     keep = [i for i, kind in enumerate(kinds) if kind != "minor"]
-    return select_landmarks(mesh, anchors[keep], tuple(kinds[i] for i in keep), KIND_PRIORITY, MAX_GT)
+    points, kept_kinds = select_landmarks(mesh, anchors[keep], tuple(kinds[i] for i in keep), KIND_PRIORITY,
+                                          len(keep))
+    if len(points) <= MAX_GT:
+        return points, kept_kinds
+    first = sorted(sorted(range(len(points)), key=lambda j: (KIND_PRIORITY[kept_kinds[j]], j))[:MAX_GT])
+    return points[first], tuple(kept_kinds[j] for j in first)
 
 
 def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400,
@@ -126,7 +146,7 @@ def generate_shape(index: int, *, seed: int = 0, n_shapes: int = 400,
         if options.gt == "rules":
             return mesh, vertices, rules[0], None
         result = simulate_study(study_rng, vertices, np.asarray(mesh.faces), anchor_vertices(mesh, anchors),
-                                tuple(kinds), SALIENCE, study)
+                                tuple(kinds), class_salience(category), study)
         if len(result.gt_points) > MAX_GT:
             raise Reject("GT count")
         return mesh, vertices, result.gt_points, result
