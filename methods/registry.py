@@ -42,6 +42,12 @@ _SPECS: tuple[MethodSpec, ...] = (
     MethodSpec("dgcnn-sphm", "methods.dgcnn_method:DGCNNSPHM",
                "DGCNN (k=20) regressing the GT heat map, region-aware loss (SPHM)", learned=True,
                loss="region", architecture="dgcnn"),
+    MethodSpec("meshcnn", "methods.meshcnn_method:MeshCNN",
+               "MeshCNN (edge convolutions and pooling, U-Net) per-vertex regressor, per-point BCE on GT vertices",
+               learned=True, loss="bce", architecture="meshcnn"),
+    MethodSpec("meshcnn-sphm", "methods.meshcnn_method:MeshCNNSPHM",
+               "DS-Net-style: MeshCNN under the region loss, regressing the GT heat map (SPHM)", learned=True,
+               loss="region", architecture="meshcnn"),
 )
 
 REGISTRY: dict[str, MethodSpec] = {spec.name: spec for spec in _SPECS}

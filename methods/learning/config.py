@@ -71,7 +71,7 @@ import torch
 from geometry.curvature import BOUNDARY_RULES
 from methods.learning import features as feats
 
-MODELS = ("schellingformer", "pointnet2", "dgcnn")
+MODELS = ("schellingformer", "pointnet2", "dgcnn", "meshcnn")
 LOSSES = ("region", "bce")
 HEAT_SOURCES = ("dataset", "points")
 SCHEDULES = ("multistep", "plateau")
@@ -82,7 +82,7 @@ OPTIMIZERS = ("sgd", "adamw")
 class LearnConfig:
     """Every parameter of a learned method: data, model, loss, optimisation, augmentation."""
 
-    model: str = "schellingformer"  # schellingformer | pointnet2 | dgcnn
+    model: str = "schellingformer"  # schellingformer | pointnet2 | dgcnn | meshcnn
     # a plugin's own network, "module:callable" (methods.learning.method); `model` then names its inputs
     network: str | None = None
     loss: str = "region"  # region (region-aware on the GT heat map) | bce (per-point, binary GT)
@@ -125,7 +125,14 @@ class LearnConfig:
     pn2_radii: tuple = (0.1, 0.2, 0.4, 0.8)  # in units of the unit-sphere normalisation
     dgcnn_k: int = 20
     dgcnn_emb: int = 1024  # embedding width as is (the width multiplier does not apply to it)
-    width: float = 1.0  # channel multiplier: SchellingFormer planes, PointNet++ / DGCNN layers (not dgcnn_emb)
+    # --- MeshCNN (methods.learning.meshcnn, meshcnn_data): the edge budget of the simplified input mesh
+    # (about COSEG's 2,280 input edges), the U-Net widths, each pool level's edge count as a fraction of
+    # the mesh's input edges (COSEG's 1,800 / 1,350 / 600 of 2,280) and the residual MeshConvs per block
+    meshcnn_edges: int = 2250
+    meshcnn_channels: tuple = (32, 64, 128, 256)
+    meshcnn_pool: tuple = (0.79, 0.59, 0.26)
+    meshcnn_blocks: int = 3
+    width: float = 1.0  # channel multiplier: SchellingFormer planes, PointNet++ / DGCNN / MeshCNN layers (not dgcnn_emb)
     dropout: float = 0.5  # before the last layer of PointNet++ / DGCNN (reference value)
     # --- loss
     tau: float = 0.015
@@ -200,6 +207,7 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
         "schellingformer": {"width": 0.5, "blocks": (2, 2, 2, 2, 2), "dec_blocks": (1, 1, 1, 1, 1)},
         "pointnet2": {"width": 0.5},
         "dgcnn": {"width": 0.5, "dgcnn_emb": 256},
+        "meshcnn": {"width": 0.5, "meshcnn_blocks": 1},
     },
     "tiny": {
         "common": {"num_threads": 1, "epochs": 2, "max_points": 192, "batch_size": 2, "progress": False,
@@ -208,6 +216,7 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
                             "dec_blocks": (1, 1, 0, 0, 1), "share_planes": 4},
         "pointnet2": {"width": 0.25, "pn2_nsample": 8},
         "dgcnn": {"width": 0.25, "dgcnn_emb": 16, "dgcnn_k": 8},
+        "meshcnn": {"width": 0.25, "meshcnn_edges": 300, "meshcnn_blocks": 1},
     },
 }
 
@@ -251,6 +260,7 @@ def validate_config(cfg: LearnConfig) -> None:
     for name, value in positive.items():
         if int(value) < 1:
             raise ValueError(f"{name} must be at least 1, got {value}")
+    validate_meshcnn(cfg)
     if cfg.early_stop and cfg.lr_schedule == "multistep" and cfg.max_steps is not None:
         last_drop = int(max(cfg.lr_milestones, default=0.0) * cfg.max_steps)
         left = (cfg.max_steps - last_drop) // int(cfg.eval_every or cfg.max_steps)
@@ -258,6 +268,20 @@ def validate_config(cfg: LearnConfig) -> None:
             raise ValueError(f"early_stop can never fire: {left} validation(s) follow the last lr drop at step "
                              f"{last_drop}, and the first of them only sets the reference for patience "
                              f"{cfg.patience}; lower patience or turn early_stop off")
+
+
+def validate_meshcnn(cfg: LearnConfig) -> None:
+    """ValueError naming the MeshCNN field that is out of its domain."""
+    if int(cfg.meshcnn_edges) < 3:
+        raise ValueError(f"meshcnn_edges must be at least 3 (one triangle), got {cfg.meshcnn_edges}")
+    if int(cfg.meshcnn_blocks) < 0:
+        raise ValueError(f"meshcnn_blocks must be at least 0, got {cfg.meshcnn_blocks}")
+    if len(cfg.meshcnn_pool) != len(cfg.meshcnn_channels) - 1:
+        raise ValueError(f"meshcnn_pool needs one fraction per pool level, {len(cfg.meshcnn_channels) - 1} for "
+                         f"meshcnn_channels {tuple(cfg.meshcnn_channels)}, got {tuple(cfg.meshcnn_pool)}")
+    fractions = [float(f) for f in cfg.meshcnn_pool]
+    if any(not 0.0 < f <= 1.0 for f in fractions) or fractions != sorted(fractions, reverse=True):
+        raise ValueError(f"meshcnn_pool fractions must decrease within (0, 1], got {tuple(cfg.meshcnn_pool)}")
 
 
 # The value of each field for a config recorded before the field existed (a checkpoint loads as it was trained).
@@ -277,6 +301,10 @@ def domain(cfg: LearnConfig) -> str:
 
 
 def in_channels(cfg: LearnConfig) -> int:
+    if cfg.model == "meshcnn":
+        from methods.learning.meshcnn_mesh import N_EDGE_FEATURES
+
+        return N_EDGE_FEATURES
     if cfg.model == "schellingformer":
         return 3 + feats.n_curvature_channels(cfg.features) + (3 if cfg.token_normals else 0)
     return 3 + (3 if cfg.use_normals else 0)

@@ -31,6 +31,7 @@ from geometry.mesh import Mesh
 from methods.learning import features as feats
 from methods.learning.config import LearnConfig, domain, show_progress
 from methods.learning.losses import region_tau
+from methods.learning.meshcnn_data import meshcnn_batch, prepare_meshcnn
 from methods.learning.ops import build_level_plan, collate_plans, farthest_point_sample, three_nn_weights
 
 # Built heat maps by (geometry, points, params): several methods fitted in one process on the
@@ -105,8 +106,11 @@ def prepare(cfg: LearnConfig, mesh: Mesh, *, target_vertex: np.ndarray | None = 
     normal in extra, or None), plan, nn_full (M,) index of the kept point nearest to every
     face / vertex, up_idx / up_w (M, 3) its 3-NN interpolation from the kept points, target
     (n,) float32 when `target_vertex` is given, and in_region (n,) bool (target above
-    `region_threshold`) when that is given too.
+    `region_threshold`) when that is given too. MeshCNN's items hold its edge mesh instead of a
+    point subset and plan (`meshcnn_data.prepare_meshcnn`).
     """
+    if cfg.model == "meshcnn":
+        return prepare_meshcnn(cfg, mesh, target_vertex=target_vertex, region_threshold=region_threshold)
     positions, extra, vector_col = tokens(cfg, mesh)
     m = len(positions)
     if m > cfg.max_points:
@@ -259,6 +263,8 @@ def make_batch(cfg: LearnConfig, items: Sequence[dict], device: torch.device,
     items are augmented in float64 on the host, device items in float32 on their device."""
     if augmentations is None:
         augmentations = draw_augmentations(cfg, items, rng) if rng is not None else [None] * len(items)
+    if cfg.model == "meshcnn":
+        return meshcnn_batch(cfg, items, device, augmentations)
     levels, offsets = collate_plans([it["plan"] for it in items])
     on_device = torch.is_tensor(items[0]["pos"])
     pos_parts, extra_parts = [], []

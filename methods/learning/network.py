@@ -18,6 +18,11 @@ def schellingformer_planes(cfg: LearnConfig) -> tuple[int, ...]:
     return tuple(max(share, int(round(p * cfg.width / share)) * share) for p in cfg.planes)
 
 
+def meshcnn_channels(cfg: LearnConfig) -> tuple[int, ...]:
+    """MeshCNN's U-Net widths: `meshcnn_channels` x `width`, each at least 4."""
+    return tuple(max(4, int(round(c * cfg.width))) for c in cfg.meshcnn_channels)
+
+
 # the input pipelines a plugin's own network may take (`LearnConfig.network`): those of the built-in networks
 NETWORK_INPUTS = ("pointnet2", "dgcnn", "schellingformer")
 
@@ -44,6 +49,11 @@ def build_model(cfg: LearnConfig) -> torch.nn.Module:
         from methods.learning.pointnet2 import PointNet2Net
 
         return PointNet2Net(in_channels(cfg) - 3, n_sa=cfg.pn2_n_sa, width=cfg.width, dropout=cfg.dropout)
+    if cfg.model == "meshcnn":
+        from methods.learning.meshcnn import MeshCNNNet
+
+        return MeshCNNNet(meshcnn_channels(cfg), pool_fractions=cfg.meshcnn_pool, blocks=cfg.meshcnn_blocks,
+                          in_channels=in_channels(cfg))
     from methods.learning.dgcnn import DGCNNNet
 
     return DGCNNNet(in_channels(cfg), k=cfg.dgcnn_k, emb=cfg.dgcnn_emb, width=cfg.width, dropout=cfg.dropout)
