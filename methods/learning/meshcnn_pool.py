@@ -47,10 +47,12 @@ class PoolResult:
 
 
 class _Collapser:
-    """Mutable adjacency of one edge mesh while its edges are collapsed."""
+    """Mutable adjacency of one edge mesh while its edges are collapsed; `rank` (E,) is each
+    edge's position in the visiting order."""
 
-    def __init__(self, topology: EdgeTopology) -> None:
+    def __init__(self, topology: EdgeTopology, rank: np.ndarray) -> None:
         faces = topology.faces
+        self.rank = rank.tolist()
         edge_list = [tuple(pair) for pair in topology.edges.tolist()]
         self.faces = faces.tolist()
         self.face_alive = [True] * len(faces)
@@ -98,16 +100,18 @@ class _Collapser:
         self.vertex_edges[b].discard(e)
         self.n_edges -= 1
 
-    def _merge_side(self, e: int, f: int, u: int, v: int) -> int:
-        """Merge (v, w) into (u, w) across face f of e = (u, v); returns the edge (u, w)."""
+    def _merge_side(self, e: int, f: int, u: int, v: int) -> None:
+        """Merge (v, w) and (u, w) across face f of e = (u, v) into one edge, which keeps the id of
+        the two that comes later in the visiting order (`rank`), so that which one is visited
+        does not hang on the vertex labels."""
         w = self._apex(f, u, v)
-        kept, gone = self.key[(min(u, w), max(u, w))], self.key[(min(v, w), max(v, w))]
+        pair = (self.key[(min(u, w), max(u, w))], self.key[(min(v, w), max(v, w))])
+        kept, gone = sorted(pair, key=self.rank.__getitem__, reverse=True)
         self.members[kept] = self._group(kept) | self._group(gone) | self._group(e)
         self.members.pop(gone, None)
         self.edge_faces[kept] = [g for g in self.edge_faces[kept] if g != f] + \
                                 [g for g in self.edge_faces[gone] if g != f]
         self._remove_edge(gone)
-        return kept
 
     def collapse(self, e: int) -> None:
         """Collapse `e` (checked by `can_collapse`): v merged into u."""
@@ -161,11 +165,14 @@ def pool_edges(topology: EdgeTopology, priority: np.ndarray, target: int) -> Poo
     """Collapse edges of `topology` in increasing `priority` (E,) order until at most `target`
     edges remain or every edge was tried once (the module docstring). Returns the pooled edge
     mesh and the membership of each input edge in the pooled edges' groups."""
-    state = _Collapser(topology)
+    order = np.lexsort((np.arange(len(priority)), np.asarray(priority, np.float64)))
+    rank = np.empty(len(order), np.int64)
+    rank[order] = np.arange(len(order))
+    state = _Collapser(topology, rank)
     if state.n_edges > target:
-        for e in np.lexsort((np.arange(len(priority)), np.asarray(priority, np.float64))):
-            if state.can_collapse(int(e)):
-                state.collapse(int(e))
+        for e in order.tolist():
+            if state.can_collapse(e):
+                state.collapse(e)
                 if state.n_edges <= target:
                     break
     return state.result()
