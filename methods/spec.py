@@ -13,6 +13,6 @@ class MethodSpec:
     learned: bool = False
     in_all: bool = True  # part of `--methods all`
     loss: str | None = None  # learned methods: the training target, "region" (heat map) or "bce" (GT vertices)
-    architecture: str | None = None  # learned methods: the network, "schellingformer" | "pointnet2" | "dgcnn" | "meshcnn"
+    architecture: str | None = None  # learned methods: the network, schellingformer | pointnet2 | dgcnn | meshcnn
     floor: str | None = None  # "chance" (random) or "prior" (a shape-agnostic prior every method must beat)
     source: str = "built-in"  # or "plugin: <distribution> <version>" or "module <module>" (methods.plugins)

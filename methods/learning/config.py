@@ -132,7 +132,7 @@ class LearnConfig:
     meshcnn_channels: tuple = (32, 64, 128, 256)
     meshcnn_pool: tuple = (0.79, 0.59, 0.26)
     meshcnn_blocks: int = 3
-    width: float = 1.0  # channel multiplier: SchellingFormer planes, PointNet++ / DGCNN / MeshCNN layers (not dgcnn_emb)
+    width: float = 1.0  # channel multiplier: SchellingFormer planes, PointNet++ / DGCNN / MeshCNN (not dgcnn_emb)
     dropout: float = 0.5  # before the last layer of PointNet++ / DGCNN (reference value)
     # --- loss
     tau: float = 0.015

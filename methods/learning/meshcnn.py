@@ -210,7 +210,7 @@ class MeshCNNNet(nn.Module):
         for k, block in enumerate(self.down):
             x = block(x, level)
             if k < len(self.pool_fractions):
-                targets = np.maximum(1, np.round(self.pool_fractions[k] * input_edges)).astype(int)
+                targets = np.maximum(1, np.round(self.pool_fractions[k] * input_edges)).astype(int).tolist()
                 pooled = pool(x, level, targets)
                 skips.append((x, level, pooled))
                 x, level = pool_features(x, pooled), pooled.level
