@@ -29,7 +29,8 @@ def test_unknown_method_suggests_near_match():
 
 def test_all_expands_to_the_finished_methods_in_table_order():
     assert resolve_method_list("all") == ["random", "centroid", "agd", "curvature", "msg", "sp", "schellingformer",
-                                          "schellingformer-bce", "pointnet2", "dgcnn", "pointnet2-sphm", "dgcnn-sphm"]
+                                          "schellingformer-bce", "pointnet2", "dgcnn", "pointnet2-sphm", "dgcnn-sphm",
+                                          "meshcnn", "meshcnn-sphm"]
     hidden = [name for name, spec in REGISTRY.items() if not spec.in_all]
     assert not set(hidden) & set(resolve_method_list("all"))
 
@@ -43,8 +44,8 @@ def test_the_capacity_group_resizes_each_network_to_the_others_size():
     from methods.registry import CAPACITY_METHODS, create_method
 
     names = resolve_method_list("capacity")
-    assert names[:6] == ["schellingformer", "schellingformer-bce", "pointnet2", "dgcnn", "pointnet2-sphm",
-                         "dgcnn-sphm"] and tuple(names[6:]) == CAPACITY_METHODS
+    assert names[:8] == ["schellingformer", "schellingformer-bce", "pointnet2", "dgcnn", "pointnet2-sphm",
+                         "dgcnn-sphm", "meshcnn", "meshcnn-sphm"] and tuple(names[8:]) == CAPACITY_METHODS
     assert resolve_method_list("all,capacity") == resolve_method_list("all") + list(CAPACITY_METHODS)
 
     def count(name):

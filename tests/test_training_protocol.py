@@ -135,9 +135,10 @@ def test_region_loss_uses_each_meshes_threshold(samples):
 
 
 def test_every_learned_method_has_a_like_for_like_partner():
-    """Each loss has a SchellingFormer and the two baselines, each network both losses."""
+    """Each loss has a SchellingFormer and the three baselines, each network both losses."""
     learned = {(spec.architecture, spec.loss) for spec in REGISTRY.values() if spec.learned and spec.in_all}
-    assert learned == {(a, loss) for a in ("schellingformer", "pointnet2", "dgcnn") for loss in ("region", "bce")}
+    assert learned == {(a, loss) for a in ("schellingformer", "pointnet2", "dgcnn", "meshcnn")
+                       for loss in ("region", "bce")}
     for name, spec in REGISTRY.items():
         if spec.learned:
             cfg = create_method(name, profile="tiny").config()

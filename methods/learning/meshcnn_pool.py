@@ -105,8 +105,9 @@ class _Collapser:
         the two that comes later in the visiting order (`rank`), so that which one is visited
         does not hang on the vertex labels."""
         w = self._apex(f, u, v)
-        pair = (self.key[(min(u, w), max(u, w))], self.key[(min(v, w), max(v, w))])
-        kept, gone = sorted(pair, key=self.rank.__getitem__, reverse=True)
+        kept, gone = self.key[(min(u, w), max(u, w))], self.key[(min(v, w), max(v, w))]
+        if self.rank[gone] > self.rank[kept]:
+            kept, gone = gone, kept
         self.members[kept] = self._group(kept) | self._group(gone) | self._group(e)
         self.members.pop(gone, None)
         self.edge_faces[kept] = [g for g in self.edge_faces[kept] if g != f] + \
@@ -145,11 +146,17 @@ class _Collapser:
         ends = np.array([self.ends[e] for e in live], np.int64).reshape(-1, 2)
         pooled_keys = (pooled.edges[:, 0] << 32) | pooled.edges[:, 1]
         new_ids = np.searchsorted(pooled_keys, (ends[:, 0] << 32) | ends[:, 1])
-        groups = [sorted(self._group(e)) for e in live]
-        sizes = [len(g) for g in groups]
+        sizes, cols = [], []
+        for e in live:
+            group = self.members.get(e)
+            if group is None:
+                sizes.append(1)
+                cols.append(e)
+            else:
+                sizes.append(len(group))
+                cols.extend(sorted(group))
         rows = np.repeat(new_ids, sizes).astype(np.int64)
-        cols = np.fromiter((x for g in groups for x in g), np.int64, count=int(sum(sizes)))
-        return PoolResult(pooled, rows, cols)
+        return PoolResult(pooled, rows, np.asarray(cols, np.int64))
 
 
 def _incidence(cells: np.ndarray, n_vertices: int) -> list[set[int]]:
