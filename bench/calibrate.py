@@ -85,10 +85,12 @@ def value_label(option: str, value: Any) -> str:
 def config_key(method_config: dict) -> str:
     """A file name for one training: the digest of the method's resolved config (runtime
     fields left out), so that equal options reached by two stages are trained once."""
-    from methods.learning.config import RUNTIME_FIELDS
+    from methods.learning.config import MESHCNN_FIELDS, RUNTIME_FIELDS
 
+    # keys of cells trained before a field existed: no network, and MeshCNN's fields on other networks
     kept = {k: v for k, v in method_config.items() if k not in RUNTIME_FIELDS
-            and not (k == "network" and v is None)}  # keys of cells trained before the field existed
+            and not (k == "network" and v is None)
+            and not (k in MESHCNN_FIELDS and method_config.get("model") != "meshcnn")}
     return hashlib.sha256(json.dumps(kept, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

@@ -285,7 +285,10 @@ def validate_meshcnn(cfg: LearnConfig) -> None:
 
 
 # The value of each field for a config recorded before the field existed (a checkpoint loads as it was trained).
-LEGACY_FIELDS = {"curv_boundary": "deficit", "optimizer": "sgd", "network": None}
+# MeshCNN's fields took their defaults in every config of another network recorded before them.
+MESHCNN_FIELDS = {"meshcnn_edges": 2250, "meshcnn_channels": [32, 64, 128, 256], "meshcnn_pool": [0.79, 0.59, 0.26],
+                  "meshcnn_blocks": 3}
+LEGACY_FIELDS = {"curv_boundary": "deficit", "optimizer": "sgd", "network": None, **MESHCNN_FIELDS}
 
 
 def config_from_dict(values: dict[str, Any]) -> LearnConfig:
