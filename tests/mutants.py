@@ -24,6 +24,8 @@ T_GEOMETRY = "tests/test_geometry.py"
 T_LEARNING = "tests/test_learning.py"
 T_PROTOCOL = "tests/test_training_protocol.py"
 T_NEIGHBOURS = "tests/test_keypoint_protocols.py"
+T_MESHCNN = "tests/test_meshcnn.py"
+T_MESHCNN_NET = "tests/test_meshcnn_network.py"
 
 
 @dataclass(frozen=True)
@@ -185,6 +187,20 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("geometry/geodesic.py", "if float(np.max(euclid - dist)) > GUARD_TOLERANCE * scale:",
            "if float(np.max(euclid - dist)) > 10 * GUARD_TOLERANCE * scale:", "heat guard ten times laxer",
            (f"{T_GEOMETRY}::test_heat_guard_falls_back_to_steiner_on_sliver_capsule",)),
+    # methods/learning/meshcnn*: MeshCNN's edge mesh, convolution and pooling
+    Mutant("methods/learning/meshcnn_pool.py", "        return self._ring(u) & self._ring(v) == {w0, w1}",
+           "        return True", "edge collapses without the one-ring (link) check",
+           (f"{T_MESHCNN}::test_pooling_keeps_a_closed_manifold_and_reaches_its_target",)),
+    Mutant("methods/learning/meshcnn_pool.py", "        if self.rank[gone] > self.rank[kept]:",
+           "        if False:", "the merged edge's id chosen by the vertex labels",
+           (f"{T_MESHCNN_NET}::test_permuting_vertices_and_faces_permutes_the_map",)),
+    Mutant("methods/learning/meshcnn.py", "    return torch.cat([x, (a - c).abs(), a + c, (b - d).abs(), b + d], 1)",
+           "    return torch.cat([x, (a - b).abs(), a + b, (c - d).abs(), c + d], 1)",
+           "MeshConv pairing the neighbours of one face",
+           (f"{T_MESHCNN_NET}::test_meshconv_is_invariant_to_the_two_orderings_only",)),
+    Mutant("methods/learning/meshcnn_mesh.py", "np.sort(angles, axis=1)", "angles",
+           "inner angles left in side order",
+           (f"{T_MESHCNN}::test_features_are_invariant_to_rigid_motion_scaling_and_orientation",)),
 )
 
 
