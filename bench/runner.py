@@ -339,8 +339,10 @@ def evaluate_units(config: RunConfig, data: PreparedData, store: RunStore, works
 
 
 # Seconds per optimizer step of each network at the quick profile (1,024 points, batch 4, one
-# thread; methods/learning/config.py): only the order in which trainings start depends on them
-STEP_SECONDS = {"schellingformer": 0.21, "dgcnn": 0.26, "pointnet2": 0.08}
+# thread; methods/learning/config.py): only the order in which trainings start depends on them.
+# MeshCNN (2,250 edges per mesh): 1.7 x DGCNN's, timed side by side (0.38 s against 0.22 s, batches
+# of four 10,240-face meshes on a loaded machine)
+STEP_SECONDS = {"schellingformer": 0.21, "dgcnn": 0.26, "pointnet2": 0.08, "meshcnn": 0.44}
 
 
 def longest_first(units: list[tuple[str, int]]) -> list[tuple[str, int]]:

@@ -45,8 +45,9 @@ One training protocol for every network [suite choices, every profile]:
   tests/benchmarks/test_dgcnn_edgeconv_step.py); at 2,048 points 0.38 s, 0.16 s and 0.74 s.
 - MeshCNN sees its own input instead, the mesh simplified to `meshcnn_edges` = 2,250 edges
   (about 750 vertices; docs/protocol.md section 7), at width 0.5 with one residual MeshConv per
-  block (298,257 parameters): a step costs about twice DGCNN's, most of it the per-mesh Python
-  edge collapses of its pooling (bench.runner.STEP_SECONDS).
+  block (298,257 parameters): a step costs about 1.7 times DGCNN's (0.38 s against 0.22 s side by
+  side, batch 4 of 10,240-face meshes, one thread), about half of it the per-mesh Python edge
+  collapses of its pooling (bench.runner.STEP_SECONDS).
 - One torch thread (`num_threads`): two threads on the two cores gave 0.19 s against 0.21 s
   per SchellingFormer step, 0.30 s against 0.34 s per DGCNN step (10-15%), while one
   thread leaves the other core to the run's per-mesh evaluation.
