@@ -159,3 +159,20 @@ def test_poor_meshes_give_a_map_or_a_named_refusal(make):
         assert mesh.name in str(refusal)
         return
     assert saliency.shape == (mesh.n_vertices,) and np.isfinite(saliency).all() and np.ptp(saliency) > 0
+
+
+def test_every_weight_gets_a_finite_nonzero_gradient():
+    cfg = tiny_config("region")
+    mesh = noisy_ellipsoid(3, seed=15)
+    heat = np.exp(-np.linalg.norm(mesh.vertices - mesh.vertices[0], axis=1) ** 2 / 0.1)
+    item = prepare(cfg, mesh, target_vertex=heat, region_threshold=0.5)
+    torch.manual_seed(0)
+    net = build_model(cfg).train()
+    batch = make_batch(cfg, [item, item], CPU, rng=np.random.default_rng(0))
+    output = net(batch)
+    assert output.shape == (2 * len(item["pos"]),) and torch.isfinite(output).all()
+    compute_loss(cfg, output, batch).backward()
+    for name, param in net.named_parameters():
+        assert param.grad is not None and torch.isfinite(param.grad).all(), name
+        if param.ndim > 1:  # a bias right before an instance normalisation gets none
+            assert float(param.grad.abs().sum()) > 0, f"zero gradient at {name}"
