@@ -176,3 +176,23 @@ def test_every_weight_gets_a_finite_nonzero_gradient():
         assert param.grad is not None and torch.isfinite(param.grad).all(), name
         if param.ndim > 1:  # a bias right before an instance normalisation gets none
             assert float(param.grad.abs().sum()) > 0, f"zero gradient at {name}"
+
+
+def test_items_moved_to_a_device_give_the_same_batch_and_output():
+    """The trainer moves every training item to an accelerator once (`data.to_device`); MeshCNN's
+    batches of such items, augmented or not, equal those of the host items."""
+    from methods.learning.data import draw_augmentations, to_device
+
+    cfg = tiny_config("bce", aug_rotation="so3", aug_jitter=0.005)
+    meshes = [noisy_ellipsoid(2, seed=16), noisy_ellipsoid(3, seed=17)]
+    items = [prepare(cfg, m, target_vertex=(np.arange(m.n_vertices) % 50 == 0).astype(float)) for m in meshes]
+    moved = [to_device(it, CPU) for it in items]
+    assert torch.is_tensor(moved[0]["extra"]) and torch.is_tensor(moved[0]["target"])
+    torch.manual_seed(0)
+    net = build_model(cfg).eval()
+    for augmentations in (None, draw_augmentations(cfg, items, np.random.default_rng(3))):
+        host, device = (make_batch(cfg, group, CPU, augmentations=augmentations) for group in (items, moved))
+        torch.testing.assert_close(device["x"], host["x"])
+        torch.testing.assert_close(device["target"], host["target"])
+        with torch.no_grad():
+            torch.testing.assert_close(net(device), net(host))
