@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from geometry.mesh import Mesh
 from geometry.topology import euler_characteristic
-from methods.learning.meshcnn_mesh import MeshCNNInputError, edge_features, edge_topology, vertex_edge_mean
+from methods.learning.meshcnn_mesh import MeshCNNInputError, edge_features, edge_topology
 from methods.learning.meshcnn_pool import pool_edges
 from tests.meshes import icosphere, noisy_ellipsoid, torus
 
@@ -154,11 +154,6 @@ def test_a_non_manifold_edge_keeps_two_faces_and_the_third_becomes_a_boundary():
     assert topology.dropped_faces == 1 and len(topology.faces) == mesh.n_faces
     assert np.all(topology.sides >= 0)
     assert np.isfinite(edge_features(fin, topology)).all()
-
-
-def test_vertex_edge_mean():
-    edges = np.array([[0, 1], [1, 2]])
-    np.testing.assert_allclose(vertex_edge_mean(edges, np.array([2.0, 4.0]), 4), [2.0, 3.0, 4.0, 0.0])
 
 
 def test_an_empty_mesh_is_refused_by_name():

@@ -179,9 +179,3 @@ def edge_features(vertices: np.ndarray, topology: EdgeTopology) -> np.ndarray:
     ratios[boundary, 1] = ratios[boundary, 0]
     return np.column_stack([dihedral, np.sort(angles, axis=1), np.sort(ratios, axis=1)])
 
-
-def vertex_edge_mean(edges: np.ndarray, edge_values: np.ndarray, n_vertices: int) -> np.ndarray:
-    """(V,) mean of the (E,) edge values over each vertex's incident edges (0 where none)."""
-    total = np.bincount(edges.ravel(), weights=np.repeat(edge_values, 2), minlength=n_vertices)
-    count = np.bincount(edges.ravel(), minlength=n_vertices)
-    return total / np.maximum(count, 1)
