@@ -8,8 +8,7 @@ collapsed when that keeps the surface a 2-manifold, until the mesh has at most `
 merges v into u, removes the two faces and e, and merges (v, w_0) into (u, w_0) and (v, w_1)
 into (u, w_1): three edges fewer, the Euler characteristic unchanged.
 
-An edge is skipped (section 3.3: "we do not collapse edges that would create non-manifold
-faces") when
+An edge is skipped (section 3.3: a collapse must leave the mesh manifold) when
 - it, or an edge at either endpoint, lies on the boundary (one face): the reference leaves
   boundaries alone too;
 - the one-rings of u and v share any vertex other than w_0 and w_1 (the link condition, the
