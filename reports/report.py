@@ -22,6 +22,7 @@ from reports.run_tables import paired_table, training_table
 from reports.tables import (
     NA,
     TABLE3_CNN,
+    TABLE3_POINT_CNN,
     Table,
     has_ablation_variants,
     per_category,
@@ -197,9 +198,10 @@ def _result_tables(data, out: Path, parts: PageParts) -> list[str]:
         "**This run holds no ablation variants** (methods named like "
         "`schellingformer[features=xyz,laplacian=off]`): the table shows the paper's numbers only.", ""]
     lines += _table_section("Table 2: SchellingFormer ablation", table2(data), out, intro2, parts=parts)
-    intro3 = [f"CNN row: the suite's `{TABLE3_CNN}` (see the note below)."]
-    if not data.has(TABLE3_CNN):
-        intro3 = [f"**This run holds no CNN row** (`{TABLE3_CNN}` was not run)"
+    intro3 = [f"CNN row: the suite's `{TABLE3_CNN}`, MeshCNN under the region loss; point CNN row: "
+              f"`{TABLE3_POINT_CNN}` (see the notes below)."]
+    if not data.has(TABLE3_CNN) and not data.has(TABLE3_POINT_CNN):
+        intro3 = [f"**This run holds no CNN row** (neither `{TABLE3_CNN}` nor `{TABLE3_POINT_CNN}` was run)"
                   + ("" if data.has("schellingformer") else " and no SchellingFormer row")
                   + ": the table shows the paper's numbers only."]
     lines += _table_section("Table 3: CNN vs Transformer backbone", table3(data), out, intro3 + [""], parts=parts)

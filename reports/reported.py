@@ -6,7 +6,9 @@ Source: SchellingFormer (AAAI 2026), Tables 1-3, as restated in
 only) is ``None`` here.
 
 Each row carries ``suite_method``: the name of the suite's implementation that reproduces it,
-or ``None`` when there is no public code (DS-Net, CA-SAMNet, MMA-POINet: reported only).
+or ``None`` when there is no public code (CA-SAMNet, MMA-POINet: reported only). DS-Net (Chen et al.
+2022) has none either; its row is reproduced by the suite's DS-Net-style stand-in, ``meshcnn-sphm``
+(MeshCNN under the region-aware loss, as the paper describes DS-Net), not by DS-Net's own code.
 """
 from __future__ import annotations
 
@@ -42,7 +44,7 @@ TABLE1: tuple[ReportedRow, ...] = (
     ReportedRow("PointNet++*", "pointnet2-sphm", 0.4498, 0.4129, 0.4217, 0.0205),
     ReportedRow("DynGraphCNN", "dgcnn", 0.4347, 0.3875, 0.4280, 0.0209),
     ReportedRow("DynGraphCNN*", "dgcnn-sphm", 0.4699, 0.4049, 0.3929, 0.0204),
-    ReportedRow("DS-Net", None, 0.4872, 0.4176, 0.3709, 0.0201),
+    ReportedRow("DS-Net", "meshcnn-sphm", 0.4872, 0.4176, 0.3709, 0.0201),
     ReportedRow("CA-SAMNet", None, 0.5221, 0.4366, 0.3514, 0.0211),
     ReportedRow("MMA-POINet", None, 0.5258, 0.4487, 0.3633, 0.0203),
     ReportedRow("SchellingFormer", "schellingformer", 0.6507, 0.6019, 0.2483, 0.0160),
@@ -57,11 +59,14 @@ TABLE2: tuple[tuple[str, bool, ReportedRow], ...] = (
     ("xyz+gauss+gaussdiff", True, ReportedRow("+Laplacian", "schellingformer", 0.65068, 0.60187, 0.24827, 0.01598)),
 )
 
-# Table 3: CNN-style backbone vs Transformer. The paper's CNN row equals MMA-POINet's Table 1
-# row although its text calls it DS-Net (0.4872 / 0.4176 / 0.3709 / 0.0201): see
-# TABLE3_NOTE. The suite reproduces the CNN row with its own CNN-style backbone.
+# Table 3: CNN backbone vs Transformer. The paper's text compares SchellingFormer with DS-Net,
+# which it describes as built on MeshCNN; its CNN row equals MMA-POINet's Table 1 row although the
+# text quotes DS-Net's (0.4872 / 0.4176 / 0.3709 / 0.0201): see TABLE3_NOTE. The suite's CNN row is
+# its DS-Net-style MeshCNN under the region loss; the point CNN (DGCNN) on the same loss is a second
+# row, which the paper does not have (no reported numbers).
 TABLE3: tuple[ReportedRow, ...] = (
-    ReportedRow("w/ CNN", "dgcnn-sphm", 0.5258, 0.4487, 0.3633, 0.0203),
+    ReportedRow("w/ CNN", "meshcnn-sphm", 0.5258, 0.4487, 0.3633, 0.0203),
+    ReportedRow("w/ point CNN", "dgcnn-sphm", None),
     ReportedRow("w/ Transformer", "schellingformer", 0.6507, 0.6019, 0.2483, 0.0160),
 )
 TABLE3_NOTE = ("The paper's text calls the CNN row DS-Net and quotes DS-Net's 0.4872 / 0.4176 / 0.3709 / "

@@ -11,7 +11,8 @@ Tables (each as Markdown, LaTeX booktabs tabular and CSV, see `Table`):
   the paper reports on; otherwise the reported columns are labelled as coming from other data.
 - Table 2: the SchellingFormer ablation (`methods.ablations.ABLATION_GRID`, method names from
   `ablation_variant_name`).
-- Table 3: the suite's CNN-style backbone (`dgcnn-sphm`) vs SchellingFormer: same loss, budget
+- Table 3: the suite's MeshCNN under the region loss (`meshcnn-sphm`, the DS-Net-style CNN the paper
+  names) and its point CNN (`dgcnn-sphm`) vs SchellingFormer: same loss, budget
   and extraction, different inputs (`TABLE3_CNN_NOTE`).
 - Per-category F1: rows category, columns method.
 The paired-difference and training-budget tables are `reports.run_tables`.
@@ -371,6 +372,9 @@ def table1(data: RunData) -> Table:
     notes = ["Row order: the paper's Table 1 order, then the suite's extra methods at the end (run order); "
              "methods of the paper that this run did not include are absent; ablation variants are in Table 2."]
     notes += seed_note(data)
+    if data.has("meshcnn-sphm"):
+        notes.append("DS-Net row: the suite's DS-Net-style stand-in meshcnn-sphm (MeshCNN under the region-aware "
+                     "loss, as the paper describes DS-Net), not DS-Net's own code, which is not public.")
     table = _metric_block(data, spec, ["method"], [[] for _ in spec], "table1",
                           f"Table 1: detection on {data.dataset} (test split)", notes)
     _mark_paired(data, table)
@@ -455,12 +459,17 @@ def table2(data: RunData) -> Table:
 
 # ---------------------------------------------------------------- Table 3
 
-TABLE3_CNN = "dgcnn-sphm"
-TABLE3_CNN_NOTE = (f"CNN row: the suite's {TABLE3_CNN} (DGCNN backbone in the SPHM heat-map framework), trained "
-                   "with the same region-aware loss, training budget and shared extraction as SchellingFormer but on "
-                   "other inputs: per vertex, normalised xyz and the unit vertex normal, where SchellingFormer takes "
-                   "face tokens (normalised centroid xyz, Gaussian curvature and GaussDiff). The row compares "
-                   "backbone plus input, not the backbone alone.")
+TABLE3_CNN = "meshcnn-sphm"
+TABLE3_POINT_CNN = "dgcnn-sphm"
+TABLE3_CNN_NOTE = (f"CNN row: the suite's {TABLE3_CNN}, the DS-Net-style CNN the paper names (MeshCNN's edge "
+                   "convolutions and pooling under the region-aware loss, docs/protocol.md section 7), trained with "
+                   "the same loss, training budget and shared extraction as SchellingFormer; its input is the mesh "
+                   "simplified to its edge budget with MeshCNN's five edge features, where SchellingFormer takes face "
+                   "tokens (normalised centroid xyz, Gaussian curvature and GaussDiff).")
+TABLE3_POINT_CNN_NOTE = (f"Point CNN row: the suite's {TABLE3_POINT_CNN} (DGCNN backbone in the SPHM heat-map "
+                         "framework) on the same loss and budget but on other inputs (per vertex, normalised xyz "
+                         "and the unit vertex normal): it compares backbone plus input, not the backbone alone. The "
+                         "paper has no such row.")
 
 
 def table3(data: RunData) -> Table:
@@ -469,9 +478,10 @@ def table3(data: RunData) -> Table:
         m = row.suite_method
         present = bool(m) and data.has(m)
         spec.append((f"{row.label} ({m})", m, row, "" if present else "not in this run"))
-    notes = [TABLE3_CNN_NOTE, rep.TABLE3_NOTE]
-    if not data.has(TABLE3_CNN):
-        notes.append(f"This run holds no CNN row ({TABLE3_CNN} was not run).")
+    notes = [TABLE3_CNN_NOTE, TABLE3_POINT_CNN_NOTE, rep.TABLE3_NOTE]
+    for method in (TABLE3_CNN, TABLE3_POINT_CNN):
+        if not data.has(method):
+            notes.append(f"This run holds no {method} row.")
     if not data.has("schellingformer"):
         notes.append("This run holds no SchellingFormer row.")
     return _metric_block(data, spec, ["backbone"], [[] for _ in spec], "table3",

@@ -66,12 +66,13 @@ def test_reported_numbers_follow_the_paper():
     assert labels == ["MSG", "SP", "PointNet++", "PointNet++*", "DynGraphCNN", "DynGraphCNN*", "DS-Net",
                       "CA-SAMNet", "MMA-POINet", "SchellingFormer"]
     assert [r.suite_method for r in rep.TABLE1] == ["msg", "sp", "pointnet2", "pointnet2-sphm", "dgcnn",
-                                                    "dgcnn-sphm", None, None, None, "schellingformer"]
+                                                    "dgcnn-sphm", "meshcnn-sphm", None, None, "schellingformer"]
     assert rep.table1_row_for("schellingformer").f1 == 0.6507
     assert rep.table1_row_for("msg").tpr is None
     grid = [(features, laplacian) for _, features, laplacian in tb.ABLATION_GRID]
     assert [(features, laplacian) for features, laplacian, _ in rep.TABLE2] == grid
     assert rep.TABLE3[0].f1 == rep.TABLE1[8].f1  # the paper's CNN row equals MMA-POINet's
+    assert [r.suite_method for r in rep.TABLE3] == ["meshcnn-sphm", "dgcnn-sphm", "schellingformer"]
 
 
 def test_ablation_names():
@@ -105,17 +106,17 @@ def test_table1_rows_columns_and_bold(run_dir, workdir):
     data = tb.report_data(with_values(run_dir, workdir / "bold", chosen))
     t = tb.table1(data)
     # paper order (only reported-only rows of it here), then suite extras at the end in run order
-    assert t.row_labels() == ["DS-Net", "CA-SAMNet", "MMA-POINet", "random", "curvature"]
+    assert t.row_labels() == ["CA-SAMNet", "MMA-POINet", "random", "curvature"]
     assert t.columns[:5] == ["method", "F1 ↑", "TPR ↑", "FDR ↓", "MDE ↓"]
     assert all("not comparable" in c for c in t.columns if "reported" in c)
     assert not any(c.startswith("Δ") for c in t.columns)
     # reported-only rows are marked and carry the paper's numbers, no measured value
     rows = dict(zip(t.row_labels(), t.rows, strict=True))
     note = t.columns.index("note")
-    for label in ("DS-Net", "CA-SAMNet", "MMA-POINet"):
+    for label in ("CA-SAMNet", "MMA-POINet"):
         assert tb.NO_CODE in rows[label][note].text
         assert rows[label][1].text == tb.DASH
-    assert rows["DS-Net"][t.columns.index("F1 reported (Chen 2012, not comparable)")].text == "0.4872"
+    assert rows["MMA-POINet"][t.columns.index("F1 reported (Chen 2012, not comparable)")].text == "0.5258"
     # bold on the best measured value of each column, respecting the arrow
     expected = {"f1": "curvature", "tpr": "curvature", "fdr": "random", "mde": "curvature"}
     for metric, best in expected.items():
@@ -149,7 +150,7 @@ def test_deltas_only_on_schelling2012(run_dir, workdir):
     delta = rows["MSG (msg)"][t.columns.index("ΔF1 (ours − reported)")].text
     assert float(delta.replace("−", "-")) == pytest.approx(ours - 0.1934, abs=1e-3)
     assert rows["MSG (msg)"][t.columns.index("ΔTPR (ours − reported)")].text == tb.DASH  # not reported
-    assert rows["DS-Net"][t.columns.index("ΔF1 (ours − reported)")].text == tb.DASH  # not measured
+    assert rows["CA-SAMNet"][t.columns.index("ΔF1 (ours − reported)")].text == tb.DASH  # not measured
     assert t.row_labels()[0] == "MSG (msg)" and t.row_labels()[-1] == "random"
     assert not has_nan(all_text(t))
     record = next(r for r in t.records if r["method"] == "msg")
@@ -165,8 +166,8 @@ def test_tables_2_3_and_per_category(run_dir):
     assert [c.text for c in t2.column("Gaussian")] == ["", "✓", "✓", "✓"]
     assert any("no ablation variants" in n for n in t2.notes)
     t3 = tb.table3(data)
-    assert t3.row_labels() == ["w/ CNN (dgcnn-sphm)", "w/ Transformer (schellingformer)"]
-    assert any("no CNN row" in n for n in t3.notes) and any("inconsistent" in n for n in t3.notes)
+    assert t3.row_labels() == ["w/ CNN (meshcnn-sphm)", "w/ point CNN (dgcnn-sphm)", "w/ Transformer (schellingformer)"]
+    assert any("no meshcnn-sphm row" in n for n in t3.notes) and any("inconsistent" in n for n in t3.notes)
     pc = tb.per_category(data)
     assert pc.columns == ["category", "n", "random", "curvature"]
     cats = sorted(data.results["category"].unique())
@@ -322,7 +323,7 @@ def test_table1_marks_refer_to_the_schellingformer_on_the_same_loss(run_dir, wor
 def test_table3_note_states_the_different_inputs(run_dir):
     notes = " ".join(tb.table3(tb.report_data(run_dir)).notes)
     assert "same features" not in notes
-    for needle in ("same region-aware loss, training budget and shared extraction", "unit vertex normal",
+    for needle in ("same loss, training budget and shared extraction", "unit vertex normal", "MeshCNN's five edge",
                    "face tokens", "Gaussian curvature and GaussDiff", "backbone plus input, not the backbone alone"):
         assert needle in notes, needle
 
