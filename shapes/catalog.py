@@ -60,20 +60,21 @@ def plugin_datasets() -> dict[str, DatasetSpec]:
     return _PLUGIN_DATASETS
 
 
-DEFAULT_SYNTHETIC = "synthetic-v2"  # what `--dataset synthetic` means
+DEFAULT_SYNTHETIC = "synthetic-v3"  # what `--dataset synthetic` means (docs/synthetic_v3.md: it passes its gate)
 # What a bare "synthetic" in a run record written before v2 existed means (see recorded_dataset).
 LEGACY_SYNTHETIC = "synthetic-v1"
 
 DATASETS: dict[str, DatasetSpec] = {spec.name: spec for spec in (
-    DatasetSpec("synthetic-v2", "embedded default (`synthetic`): 400 generated shapes in 16 real-like classes, "
-                                "canonical pose, interior landmarks, real-like resolution and triangles; options "
+    DatasetSpec("synthetic-v3", "embedded default (`synthetic`): 400 generated shapes in the real collection's 20 "
+                                "classes, landmarks from a simulated annotation study (24 annotators, consensus "
+                                "points with vote counts and click distributions) sized by the real classes' GT "
+                                "counts, articulated poses, small features and extremities people ignore; options "
+                                "[gt=rules, poses=v2] (deterministic, no download)", False),
+    DatasetSpec("synthetic-v2", "400 generated shapes in 16 real-like classes, canonical pose, interior landmarks, "
+                                "real-like resolution and triangles (the default before v3); options "
                                 "[pose=random, landmarks=extremities, resolution=v1|real-size] (deterministic, no "
                                 "download)",
                 False),
-    DatasetSpec("synthetic-v3", "400 generated shapes in 20 classes, landmarks from a simulated annotation "
-                                "study (24 annotators, consensus points with vote counts and click "
-                                "distributions), articulated poses, small features and extremities people "
-                                "ignore; options [gt=rules, poses=v2] (deterministic, no download)", False),
     DatasetSpec("synthetic-v1", "the first embedded set: 400 generated shapes in 6 categories, random pose, "
                                 "extremity landmarks (kept so that older runs stay comparable)", False),
     DatasetSpec("schelling2012", "Chen et al. 2012 Schelling points on the SHREC 2007 watertight meshes "
@@ -99,7 +100,7 @@ def parse_dataset_ref(ref: str) -> tuple[str, dict]:
     """Split "name[key=value,...]" into the dataset name and its options, resolving the alias
     "synthetic" to DEFAULT_SYNTHETIC and checking the name and the options.
 
-    ``synthetic[pose=random]`` -> ``("synthetic-v2", {"pose": "random"})``;
+    ``synthetic[gt=rules]`` -> ``("synthetic-v3", {"gt": "rules"})``;
     ``keypointnet[category=table+chair]`` -> ``("keypointnet", {"category": "chair+table"})``."""
     ref = ref.strip()
     name, options = ref, {}

@@ -239,12 +239,12 @@ def test_diverged_training_is_one_line_and_keeps_finished_units(tmp_path, capsys
 
 
 @pytest.mark.slow
-def test_default_dataset_is_v2_and_recorded_by_version(tmp_path, capsys):
-    out = tmp_path / "v2"
+def test_default_dataset_is_v3_and_recorded_by_version(tmp_path, capsys):
+    out = tmp_path / "v3"
     assert run_cli(["--methods", "random", "--n-shapes", "32", "--out", str(out)], tmp_path) == 0
     record = json.loads((out / "run.json").read_text())
-    assert record["config"]["dataset"] == "synthetic-v2"
-    assert record["split"]["n_test"] == 16 and all("-" in m for m in record["split"]["test_ids"])
+    assert record["config"]["dataset"] == "synthetic-v3"
+    assert record["split"]["n_test"] == 12 and all("-" in m for m in record["split"]["test_ids"])  # 32 shapes, 20 classes
 
 
 def test_a_record_from_before_v2_is_v1_and_refuses_v2(demo_run, tmp_path, capsys):
@@ -278,7 +278,7 @@ def test_datasets_describe_prints_the_real_collection_beside(tmp_path, capsys):
     assert sum(c["meshes"] for c in stats["per_category"]["synthetic-v1"].values()) == 6
     assert stats["real_per_class"]["Armadillo"] == {"meshes": 20, "gt_per_mesh": 28, "interior_share": 0.87,
                                                     "median_faces": 46243}
-    assert main(["datasets", "describe", "synthetic[pose=upside]"]) == 2
+    assert main(["datasets", "describe", "synthetic-v2[pose=upside]"]) == 2
     assert "pose='upside'" in capsys.readouterr().err
 
 

@@ -110,13 +110,14 @@ def test_unknown_dataset_suggests():
 def test_dataset_refs_alias_options_and_records():
     from shapes.catalog import canonical_dataset, parse_dataset_ref, recorded_dataset
 
-    assert parse_dataset_ref("synthetic") == ("synthetic-v2", {})
-    assert parse_dataset_ref("synthetic[pose=random, landmarks=extremities]") == (
+    assert parse_dataset_ref("synthetic") == ("synthetic-v3", {})
+    assert parse_dataset_ref("synthetic-v2[pose=random, landmarks=extremities]") == (
         "synthetic-v2", {"pose": "random", "landmarks": "extremities"})
-    assert canonical_dataset("synthetic[resolution=v1,pose=random]") == "synthetic-v2[pose=random,resolution=v1]"
+    assert canonical_dataset("synthetic[poses=v2,gt=rules]") == "synthetic-v3[gt=rules,poses=v2]"
+    assert canonical_dataset("synthetic-v2[resolution=v1,pose=random]") == "synthetic-v2[pose=random,resolution=v1]"
     assert recorded_dataset("synthetic") == "synthetic-v1"  # what records said before v2
     assert recorded_dataset("synthetic-v2") == "synthetic-v2"
-    for bad, message in (("synthetic[pose=upside]", "pose='upside'"), ("synthetic[colour=red]", "unknown option"),
+    for bad, message in (("synthetic-v2[pose=upside]", "pose='upside'"), ("synthetic[colour=red]", "unknown option"),
                          ("synthetic-v1[pose=random]", "only synthetic-v2, synthetic-v3 take options"),
                          ("synthetic[pose]", "expected key=value")):
         with pytest.raises(DatasetError, match=re.escape(message)):

@@ -152,7 +152,7 @@ CACHE_DIR_HELP = "geometry cache folder (default ~/.cache/schelling-bench)"
 
 def add_run_options(run: argparse.ArgumentParser, *, executor: bool = True) -> None:
     run.add_argument("--dataset", default="synthetic",
-                     help="dataset name (bench ls); synthetic = synthetic-v2; variants as synthetic[pose=random]")
+                     help="dataset name (bench ls); synthetic = synthetic-v3; variants as synthetic[gt=rules]")
     run.add_argument("--data-root", default=None, help="folder of the real dataset")
     run.add_argument("--out", default=DEFAULT_OUT, help="run folder (rerun the same command to resume)")
     run.add_argument("--seed", default=(0,), type=V.seed_list, help="method seed(s), comma-separated")
