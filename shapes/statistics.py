@@ -11,7 +11,10 @@
 - **resolution**: faces per mesh (median, range);
 - **triangles**: per mesh, the share of faces whose smallest angle is below ``SLIVER_DEGREES``
   (median over meshes, and the share of meshes where it exceeds ``POOR_MESH_SHARE``);
-- **topology**: meshes that are not one genus-0 component;
+- **topology**: meshes that are not one genus-0 component; meshes with boundary edges (in one
+  face) and with non-manifold edges (in more than two): the meshes an edge network such as
+  MeshCNN has to repair (``methods.learning.meshcnn_mesh`` zero-pads a boundary edge's missing
+  neighbours and drops the faces beyond two of a non-manifold edge);
 - **pose consistency**: per category, the mean |cos| between the major principal axes (area
   weighted) of every pair of its meshes, averaged over categories; uniformly random poses give
   0.5, one shared axis 1.
@@ -32,6 +35,7 @@ import numpy as np
 
 from geometry.extremity import average_geodesic_distance, surface_centroid
 from geometry.geodesic import GeodesicSolver
+from geometry.measure import unique_edges
 from geometry.mesh import Mesh
 from geometry.topology import connected_components, euler_characteristic
 from shapes.sample import Sample
@@ -118,6 +122,13 @@ def extremity_flags(mesh: Mesh, gt_points: np.ndarray, solver: GeodesicSolver) -
     return np.array(flags)
 
 
+def edge_face_counts(faces: np.ndarray) -> tuple[int, int]:
+    """(boundary edges, non-manifold edges) of faces (F, 3): edges in one face, in three or more."""
+    _, corner_edge = unique_edges(np.asarray(faces, dtype=np.int64))
+    faces_per_edge = np.bincount(corner_edge)
+    return int((faces_per_edge == 1).sum()), int((faces_per_edge > 2).sum())
+
+
 def _major_axis(mesh: Mesh) -> np.ndarray:
     centroids, areas = mesh.face_centroids, mesh.face_areas
     q = centroids - surface_centroid(mesh)
@@ -131,9 +142,11 @@ def describe_mesh(sample: Sample) -> dict:
     genus, components = _genus_and_components(mesh)
     slivers = float((_min_angles_degrees(mesh) < SLIVER_DEGREES).mean())
     flags = extremity_flags(mesh, sample.gt_points, GeodesicSolver(mesh))
+    boundary, non_manifold = edge_face_counts(mesh.faces)
     return {"mesh_id": sample.mesh_id, "category": sample.category, "faces": mesh.n_faces,
             "gt": int(len(sample.gt_points)), "gt_extremities": int(flags.sum()), "sliver_share": slivers,
-            "genus": genus, "components": components, "major_axis": _major_axis(mesh).tolist()}
+            "genus": genus, "components": components, "boundary_edges": boundary,
+            "nonmanifold_edges": non_manifold, "major_axis": _major_axis(mesh).tolist()}
 
 
 def pose_consistency(rows: Sequence[dict]) -> float:
@@ -167,6 +180,8 @@ def summarise(rows: Sequence[dict]) -> dict:
         "sliver_share_median": float(np.median(slivers)),
         "poor_mesh_share": float((slivers > POOR_MESH_SHARE).mean()),
         "not_genus0": f"{sum(1 for r in rows if r['genus'] != 0 or r['components'] != 1)} of {len(rows)}",
+        "with_boundary": f"{sum(1 for r in rows if r.get('boundary_edges', 0))} of {len(rows)}",
+        "with_nonmanifold_edges": f"{sum(1 for r in rows if r.get('nonmanifold_edges', 0))} of {len(rows)}",
         "pose_consistency": pose_consistency(rows),
     }
 

@@ -8,7 +8,14 @@ import trimesh
 from geometry.geodesic import GeodesicSolver
 from geometry.mesh import Mesh
 from shapes.sample import Sample
-from shapes.statistics import _genus_and_components, _min_angles_degrees, describe, extremity_flags, pose_consistency
+from shapes.statistics import (
+    _genus_and_components,
+    _min_angles_degrees,
+    describe,
+    edge_face_counts,
+    extremity_flags,
+    pose_consistency,
+)
 
 
 def as_mesh(tm: trimesh.Trimesh) -> Mesh:
@@ -21,6 +28,14 @@ def test_genus_and_components():
     two = trimesh.util.concatenate([trimesh.creation.icosphere(1),
                                     trimesh.creation.icosphere(1).apply_translation([3, 0, 0])])
     assert _genus_and_components(as_mesh(two)) == (0, 2)
+
+
+def test_boundary_and_non_manifold_edges():
+    tetrahedron = np.array([[0, 1, 2], [0, 3, 1], [1, 3, 2], [2, 3, 0]])
+    assert edge_face_counts(tetrahedron) == (0, 0)
+    assert edge_face_counts(tetrahedron[1:]) == (3, 0)  # one face off: its three edges are boundary
+    book = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])  # three pages on the spine 0-1
+    assert edge_face_counts(book) == (6, 1)
 
 
 def test_min_angles():

@@ -16,6 +16,7 @@ _ROWS = (("meshes", "meshes"), ("categories", "categories"), ("GT per mesh, medi
          ("faces, range", "faces_range"), ("meshes above 12k faces", "faces_above_12k"),
          ("sliver faces (< 10 deg), median share", "sliver_share_median"),
          ("meshes with > 1 % slivers", "poor_mesh_share"), ("not one genus-0 component", "not_genus0"),
+         ("meshes with boundary edges", "with_boundary"), ("meshes with non-manifold edges", "with_nonmanifold_edges"),
          ("pose consistency (0.5 random, 1 aligned)", "pose_consistency"))
 
 
