@@ -244,7 +244,8 @@ def test_default_dataset_is_v3_and_recorded_by_version(tmp_path, capsys):
     assert run_cli(["--methods", "random", "--n-shapes", "32", "--out", str(out)], tmp_path) == 0
     record = json.loads((out / "run.json").read_text())
     assert record["config"]["dataset"] == "synthetic-v3"
-    assert record["split"]["n_test"] == 12 and all("-" in m for m in record["split"]["test_ids"])  # 32 shapes, 20 classes
+    # 32 shapes in 20 classes: 12 classes have two shapes, one of which goes to test
+    assert record["split"]["n_test"] == 12 and all("-" in m for m in record["split"]["test_ids"])
 
 
 def test_a_record_from_before_v2_is_v1_and_refuses_v2(demo_run, tmp_path, capsys):
