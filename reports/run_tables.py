@@ -179,6 +179,7 @@ def loss_options_text(method_config: dict) -> str:
 def calibration_note(calibration: dict | None) -> str:
     """Where the loss options came from: a `bench calibrate` file (named, with its digest) or the built-in ones."""
     if not calibration:
-        return "Loss options: the built-in calibration, made on the synthetic default (docs/calibration.md)."
+        return ("Loss options: the built-in calibration, made on synthetic-v2, the synthetic default before v3 "
+                "(docs/calibration.md).")
     return (f"Loss options: bench calibrate on {calibration.get('dataset')} ({calibration.get('steps')} steps per "
             f"cell), {calibration.get('file')} (sha256 {str(calibration.get('sha256'))[:12]}).")
