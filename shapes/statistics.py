@@ -180,8 +180,8 @@ def summarise(rows: Sequence[dict]) -> dict:
         "sliver_share_median": float(np.median(slivers)),
         "poor_mesh_share": float((slivers > POOR_MESH_SHARE).mean()),
         "not_genus0": f"{sum(1 for r in rows if r['genus'] != 0 or r['components'] != 1)} of {len(rows)}",
-        "with_boundary": f"{sum(1 for r in rows if r.get('boundary_edges', 0))} of {len(rows)}",
-        "with_nonmanifold_edges": f"{sum(1 for r in rows if r.get('nonmanifold_edges', 0))} of {len(rows)}",
+        "with_boundary": f"{sum(1 for r in rows if r['boundary_edges'])} of {len(rows)}",
+        "with_nonmanifold_edges": f"{sum(1 for r in rows if r['nonmanifold_edges'])} of {len(rows)}",
         "pose_consistency": pose_consistency(rows),
     }
 
