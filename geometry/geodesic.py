@@ -38,6 +38,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from geometry.heat_geodesic import BatchedHeatSolver, supports_mesh
 from geometry.mesh import Mesh
 from geometry.steiner_geodesic import SteinerGraph, median_edge_length
 from geometry.topology import connected_components
@@ -49,6 +50,11 @@ BACKENDS = ("heat", "steiner", "exact")
 # (16% on the UV-capped capsule).
 GUARD_TOLERANCE = 0.05
 GUARD_PROBES = 3
+# [suite choice] above this many vertices the heat backend starts on the Steiner graph, before any
+# factorisation: the two Cholesky factors grow faster than the mesh (measured in docs/geodesics.md:
+# 14 s for 164k vertices, over 60 s and 2 GB for 655k), while every use in the protocol reads
+# distances below 0.2 sqrt(area), which truncated Dijkstra reaches locally
+HEAT_MAX_VERTICES = 250_000
 # [suite choice] Steiner points: an edge as long as the median edge gets 2 interior points
 # (spacing = median edge / 3); measured against exact geodesics in docs/geodesics.md.
 STEINER_POINTS_PER_MEDIAN_EDGE = 3
@@ -57,8 +63,35 @@ STEINER_POINTS_PER_MEDIAN_EDGE = 3
 FIELD_CACHE_BYTES = 256 * 2 ** 20
 
 
+class OneSourceHeatSolver:
+    """potpourri3d's robust heat method (tufted cover, so any mesh), one source per solve:
+    for the meshes `heat_geodesic.supports_mesh` refuses (non-manifold or inconsistently
+    oriented)."""
+
+    name = "potpourri3d"
+
+    def __init__(self, mesh: Mesh, *, t_coef: float, robust: bool) -> None:
+        import potpourri3d as pp3d
+
+        self._solver = pp3d.MeshHeatMethodDistanceSolver(
+            np.ascontiguousarray(mesh.vertices), np.ascontiguousarray(mesh.faces), t_coef=t_coef, use_robust=robust)
+        self.t_coef_used = t_coef
+
+    def distances(self, sources: np.ndarray) -> np.ndarray:
+        """(S, V) distances, one solve per source."""
+        return np.stack([np.asarray(self._solver.compute_distance(int(s)), dtype=np.float64) for s in sources])
+
+
+def heat_solver(mesh: Mesh, *, t_coef: float, robust: bool) -> BatchedHeatSolver | OneSourceHeatSolver:
+    """The batched solver where the mesh allows it (edge-manifold, oriented), else potpourri3d's."""
+    if supports_mesh(mesh.faces):
+        return BatchedHeatSolver(mesh.vertices, mesh.faces, t_coef=t_coef, robust=robust)
+    return OneSourceHeatSolver(mesh, t_coef=t_coef, robust=robust)
+
+
 class GeodesicFallbackWarning(UserWarning):
-    """The heat method failed its lower-bound check on a mesh; Steiner-graph geodesics are used instead."""
+    """The heat method failed its lower-bound check on a mesh, or the mesh is larger than
+    HEAT_MAX_VERTICES; Steiner-graph geodesics are used instead."""
 
 
 def _unreached_as_inf(dist: np.ndarray, source: int) -> np.ndarray:
@@ -99,24 +132,31 @@ class GeodesicSolver:
         self._components = connected_components(mesh.faces, mesh.n_vertices)
         self._cache: OrderedDict[int, tuple[np.ndarray, float]] = OrderedDict()  # source -> (field, radius)
         self._cache_size = max(8, int(cache_bytes) // (8 * max(mesh.n_vertices, 1)))
-        self._heat = None
+        self._heat: BatchedHeatSolver | OneSourceHeatSolver | None = None
         self._steiner = None
         self.t_coef_used = None
+        self.heat_solver = None
         self.backend_used = backend
-        if backend == "heat":
-            import potpourri3d as pp3d
+        self.fallback = None
+        if backend == "heat" and mesh.n_vertices > HEAT_MAX_VERTICES:
+            import warnings
 
-            self._heat = pp3d.MeshHeatMethodDistanceSolver(
-                np.ascontiguousarray(mesh.vertices), np.ascontiguousarray(mesh.faces), t_coef=t_coef,
-                use_robust=robust)
-            self.t_coef_used = t_coef
+            warnings.warn(f"{mesh.name or 'mesh'}: {mesh.n_vertices} vertices, more than the heat method's "
+                          f"{HEAT_MAX_VERTICES}; using Steiner-graph geodesics for this mesh",
+                          GeodesicFallbackWarning, stacklevel=2)
+            self.backend_used, self.fallback = "steiner", "size"
+        elif backend == "heat":
+            self._heat = heat_solver(mesh, t_coef=t_coef, robust=robust)
+            self.heat_solver = self._heat.name
+            self.t_coef_used = self._heat.t_coef_used
             if guard and not self._passes_lower_bound_check():
                 import warnings
 
                 warnings.warn(f"{mesh.name or 'mesh'}: heat-method geodesics fall below the Euclidean "
                               f"lower bound; using Steiner-graph geodesics for this mesh",
                               GeodesicFallbackWarning, stacklevel=2)
-                self._heat, self.t_coef_used, self.backend_used = None, None, "steiner"
+                self._heat, self.t_coef_used, self.heat_solver, self.backend_used = None, None, None, "steiner"
+                self.fallback = "guard"
         if self.backend_used == "steiner":
             spacing = median_edge_length(mesh.vertices, mesh.faces) / STEINER_POINTS_PER_MEDIAN_EDGE
             self._steiner = SteinerGraph(mesh.vertices, mesh.faces, spacing=spacing)
@@ -143,8 +183,10 @@ class GeodesicSolver:
     @property
     def params(self) -> dict:
         """The backend settings, for provenance."""
-        return {"backend": self.backend, "backend_used": self.backend_used, "robust": self.robust,
-                "t_coef": self.t_coef, "t_coef_used": self.t_coef_used, "exact_radius": self.exact_radius,
+        return {"backend": self.backend, "backend_used": self.backend_used, "fallback": self.fallback,
+                "heat_solver": self.heat_solver,
+                "robust": self.robust, "t_coef": self.t_coef, "t_coef_used": self.t_coef_used,
+                "exact_radius": self.exact_radius,
                 "steiner_points_per_median_edge": STEINER_POINTS_PER_MEDIAN_EDGE}
 
     @property
@@ -158,7 +200,7 @@ class GeodesicSolver:
         """(S, V) fresh fields (not cached) truncated at `radius`, clamped at 0, inf outside
         each source's component."""
         if self._heat is not None:
-            fields = np.stack([np.asarray(self._heat.compute_distance(int(s)), dtype=np.float64) for s in sources])
+            fields = self._heat.distances(np.asarray(sources, dtype=np.int64))
         elif self._steiner is not None:
             fields = self._steiner.distances(np.asarray(sources), limit=radius)
         else:

@@ -25,6 +25,9 @@ from scipy.sparse.csgraph import dijkstra
 # (0.0048 sqrt(area)) but 64 builds a 40% larger graph (8.2M against 5.9M entries); only the
 # far field, which the protocol never reads, gets worse (max 0.16 against 0.075)
 MAX_POINTS_PER_EDGE = 32
+# working memory: segments per block of length computations, bytes of one Dijkstra output
+_LENGTH_BLOCK = 2 ** 22
+_DIJKSTRA_BYTES = 2 ** 28
 
 
 def _ragged_ranges(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -50,24 +53,30 @@ class SteinerGraph:
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, *, spacing: float) -> None:
         vertices = np.asarray(vertices, dtype=np.float64)
         faces = np.asarray(faces, dtype=np.int64)
-        self.n_vertices = len(vertices)
+        self.n_vertices = n = len(vertices)
         # face edge t joins corners t and t+1 and lies opposite corner t+2
-        face_edges = np.sort(np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1), axis=2)
-        edges, edge_of = np.unique(face_edges.reshape(-1, 2), axis=0, return_inverse=True)
+        low = np.minimum(faces, np.roll(faces, -1, axis=1))
+        high = np.maximum(faces, np.roll(faces, -1, axis=1))
+        keys, edge_of = np.unique((low * n + high).ravel(), return_inverse=True)
         edge_of = edge_of.reshape(-1, 3)
+        edges = np.stack([keys // n, keys % n], axis=1)
+        del low, high, keys
         lengths = np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
         counts = np.clip(np.ceil(lengths / spacing).astype(np.int64) - 1, 0, MAX_POINTS_PER_EDGE)
-        first = self.n_vertices + np.cumsum(counts) - counts  # node id of each edge's first point
+        first = n + np.cumsum(counts) - counts  # node id of each edge's first point
         owner, rank = _ragged_ranges(counts)
         fraction = ((rank + 1) / (counts[owner] + 1))[:, None]
         self.points = np.concatenate([vertices, (1 - fraction) * vertices[edges[owner, 0]]
                                       + fraction * vertices[edges[owner, 1]]])
+        del fraction
         steiner_ids = first[owner] + rank
+        inner = rank < counts[owner] - 1
         ends = [  # along each edge: vertex, its points in order, vertex
             (edges[:, 0], np.where(counts > 0, first, edges[:, 1])),
-            (steiner_ids[rank < counts[owner] - 1], steiner_ids[rank < counts[owner] - 1] + 1),
+            (steiner_ids[inner], steiner_ids[inner] + 1),
             ((first + counts - 1)[counts > 0], edges[counts > 0, 1]),
         ]
+        del owner, rank, steiner_ids, inner
         for a, b in ((0, 1), (1, 2), (2, 0)):  # points of two edges of one face
             ea, eb = edge_of[:, a], edge_of[:, b]
             face, pair = _ragged_ranges(counts[ea] * counts[eb])
@@ -77,12 +86,26 @@ class SteinerGraph:
             opposite = edge_of[:, t]
             face, rank_on = _ragged_ranges(counts[opposite])
             ends.append((faces[face, (t + 2) % 3], first[opposite[face]] + rank_on))
-        tail = np.concatenate([e[0] for e in ends])
-        head = np.concatenate([e[1] for e in ends])
-        length = np.maximum(np.linalg.norm(self.points[tail] - self.points[head], axis=1), 1e-300)
+        self.graph = self._symmetric_graph(ends)
+
+    def _symmetric_graph(self, ends: list[tuple[np.ndarray, np.ndarray]]) -> sp.csr_matrix:
+        """(N, N) CSR of segment lengths, both directions, from (tail, head) id pairs; 32-bit
+        ids where they fit, and lengths computed a block at a time (a 1.3M-face mesh has 43M
+        segments)."""
         n = len(self.points)
-        self.graph = sp.csr_matrix((np.concatenate([length, length]),
-                                    (np.concatenate([tail, head]), np.concatenate([head, tail]))), shape=(n, n))
+        index = np.int32 if n < 2 ** 31 - 1 else np.int64
+        tail = np.concatenate([e[0] for e in ends]).astype(index)
+        head = np.concatenate([e[1] for e in ends]).astype(index)
+        ends.clear()
+        length = np.empty(len(tail))
+        for start in range(0, len(tail), _LENGTH_BLOCK):
+            block = slice(start, start + _LENGTH_BLOCK)
+            length[block] = np.linalg.norm(self.points[tail[block]] - self.points[head[block]], axis=1)
+        np.maximum(length, 1e-300, out=length)
+        rows = np.concatenate([tail, head])
+        columns = np.concatenate([head, tail])
+        del tail, head
+        return sp.csr_matrix((np.concatenate([length, length]), (rows, columns)), shape=(n, n))
 
     @property
     def nbytes(self) -> int:
@@ -90,9 +113,16 @@ class SteinerGraph:
         return int(g.data.nbytes + g.indices.nbytes + g.indptr.nbytes + self.points.nbytes)
 
     def distances(self, sources: np.ndarray, limit: float = np.inf) -> np.ndarray:
-        """(S, V) shortest-path lengths from each source vertex to every vertex (inf beyond `limit`)."""
+        """(S, V) shortest-path lengths from each source vertex to every vertex (inf beyond
+        `limit`); Dijkstra's (S, N) output over all nodes is kept a block of sources at a time."""
         sources = np.asarray(sources, dtype=np.int64)
-        return dijkstra(self.graph, directed=True, indices=sources, limit=limit)[:, :self.n_vertices]
+        block = max(1, _DIJKSTRA_BYTES // (8 * self.graph.shape[0]))
+        out = np.empty((len(sources), self.n_vertices))
+        for start in range(0, len(sources), block):
+            chunk = sources[start:start + block]
+            out[start:start + len(chunk)] = dijkstra(self.graph, directed=True, indices=chunk,
+                                                     limit=limit)[:, :self.n_vertices]
+        return out
 
 
 def median_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
