@@ -217,6 +217,7 @@ class BatchedHeatSolver:
         self._poisson = _cholesky(pinned(laplacian, self._pin_ids))
         self._difference = difference
         self._divergence = difference.T.tocsr()
+        self._negative_weights = -self.weights.reshape(-1, 3, 1)
         self._block = int(np.clip(_BLOCK_BYTES // (8 * 6 * len(self.tails)), 1, 64))
 
     def _pins(self, laplacian: scipy.sparse.csr_matrix) -> np.ndarray:
@@ -234,7 +235,11 @@ class BatchedHeatSolver:
 
     def distances(self, sources: np.ndarray) -> np.ndarray:
         """(S, V) distances from each source vertex (0 at the source; vertices in another
-        component get meaningless values, as from the one-source solver)."""
+        component get meaningless values, as from the one-source solver). CHOLMOD solves a
+        block of right-hand sides with other BLAS calls than a single one, so a field solved in
+        a block can differ from the same field solved alone in the last bits (measured up to
+        6e-13 relative); the same calls give the same bits on every CPU (cholespy ships the
+        reference BLAS, which has no CPU dispatch)."""
         sources = np.asarray(sources, dtype=np.int64).ravel()
         out = np.empty((len(sources), self.n_vertices))
         for start in range(0, len(sources), self._block):
@@ -251,15 +256,19 @@ class BatchedHeatSolver:
         differences = self._difference @ heat  # (3F, S): u_tip - u_tail
         per_face = differences.reshape(-1, 3, count)
         largest = np.abs(per_face).max(axis=1, keepdims=True)
-        np.divide(per_face, largest, out=per_face, where=largest > 0)
-        per_face[np.broadcast_to(largest == 0, per_face.shape)] = 0.0
-        weighted = per_face * self.weights.reshape(-1, 3, 1)
-        gradient_sq = np.einsum("fks,fks->fs", weighted, per_face) / self.areas[:, None]
+        np.divide(per_face, largest, out=per_face, where=largest > 0)  # where 0, all three are 0
+        # -c (u_tip - u_tail) / |grad u|, with the divergence's sign folded into the weights
+        weighted = per_face * self._negative_weights
+        # an explicit sum: einsum's order of summation depends on the block's width
+        gradient_sq = weighted[:, 0] * per_face[:, 0]
+        gradient_sq += weighted[:, 1] * per_face[:, 1]
+        gradient_sq += weighted[:, 2] * per_face[:, 2]
+        gradient_sq /= -self.areas[:, None]
         inverse_norm = np.zeros_like(gradient_sq)
-        np.divide(1.0, np.sqrt(gradient_sq, where=gradient_sq > 0, out=np.zeros_like(gradient_sq)),
-                  out=inverse_norm, where=gradient_sq > 0)
+        np.sqrt(gradient_sq, out=gradient_sq, where=gradient_sq > 0)
+        np.divide(1.0, gradient_sq, out=inverse_norm, where=gradient_sq > 0)
         weighted *= inverse_norm[:, None, :]
-        divergence = -(self._divergence @ weighted.reshape(-1, count))
+        divergence = self._divergence @ weighted.reshape(-1, count)
         divergence[self._pin_ids] = 0.0
         potential = np.zeros_like(divergence)
         self._poisson.solve(np.ascontiguousarray(divergence), potential)

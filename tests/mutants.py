@@ -26,6 +26,7 @@ T_PROTOCOL = "tests/test_training_protocol.py"
 T_NEIGHBOURS = "tests/test_keypoint_protocols.py"
 T_MESHCNN = "tests/test_meshcnn.py"
 T_MESHCNN_NET = "tests/test_meshcnn_network.py"
+T_HEAT = "tests/test_heat_geodesic.py"
 
 
 @dataclass(frozen=True)
@@ -187,6 +188,15 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("geometry/geodesic.py", "if float(np.max(euclid - dist)) > GUARD_TOLERANCE * scale:",
            "if float(np.max(euclid - dist)) > 10 * GUARD_TOLERANCE * scale:", "heat guard ten times laxer",
            (f"{T_GEOMETRY}::test_heat_guard_falls_back_to_steiner_on_sliver_capsule",)),
+    # geometry/heat_geodesic.py: the batched heat method
+    Mutant("geometry/heat_geodesic.py", "rhs[sources, np.arange(count)] = HEAT_PEAK * self.mass[sources]",
+           "rhs[sources, np.arange(count)] = 1.0", "a unit heat source: the far field underflows",
+           (f"{T_HEAT}::test_the_far_field_of_a_long_tube_does_not_underflow",)),
+    Mutant("geometry/heat_geodesic.py", "_cholesky(pinned(laplacian, self._pin_ids))",
+           "_cholesky(laplacian + 1e-6 * scipy.sparse.identity(n))", "the Poisson problem shifted, not pinned",
+           (f"{T_HEAT}::test_the_far_field_of_a_long_tube_does_not_underflow",)),
+    Mutant("geometry/heat_geodesic.py", "    return 0.5 * cot.ravel(), area", "    return cot.ravel(), area",
+           "cotan weights without the half", (f"{T_HEAT}::test_cotan_weights_and_areas_of_a_right_triangle",)),
     # methods/learning/meshcnn*: MeshCNN's edge mesh, convolution and pooling
     Mutant("methods/learning/meshcnn_pool.py", "        return self._ring(u) & self._ring(v) == {w0, w1}",
            "        return True", "edge collapses without the one-ring (link) check",

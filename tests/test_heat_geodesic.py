@@ -24,8 +24,10 @@ from tests.meshes import icosphere, noisy_ellipsoid, torus
 
 
 def tube(around: int = 8, along: int = 3000, radius: float = 1.0) -> Mesh:
-    """An open cylinder of `along` rings of `around` vertices, ring spacing = the chord between
-    neighbours on a ring, so its triangles are near-isoceles and its length is `along` edges."""
+    """An open cylinder of `along` rings of `around` vertices along z, ring spacing = the chord
+    between neighbours on a ring (near-isoceles triangles, `along` edges long). Vertex ids
+    start at the middle ring, so the solver's extent bound (Dijkstra from vertex 0, doubled)
+    is the tube's length, not twice it."""
     step = 2 * radius * np.sin(np.pi / around)
     angle = 2 * np.pi * np.arange(around) / around
     ring = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
@@ -36,7 +38,8 @@ def tube(around: int = 8, along: int = 3000, radius: float = 1.0) -> Mesh:
     for k in range(along - 1):
         lo, hi = k * around, (k + 1) * around
         faces += [np.column_stack([lo + a, lo + b, hi + b]), np.column_stack([lo + a, hi + b, hi + a])]
-    return Mesh(vertices, np.concatenate(faces), name="tube")
+    shift = (along // 2) * around
+    return Mesh(np.roll(vertices, -shift, axis=0), (np.concatenate(faces) - shift) % len(vertices), name="tube")
 
 
 def _pp3d(mesh: Mesh, sources) -> np.ndarray:
@@ -159,18 +162,28 @@ def test_fields_agree_with_potpourri3d_on_the_shared_real_meshes(shared_meshes):
     assert checked >= 5
 
 
+def _end_generator(mesh: Mesh) -> np.ndarray:
+    """Vertex ids of the generator through the first vertex of the bottom ring, bottom first."""
+    bottom = np.flatnonzero(mesh.vertices[:, 2] == 0)
+    first = bottom[np.argmax(mesh.vertices[bottom, 0])]
+    same = np.flatnonzero(np.isclose(mesh.vertices[:, 0], mesh.vertices[first, 0])
+                          & np.isclose(mesh.vertices[:, 1], mesh.vertices[first, 1]))
+    return same[np.argsort(mesh.vertices[same, 2])]
+
+
 def test_the_far_field_of_a_long_tube_does_not_underflow():
-    # 3,000 rings: at t = h^2 a unit heat source would underflow to exactly 0 about 700 rings
-    # away; the scaled source and the raised t keep the whole field
+    # 3,000 rings, from one end: at t = h^2 a unit heat source underflows to exactly 0 about 700
+    # rings away, and a source of 1 still would at the t the extent bound gives (1,460 rings);
+    # the scaled source and the raised t keep the whole field
     mesh = tube()
     solver = BatchedHeatSolver(mesh.vertices, mesh.faces)
-    got = solver.distances([0])[0]
+    line = _end_generator(mesh)
+    got = solver.distances([line[0]])[0]
     along = mesh.vertices[:, 2]
-    same_line = np.arange(0, mesh.n_vertices, 8)  # the generator through the source
     assert solver.t_coef_used > 1.0
     # on a developable tube the geodesic along a generator is the straight line
-    assert np.abs(got[same_line] - along[same_line]).max() < 0.01 * along.max()
-    euclid = np.linalg.norm(mesh.vertices - mesh.vertices[0], axis=1)
+    assert np.abs(got[line] - along[line]).max() < 0.01 * along.max()
+    euclid = np.linalg.norm(mesh.vertices - mesh.vertices[line[0]], axis=1)
     assert (got - euclid).min() > -0.01 * along.max()
 
 
@@ -180,10 +193,10 @@ def test_the_far_field_underflows_without_the_scaled_source(monkeypatch):
     monkeypatch.setattr(heat_geodesic, "HEAT_PEAK", 1.0)
     monkeypatch.setattr(heat_geodesic, "HEAT_DECAY_RANGE", np.inf)  # t stays h^2
     mesh = tube()
-    got = heat_geodesic.BatchedHeatSolver(mesh.vertices, mesh.faces).distances([0])[0]
+    line = _end_generator(mesh)
+    got = heat_geodesic.BatchedHeatSolver(mesh.vertices, mesh.faces).distances([line[0]])[0]
     along = mesh.vertices[:, 2]
-    same_line = np.arange(0, mesh.n_vertices, 8)
-    assert np.abs(got[same_line] - along[same_line]).max() > 0.1 * along.max()
+    assert np.abs(got[line] - along[line]).max() > 0.1 * along.max()
 
 
 def test_which_meshes_the_batched_solver_takes():
