@@ -1,9 +1,12 @@
 """Geodesic distances on triangle meshes, prefactored once per mesh.
 
 Backends (docs/protocol.md section 4):
-- ``heat``: the heat method (Crane et al. 2013) via potpourri3d, with its robust mode
-  (intrinsic Delaunay triangulation and mollification, Sharp and Crane 2020) on by default:
-  the plain heat method is badly wrong on sliver triangles, the robust one less so.
+- ``heat``: the heat method (Crane et al. 2013) with the robust operators (intrinsic Delaunay
+  triangulation and mollification, Sharp and Crane 2020) on by default: the plain heat method
+  is badly wrong on sliver triangles, the robust one less so. Solved for a block of sources
+  at once by `geometry.heat_geodesic` on edge-manifold, oriented meshes, one source at a time
+  by potpourri3d (whose tufted cover takes any mesh) on the others. A mesh of more than
+  HEAT_MAX_VERTICES vertices starts on the Steiner graph instead, before any factorisation.
 - ``steiner``: shortest paths through Steiner points on the edges
   (`geometry.steiner_geodesic`, Lanthier et al. 1997): upper bounds of the exact distances
   whose error depends on the point spacing, not on the shape of the triangles.
