@@ -27,11 +27,11 @@ so no face is laid out in the plane.
 Two departures from the one-source solver, both for large meshes:
 - The heat kernel of one backward-Euler step decays like exp(-r / sqrt(t)); at t = h^2 a plain
   unit source underflows to exactly 0 about 700 edges away, where the normalised gradient is
-  undefined (the 1.31M-face failure of docs/geodesics.md). The right-hand side is scaled so that
+  undefined (a 1.31M-face sphere failed the guard this way). The right-hand side is scaled so that
   u <= HEAT_PEAK (the maximum principle of the M-matrix M + tL bounds u by the source's value
   over its mass), each face's differences are normalised by their largest magnitude before
-  squaring, and t is raised where needed so that every vertex of a component lies within
-  HEAT_DECAY_RANGE sqrt(t) of every other (an upper bound from Dijkstra over the edges).
+  squaring, and t is raised where needed so that the longest edge path within a component
+  (a double Dijkstra sweep) is at most HEAT_DECAY_RANGE sqrt(t).
 - The Poisson problem is made definite by pinning one vertex of each component (exact: a
   divergence sums to zero on every component) instead of potpourri3d's L + 1e-6 I, whose shift
   damps the lowest modes of a long or large mesh: on a tube 3,000 edges long it stops the
@@ -144,16 +144,20 @@ def cotan_weights(lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def edge_graph_extent(vertices: np.ndarray, faces: np.ndarray) -> float:
-    """An upper bound on the geodesic distance between two vertices of one component: twice
-    the largest Dijkstra distance over the edges from one vertex of each component."""
+    """The longest distance over the edges within one component, by a double sweep: Dijkstra
+    from one vertex of each component, then from the farthest vertex it reached (exact on a
+    path or a tube, and at least half the true diameter anywhere; edge paths are no shorter
+    than geodesics, which covers most of the difference)."""
     tails, tips = halfedge_endpoints(faces)
     n = len(vertices)
     weights = np.linalg.norm(vertices[tips] - vertices[tails], axis=1)
     graph = scipy.sparse.coo_matrix((weights, (tails, tips)), shape=(n, n)).tocsr()
-    n_components, labels = graph_components(graph, directed=False)
+    _, labels = graph_components(graph, directed=False)
     _, first = np.unique(labels, return_index=True)
     reach = dijkstra(graph, directed=False, indices=first)
-    return 2.0 * float(np.max(np.where(np.isfinite(reach), reach, 0.0)))
+    reach[~np.isfinite(reach)] = -1.0
+    far = dijkstra(graph, directed=False, indices=np.argmax(reach, axis=1))
+    return float(np.max(np.where(np.isfinite(far), far, 0.0)))
 
 
 def pinned(laplacian: scipy.sparse.spmatrix, pins: np.ndarray) -> scipy.sparse.csr_matrix:

@@ -105,7 +105,9 @@ class SteinerGraph:
         rows = np.concatenate([tail, head])
         columns = np.concatenate([head, tail])
         del tail, head
-        return sp.csr_matrix((np.concatenate([length, length]), (rows, columns)), shape=(n, n))
+        data = np.concatenate([length, length])
+        del length
+        return sp.csr_matrix((data, (rows, columns)), shape=(n, n))
 
     @property
     def nbytes(self) -> int:

@@ -26,8 +26,7 @@ from tests.meshes import icosphere, noisy_ellipsoid, torus
 def tube(around: int = 8, along: int = 3000, radius: float = 1.0) -> Mesh:
     """An open cylinder of `along` rings of `around` vertices along z, ring spacing = the chord
     between neighbours on a ring (near-isoceles triangles, `along` edges long). Vertex ids
-    start at the middle ring, so the solver's extent bound (Dijkstra from vertex 0, doubled)
-    is the tube's length, not twice it."""
+    start at the middle ring, so that nothing depends on the source being vertex 0."""
     step = 2 * radius * np.sin(np.pi / around)
     angle = 2 * np.pi * np.arange(around) / around
     ring = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
@@ -173,8 +172,8 @@ def _end_generator(mesh: Mesh) -> np.ndarray:
 
 def test_the_far_field_of_a_long_tube_does_not_underflow():
     # 3,000 rings, from one end: at t = h^2 a unit heat source underflows to exactly 0 about 700
-    # rings away, and a source of 1 still would at the t the extent bound gives (1,460 rings);
-    # the scaled source and the raised t keep the whole field
+    # rings away, and still would at the t the extent gives (about 1,500 rings); the scaled
+    # source and the raised t keep the whole field
     mesh = tube()
     solver = BatchedHeatSolver(mesh.vertices, mesh.faces)
     line = _end_generator(mesh)
