@@ -102,12 +102,9 @@ class SteinerGraph:
             block = slice(start, start + _LENGTH_BLOCK)
             length[block] = np.linalg.norm(self.points[tail[block]] - self.points[head[block]], axis=1)
         np.maximum(length, 1e-300, out=length)
-        rows = np.concatenate([tail, head])
-        columns = np.concatenate([head, tail])
-        del tail, head
-        data = np.concatenate([length, length])
-        del length
-        return sp.csr_matrix((data, (rows, columns)), shape=(n, n))
+        one_way = sp.csr_matrix((length, (tail, head)), shape=(n, n))
+        del tail, head, length
+        return (one_way + one_way.T.tocsr()).tocsr()
 
     @property
     def nbytes(self) -> int:
