@@ -45,6 +45,10 @@ RESIDENT_SOLVER_BYTES = 2560 * 2 ** 20
 # its part of the share (2 trainings on 24 GiB: 3 GiB each, so 2.5 GiB; 16 on 64 GiB: 1 GiB)
 RESIDENT_MEMORY_SHARE = 0.25
 FACTOR_BYTES_PER_VERTEX = 3500
+# the batched heat solver's factors and halfedge operators (geometry.heat_geodesic), measured the
+# same way in a fresh process: 2.74 KiB per vertex at 10k vertices, 2.24 at 17k, 2.23 at 28k
+# (potpourri3d's: 3.36, 3.24, 3.62)
+BATCHED_FACTOR_BYTES_PER_VERTEX = 2900
 # [suite choice] memory per training process for kept truncated distance fields. Past it, a
 # mesh drops after its round the fields that round did not read (points no longer accepted).
 KEPT_FIELD_BYTES = 768 * 2 ** 20
@@ -72,7 +76,8 @@ def resident_budget(processes: int, memory_bytes: int | None = None) -> int:
 
 def solver_bytes(solver: GeodesicSolver) -> int:
     """Approximate memory of a solver without its field cache: factorisation and Steiner graph."""
-    return FACTOR_BYTES_PER_VERTEX * solver.mesh.n_vertices + solver.nbytes
+    per_vertex = BATCHED_FACTOR_BYTES_PER_VERTEX if solver.heat_solver == "batched" else FACTOR_BYTES_PER_VERTEX
+    return per_vertex * solver.mesh.n_vertices + solver.nbytes
 
 
 @dataclass

@@ -22,7 +22,7 @@ torch = pytest.importorskip("torch")
 
 from bench.mesh_evaluator import EvalParams, MeshEvaluator  # noqa: E402
 from bench.runner import TunedF1Score  # noqa: E402
-from bench.validation_views import FACTOR_BYTES_PER_VERTEX, reset_views  # noqa: E402
+from bench.validation_views import BATCHED_FACTOR_BYTES_PER_VERTEX, reset_views  # noqa: E402
 from geometry.mesh import Mesh  # noqa: E402
 from methods.learning import loop  # noqa: E402
 from methods.learning.config import resolve_config  # noqa: E402
@@ -45,7 +45,7 @@ def tuning_meshes() -> list[Sample]:
 
 
 def half_the_solvers(samples: list[Sample]) -> int:
-    return FACTOR_BYTES_PER_VERTEX * sum(s.mesh.n_vertices for s in samples) // 2
+    return BATCHED_FACTOR_BYTES_PER_VERTEX * sum(s.mesh.n_vertices for s in samples) // 2
 
 
 class LruEvaluators:
@@ -67,7 +67,7 @@ class LruEvaluators:
     @staticmethod
     def _bytes(evaluator: MeshEvaluator) -> int:
         return (evaluator.solver.nbytes + evaluator.gt_fields_nbytes
-                + FACTOR_BYTES_PER_VERTEX * evaluator.sample.mesh.n_vertices)
+                + BATCHED_FACTOR_BYTES_PER_VERTEX * evaluator.sample.mesh.n_vertices)
 
 
 def round_before(cfg, net, samples, items, params, evaluators: LruEvaluators) -> tuple[float, float]:
