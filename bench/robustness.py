@@ -28,7 +28,7 @@ from bench.mesh_major import UnitRef, scores_per_unit
 from bench.provenance import command_entry
 from bench.runner import PreparedData, predict_all, prepare_data
 from bench.store import RunStore
-from methods.registry import create_method, get_spec, method_class
+from methods.registry import create_method, get_spec, method_class, method_parameters
 from shapes.perturb import SEPARATOR, Perturbation, PerturbedSample, perturb_sample
 
 
@@ -58,10 +58,12 @@ def perturbed_test_sets(data: PreparedData, perturbations: list[Perturbation], s
 def recorded_options(record: dict) -> dict:
     """The options that rebuild a classical unit as it was made: its recorded options, plus the
     old value of every option added since (the class's `legacy_options` the record's
-    method_config lacks)."""
+    method_config lacks) and the recorded value of every option whose default has changed since."""
     legacy = getattr(method_class(record["method"]), "legacy_options", {})
     made_with = record.get("method_config", {})
-    return {**{k: v for k, v in legacy.items() if k not in made_with}, **record["options"]}
+    defaults = {k: list(v) if isinstance(v, tuple) else v for k, v in method_parameters(record["method"]).items()}
+    changed = {k: v for k, v in made_with.items() if k in defaults and v != defaults[k]}
+    return {**{k: v for k, v in legacy.items() if k not in made_with}, **changed, **record["options"]}
 
 
 def _predictor(store: RunStore, record: dict, device: str):

@@ -14,7 +14,7 @@ registered method (tests/test_method_contracts.py).
 Tolerances: maps are compared relative to their range, max |a - b| <= tol * (max a - min a);
 tol is the method's `invariance_tolerance` for a declared invariance and its
 `permutation_tolerance` for the vertex-permutation equivariance (both 1e-9 unless a method
-states more: SP's float32 eigenvectors under a permutation, 1e-3), and 0 (bit-identical) for
+states more: SP's rounding onto its grid, 4 steps of 2^-19 of the maximum), and 0 (bit-identical) for
 everything else (a rebuilt, pickled or reused method, the same mesh).
 Invariances are checked on the maps min-max normalised to [0, 1], as the shared
 extraction sees them (a scaling multiplies a distance map by the scale; the points stay).

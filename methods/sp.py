@@ -50,14 +50,27 @@ What the paper leaves open, and what this module does [suite choices, all parame
   Even so the filter moves vertices little (2 to 8 full-mesh vertices per ball on the 10k
   rocker-arm): the variant follows the paper as read, and `eps_fraction` is exposed.
 
-[suite choice] `eigen_precision="single"` is the method's default: float32 eigenvectors with
-float64 Rayleigh-quotient eigenvalues (`laplacian_eigenpairs`); stated tolerance: the map within
-1e-3 of its maximum of the float64 one. What SP's map follows on real meshes, its cost, the
-choice of eigen-solver and the precision measurements are in docs/sp.md, with their commands.
+The same map on every CPU [suite choices]:
+- `eigen_precision="double"` is the default: LAPACK's float64 divide and conquer. float32
+  eigenvectors (`"single"`, with float64 Rayleigh-quotient eigenvalues, `laplacian_eigenpairs`;
+  stated tolerance 1e-3 of the maximum of the float64 map) take less time but round with the
+  BLAS kernels the CPU selects: between two kernel sets of one machine the map moved by up to
+  7.4e-3 of its maximum and the extracted points of 18 of 60 test meshes changed; in float64
+  the map moves by at most 1.2e-10 (docs/sp.md);
+- `saliency_bits=20`: the coarse map, and again the map carried to the full mesh, are rounded
+  to the nearest multiple of 2^(e - 20), 2^(e - 1) <= max < 2^e (`quantise_to_max`: 2^-20 to
+  2^-19 of the maximum, exact operations), so that those last bits cannot reach the map or
+  reorder the extraction, unless a value lies within them of a rounding boundary (none of the
+  60 x 3,000 coarse values measured did). None: the unrounded map.
+
+What SP's map follows on real meshes, its cost, the choice of eigen-solver and the precision
+measurements are in docs/sp.md, with their commands.
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import scipy.linalg
@@ -75,10 +88,13 @@ from geometry.decimation import (
 from geometry.measure import unique_edges
 from geometry.mesh import Mesh
 from methods.base import ClassicalMethod, floats, option, optional
+from methods.memo import Memo, array_digest, source_digest
 
 TRANSFERS = ("barycentric", "nearest")
 EIGEN_DRIVERS = ("evd", "evr")
 EIGEN_PRECISIONS = ("double", "single")
+# [suite choice] the coarse map's grid: 2^-20 to 2^-19 of its maximum (module docstring, docs/sp.md)
+SALIENCY_BITS = 20
 
 
 
@@ -187,11 +203,63 @@ def degenerate_group_mean(values: np.ndarray, eigenvalues: np.ndarray, tolerance
     return (sums / counts)[group]
 
 
+def quantise_to_max(values: np.ndarray, bits: int) -> np.ndarray:
+    """(N,) values rounded to the nearest multiple of q = 2^(e - bits), 2^(e-1) <= max|values| < 2^e.
+
+    One grid for every value, `bits` binary digits for the largest (q is 2^-bits to 2^(1-bits)
+    of the maximum); exact operations only (division and product by a power of two, rint).
+    All-zero or non-finite input is returned as it is.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    top = float(np.max(np.abs(values))) if len(values) else 0.0
+    if top == 0.0 or not np.isfinite(top):
+        return values.copy()
+    step = np.ldexp(1.0, int(np.frexp(top)[1]) - bits)
+    return np.rint(values / step) * step
+
+
+def spectral_operator(vertices: np.ndarray, faces: np.ndarray, *, normalise_scale: bool = True,
+                      diagonal: str = "principal") -> tuple[int, np.ndarray, np.ndarray]:
+    """The operator L = D - W of a mesh as (n, (E, 2) edges, (E,) weights).
+
+    Args:
+        vertices: (n, 3) float64.
+        faces: (F, 3) int64.
+        normalise_scale: divide positions by the bounding-box diagonal first.
+        diagonal: which box, see `scale_normalised`.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    if normalise_scale:
+        vertices = scale_normalised(vertices, diagonal)
+    edges = unique_edges(np.asarray(faces, dtype=np.int64))[0]
+    return len(vertices), edges, edge_weights(vertices, edges)
+
+
+def operator_saliency(n: int, edges: np.ndarray, weights: np.ndarray, *, taps: int = 9,
+                      zero_tolerance: float = 1e-9, average_degenerate: bool = True,
+                      degenerate_tolerance: float = 1e-8, chunk_edges: int = 1024, eigen_driver: str = "evd",
+                      eigen_precision: str = "double", saliency_bits: int | None = None) -> np.ndarray:
+    """(n,) s(i) = sum_j |S_ij| of the operator L = D - W given by (E, 2) edges and (E,) weights.
+
+    Args: see `spectral_saliency`; saliency_bits: `quantise_to_max` the result to this many
+    binary digits (None: as computed).
+    """
+    eigenvalues, basis = laplacian_eigenpairs(n, edges, weights, driver=eigen_driver, precision=eigen_precision)
+    gain = spectral_gain(eigenvalues, taps=taps, zero_tolerance=zero_tolerance,
+                         degenerate_tolerance=degenerate_tolerance if average_degenerate else None)
+    del eigenvalues
+    contribution = np.abs(edge_entries(basis, gain, edges, chunk_edges=chunk_edges) * weights)
+    del basis
+    saliency = (np.bincount(edges[:, 0], contribution, minlength=n)
+                + np.bincount(edges[:, 1], contribution, minlength=n))
+    return saliency if saliency_bits is None else quantise_to_max(saliency, saliency_bits)
+
+
 def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
                       zero_tolerance: float = 1e-9, average_degenerate: bool = True,
                       degenerate_tolerance: float = 1e-8, normalise_scale: bool = True,
                       diagonal: str = "principal", chunk_edges: int = 1024, eigen_driver: str = "evd",
-                      eigen_precision: str = "double") -> np.ndarray:
+                      eigen_precision: str = "double", saliency_bits: int | None = None) -> np.ndarray:
     """Single-scale spectral saliency s (module docstring) of the mesh as given (no decimation).
 
     Args:
@@ -205,21 +273,15 @@ def spectral_saliency(vertices: np.ndarray, faces: np.ndarray, *, taps: int = 9,
         chunk_edges: edges per block when reading the edge entries of B diag(exp R) B^T.
         eigen_driver: scipy.linalg.eigh driver, "evd" (divide and conquer) or "evr" (MRRR).
         eigen_precision: "double" or "single", see `laplacian_eigenpairs`.
+        saliency_bits: see `operator_saliency`.
     Returns:
         (n,) float64, >= 0.
     """
-    vertices = np.asarray(vertices, dtype=np.float64)
-    if normalise_scale:
-        vertices = scale_normalised(vertices, diagonal)
-    n = len(vertices)
-    edges = unique_edges(np.asarray(faces, dtype=np.int64))[0]
-    weights = edge_weights(vertices, edges)
-    eigenvalues, basis = laplacian_eigenpairs(n, edges, weights, driver=eigen_driver, precision=eigen_precision)
-    gain = spectral_gain(eigenvalues, taps=taps, zero_tolerance=zero_tolerance,
-                         degenerate_tolerance=degenerate_tolerance if average_degenerate else None)
-    contribution = np.abs(edge_entries(basis, gain, edges, chunk_edges=chunk_edges) * weights)
-    return (np.bincount(edges[:, 0], contribution, minlength=n)
-            + np.bincount(edges[:, 1], contribution, minlength=n))
+    n, edges, weights = spectral_operator(vertices, faces, normalise_scale=normalise_scale, diagonal=diagonal)
+    return operator_saliency(n, edges, weights, taps=taps, zero_tolerance=zero_tolerance,
+                             average_degenerate=average_degenerate, degenerate_tolerance=degenerate_tolerance,
+                             chunk_edges=chunk_edges, eigen_driver=eigen_driver, eigen_precision=eigen_precision,
+                             saliency_bits=saliency_bits)
 
 
 def spectral_gain(eigenvalues: np.ndarray, *, taps: int = 9, zero_tolerance: float = 1e-9,
@@ -299,15 +361,27 @@ class SpectralSaliency(ClassicalMethod):
         transfer: "barycentric" or "nearest", how values reach the full mesh.
         simplifier: `geometry.decimation.simplify` backend, "qslim" or "fast_simplification".
         zero_tolerance, average_degenerate, degenerate_tolerance, normalise_scale, diagonal,
-            eigen_driver, eigen_precision: see `spectral_saliency` (`diagonal` also sizes eps).
+            eigen_driver, eigen_precision, saliency_bits: see `spectral_saliency`
+            (`diagonal` also sizes eps).
 
-    Under a permutation of the vertices the float32 eigenvectors of the default
-    `eigen_precision="single"` round differently: `permutation_tolerance` is that precision's
-    stated 1e-3 of the map's range (measured 2.2e-4 on a 642-vertex ellipsoid; "double": 7e-14).
+    `predict(mesh, memo=...)` keeps each coarse map under the content of its operator (n, edges
+    and weights), the options of `operator_saliency` and this module's source (`methods.memo`):
+    another mesh or option set with the same operator (an option set that differs in `transfer`
+    only, a run after a change elsewhere in the code that leaves the simplification as it was)
+    reads it instead of solving the eigenproblem again.
+
+    Tolerances: a rounding difference far below the grid of `saliency_bits` can still put a
+    value on the other side of a rounding boundary, one step q <= 2^(1 - saliency_bits) of the
+    maximum; `invariance_tolerance` and `permutation_tolerance` are 4 such steps of the map's
+    range (SP's maps reach down to about 0, so the range is about the maximum).
     """
 
     name = "sp"
-    permutation_tolerance = 1e-3
+    memoises: ClassVar[bool] = True
+    # units recorded before these options existed were made without rounding (bench.robustness)
+    legacy_options: ClassVar[dict] = {"saliency_bits": None}
+    invariance_tolerance = 4 * 2.0 ** (1 - SALIENCY_BITS)
+    permutation_tolerance = 4 * 2.0 ** (1 - SALIENCY_BITS)
 
     target_vertices: int | None = option(3000, optional(int))
     taps: int = option(9, int)
@@ -322,7 +396,8 @@ class SpectralSaliency(ClassicalMethod):
     diagonal: str = option("principal", choices=DIAGONALS)
     simplifier: str = option("qslim", choices=BACKENDS)
     eigen_driver: str = option("evd", choices=EIGEN_DRIVERS)
-    eigen_precision: str = option("single", choices=EIGEN_PRECISIONS)
+    eigen_precision: str = option("double", choices=EIGEN_PRECISIONS)
+    saliency_bits: int | None = option(SALIENCY_BITS, optional(int))
 
     @property
     def invariances(self) -> tuple[str, ...]:
@@ -336,12 +411,27 @@ class SpectralSaliency(ClassicalMethod):
             return "fast-simplification's edge collapses depend on the vertex order"
         return ""
 
-    def _saliency(self, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-        return spectral_saliency(vertices, faces, taps=self.taps, zero_tolerance=self.zero_tolerance,
-                                 average_degenerate=self.average_degenerate,
-                                 degenerate_tolerance=self.degenerate_tolerance,
-                                 normalise_scale=self.normalise_scale, diagonal=self.diagonal,
-                                 eigen_driver=self.eigen_driver, eigen_precision=self.eigen_precision)
+    def spectral_options(self) -> dict:
+        """The options `operator_saliency` takes: with the operator, all the coarse map depends on."""
+        return {"taps": self.taps, "zero_tolerance": self.zero_tolerance,
+                "average_degenerate": self.average_degenerate, "degenerate_tolerance": self.degenerate_tolerance,
+                "eigen_driver": self.eigen_driver, "eigen_precision": self.eigen_precision,
+                "saliency_bits": self.saliency_bits}
+
+    def _saliency(self, vertices: np.ndarray, faces: np.ndarray, memo: Memo | None = None) -> np.ndarray:
+        """(n,) single-scale map of the mesh as given; through `memo` when one is lent."""
+        n, edges, weights = spectral_operator(vertices, faces, normalise_scale=self.normalise_scale,
+                                              diagonal=self.diagonal)
+        options = self.spectral_options()
+
+        def compute() -> dict:
+            return {"saliency": operator_saliency(n, edges, weights, **options)}
+
+        if memo is None:
+            return compute()["saliency"]
+        key = {"operator": "sp_operator_saliency", "n": n, "edges": array_digest(edges),
+               "weights": array_digest(weights), "options": options, "code": source_digest(sys.modules[__name__])}
+        return np.asarray(memo.get_or_compute(key, compute)["saliency"], dtype=np.float64)
 
     def coarse_mesh(self, mesh: Mesh) -> Mesh:
         """The mesh the spectrum is taken on (simplified, or `mesh` itself)."""
@@ -349,7 +439,7 @@ class SpectralSaliency(ClassicalMethod):
             return mesh
         return simplify(mesh, self.target_vertices, backend=self.simplifier)
 
-    def multiscale_saliency(self, coarse: Mesh, full: Mesh) -> np.ndarray:
+    def multiscale_saliency(self, coarse: Mesh, full: Mesh, memo: Memo | None = None) -> np.ndarray:
         """(V_s,) sum over scales of |s(M_kt) - s(M_t)| on the coarse mesh (module docstring)."""
         eps = self.eps_fraction * box_diagonal(full.vertices, self.diagonal)
         k = adaptive_factor(coarse.vertices, coarse.edges)
@@ -360,7 +450,7 @@ class SpectralSaliency(ClassicalMethod):
             fine = gaussian_filter_positions(coarse.vertices, full.vertices, np.full(coarse.n_vertices, t),
                                              cutoff=self.filter_cutoff)
             wide = gaussian_filter_positions(coarse.vertices, full.vertices, k * t, cutoff=self.filter_cutoff)
-            total += np.abs(self._saliency(wide, coarse.faces) - self._saliency(fine, coarse.faces))
+            total += np.abs(self._saliency(wide, coarse.faces, memo) - self._saliency(fine, coarse.faces, memo))
         return total
 
     def to_full(self, coarse: Mesh, full: Mesh, values: np.ndarray) -> np.ndarray:
@@ -371,11 +461,19 @@ class SpectralSaliency(ClassicalMethod):
             return values[nearest_vertex_map(full.vertices, coarse)]
         return np.asarray(barycentric_transfer(full.vertices, coarse) @ values)
 
-    def predict(self, mesh: Mesh) -> np.ndarray:
+    def predict(self, mesh: Mesh, *, memo: Memo | None = None) -> np.ndarray:
+        """(V,) map of `mesh`; each coarse map read from or kept in `memo` when one is lent."""
         coarse = self.coarse_mesh(mesh)
         if self.scales is None:
-            values = self._saliency(coarse.vertices, coarse.faces)
+            values = self._saliency(coarse.vertices, coarse.faces, memo)
         else:
-            values = self.multiscale_saliency(coarse, mesh)
-        out = self.to_full(coarse, mesh, values)
-        return np.where(np.isfinite(out), out, 0.0)
+            values = self.multiscale_saliency(coarse, mesh, memo)
+        return self.full_map(coarse, mesh, values)
+
+    def full_map(self, coarse: Mesh, full: Mesh, values: np.ndarray) -> np.ndarray:
+        """(V,) the map of `full` from the (V_s,) map of `coarse`: transferred, non-finite values
+        set to 0, and rounded onto the grid of `saliency_bits` again (the transfer's closest points
+        move in their last bits with the CPU too)."""
+        out = self.to_full(coarse, full, values)
+        out = np.where(np.isfinite(out), out, 0.0)
+        return out if self.saliency_bits is None else quantise_to_max(out, self.saliency_bits)

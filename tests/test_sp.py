@@ -23,7 +23,10 @@ from methods.sp import (
     laplacian_eigenpairs,
     log_spectrum,
     moving_average,
+    operator_saliency,
+    quantise_to_max,
     scale_normalised,
+    spectral_operator,
     spectral_saliency,
 )
 from tests import method_checks as checks
@@ -145,6 +148,59 @@ def test_single_precision_eigenvectors_with_rayleigh_quotients():
         SpectralSaliency(eigen_precision="half")
 
 
+def test_quantise_to_max_uses_one_grid_below_the_largest_power_of_two():
+    # max 1.0 lies in [2^0, 2^1): q = 2^(1 - 4); 0.3 / 0.125 = 2.4 -> 2
+    np.testing.assert_array_equal(quantise_to_max(np.array([0.3, 1.0, 0.0, 0.06]), 4), [0.25, 1.0, 0.0, 0.0])
+    # max 0.75 lies in [2^-1, 2^0): q = 2^-4; 0.3 / 0.0625 = 4.8 -> 5
+    np.testing.assert_array_equal(quantise_to_max(np.array([0.3, 0.75]), 4), [0.3125, 0.75])
+    np.testing.assert_array_equal(quantise_to_max(np.zeros(3), 4), np.zeros(3))
+
+
+class CountingMemo:
+    """A dict standing in for the geometry cache, counting computations."""
+
+    def __init__(self) -> None:
+        self.entries: dict[str, dict] = {}
+        self.computed = 0
+
+    def get_or_compute(self, key, compute):
+        import json
+
+        text = json.dumps(key, sort_keys=True)
+        if text not in self.entries:
+            self.computed += 1
+            self.entries[text] = compute()
+        return self.entries[text]
+
+
+def test_memo_keeps_the_coarse_map_under_its_operator():
+    """The second prediction and the nearest-vertex transfer reuse the coarse map, a mesh with
+    other positions or another spectral option computes its own, and every map equals the one
+    computed without the memo."""
+    mesh, method, memo = noisy_ellipsoid(4), SpectralSaliency(target_vertices=600), CountingMemo()
+    plain = method.predict(mesh)
+    np.testing.assert_array_equal(method.predict(mesh, memo=memo), plain)
+    np.testing.assert_array_equal(method.predict(mesh, memo=memo), plain)
+    nearest = SpectralSaliency(target_vertices=600, transfer="nearest")
+    np.testing.assert_array_equal(nearest.predict(mesh, memo=memo), nearest.predict(mesh))
+    assert memo.computed == 1
+    other = noisy_ellipsoid(4, seed=2)
+    np.testing.assert_array_equal(method.predict(other, memo=memo), method.predict(other))
+    seven = SpectralSaliency(target_vertices=600, taps=7)
+    np.testing.assert_array_equal(seven.predict(mesh, memo=memo), seven.predict(mesh))
+    assert memo.computed == 3 and not np.array_equal(seven.predict(mesh), plain)
+
+
+def test_saliency_bits_round_the_coarse_map_onto_its_grid():
+    mesh = noisy_ellipsoid(2)
+    n, edges, weights = spectral_operator(mesh.vertices, mesh.faces)
+    exact = operator_saliency(n, edges, weights)
+    rounded = operator_saliency(n, edges, weights, saliency_bits=20)
+    step = 2.0 ** (int(np.frexp(exact.max())[1]) - 20)
+    np.testing.assert_array_equal(rounded / step, np.rint(rounded / step))
+    assert np.abs(rounded - exact).max() <= step / 2 and not np.array_equal(rounded, exact)
+
+
 def test_adaptive_factor_matches_loop():
     mesh = noisy_ellipsoid(1)
     edges = mesh.edges
@@ -252,10 +308,13 @@ def test_small_mesh_is_not_decimated():
     mesh = noisy_ellipsoid(2)  # fewer vertices than the 3,000 target: the full mesh is used as it is
     assert mesh.n_vertices < 3000
     expected = reference_spectral_saliency(mesh.vertices, mesh.faces)  # the dense reference, not the wrapper's core
-    exact = SpectralSaliency(eigen_precision="double").predict(mesh)
+    exact = SpectralSaliency(saliency_bits=None).predict(mesh)
     np.testing.assert_allclose(exact, expected, rtol=0, atol=1e-8 * expected.max())
-    # the default, single-precision eigenvectors: within the documented 1e-3 of the maximum
-    np.testing.assert_allclose(SpectralSaliency().predict(mesh), expected, rtol=0, atol=1e-3 * expected.max())
+    # the default rounds onto a grid: within half its step (at most 2^-20 of the maximum)
+    np.testing.assert_allclose(SpectralSaliency().predict(mesh), expected, rtol=0, atol=2.0**-20 * expected.max())
+    # single-precision eigenvectors: within the documented 1e-3 of the maximum
+    np.testing.assert_allclose(SpectralSaliency(eigen_precision="single").predict(mesh), expected, rtol=0,
+                               atol=1e-3 * expected.max())
 
 
 def test_top_saliency_at_protrusions():
@@ -290,3 +349,16 @@ def test_options_are_normalised_and_recorded_as_json_writes_them():
     assert method.config()["scales"] == [1.0, 2.0] and SpectralSaliency().config()["scales"] is None
     with pytest.raises(ValueError, match="^sp: transfer must be one of"):
         SpectralSaliency(transfer="linear")
+
+
+def test_units_recorded_before_the_float64_default_are_rebuilt_as_they_were_made():
+    """A unit recorded with float32 eigenvectors and without the grid is rebuilt with both by
+    `bench robustness`; a unit recorded now with nothing but its defaults gets the defaults."""
+    from bench.robustness import recorded_options
+
+    made = SpectralSaliency(eigen_precision="single").config()
+    made.pop("saliency_bits")
+    before = recorded_options({"method": "sp", "options": {"seed": 0}, "method_config": made})
+    assert before == {"saliency_bits": None, "eigen_precision": "single", "seed": 0}
+    now = recorded_options({"method": "sp", "options": {"seed": 0}, "method_config": SpectralSaliency().config()})
+    assert now == {"seed": 0}

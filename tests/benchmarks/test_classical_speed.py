@@ -90,9 +90,9 @@ def test_sp_spectrum_3k(benchmark, coarse3k, driver):
 @pytest.mark.benchmark
 @pytest.mark.parametrize("precision", ["double", "single"])
 def test_sp_precision_3k(benchmark, coarse3k, precision):
-    """SP's single-scale map at 3k vertices with float64 eigenvectors (the former default) and
-    float32 ones with float64 Rayleigh quotients (the default): read the ratio from one run;
-    the maps agree within the documented 1e-3 of the maximum."""
+    """SP's single-scale map at 3k vertices with float64 eigenvectors (the default) and float32
+    ones with float64 Rayleigh quotients: read the ratio from one run; the maps agree within the
+    documented 1e-3 of the maximum."""
     benchmark.group = "sp-precision-3k"
     spectral_saliency(coarse3k.vertices, coarse3k.faces, eigen_precision=precision)  # warm-up: the first call is cold
     out = benchmark.pedantic(spectral_saliency, args=(coarse3k.vertices, coarse3k.faces),
