@@ -74,13 +74,19 @@ class UnitFailed(RuntimeError):
 
 
 def classical_saliency(name: str, options: dict, mesh, cache: GeometryCache | None) -> np.ndarray:
-    """A classical method's saliency, cached on disk by method, config, mesh and code version."""
+    """A classical method's saliency, cached on disk by method, config, mesh and code version; a
+    method that declares `memoises` also keeps its own intermediates in the cache (`methods.memo`)."""
     method = create_method(name, **options)
     if cache is None:
         return method.predict(mesh)
+
+    def predict() -> dict:
+        return {"saliency": method.predict(mesh, memo=cache) if getattr(method, "memoises", False)
+                else method.predict(mesh)}
+
     key = {"operator": "saliency", "method": name, "config": method.config(), "mesh": mesh.content_hash,
            "code": code_fingerprint(name)}
-    return cache.get_or_compute(key, lambda: {"saliency": method.predict(mesh)})["saliency"]
+    return cache.get_or_compute(key, predict)["saliency"]
 
 
 def _predict_task(args):

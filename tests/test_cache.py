@@ -47,6 +47,22 @@ def test_classical_saliency_is_cached_by_config_and_mesh(tmp_path):
     assert not np.array_equal(first, other)
 
 
+def test_classical_saliency_lends_the_cache_to_a_memoising_method(tmp_path):
+    """SP keeps its coarse map in the cache: a second option set that changes only the transfer
+    reads it (one hit) and still gets its own map entry (three misses: two maps, one coarse map)."""
+    from bench.runner import classical_saliency
+    from methods.sp import SpectralSaliency
+    from tests.meshes import noisy_ellipsoid
+
+    cache = GeometryCache(tmp_path)
+    mesh = noisy_ellipsoid(3)
+    barycentric = classical_saliency("sp", {"target_vertices": 300}, mesh, cache)
+    nearest = classical_saliency("sp", {"target_vertices": 300, "transfer": "nearest"}, mesh, cache)
+    assert cache.misses == 3 and cache.hits == 1
+    np.testing.assert_array_equal(barycentric, SpectralSaliency(target_vertices=300).predict(mesh))
+    np.testing.assert_array_equal(nearest, SpectralSaliency(target_vertices=300, transfer="nearest").predict(mesh))
+
+
 def test_run_folder_and_cache_files_honour_the_umask(tmp_path):
     """Atomic writes go through mkstemp (mode 0600); the files must get the umask's mode, so that a
     shared run folder's collaborators can read them."""
