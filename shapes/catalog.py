@@ -8,7 +8,7 @@ fails to import is named in one warning line and left out (`plugin_datasets`).
 from __future__ import annotations
 
 import difflib
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -189,16 +189,24 @@ def load_samples(name: str, *, data_root: str | Path | None = None, n_shapes: in
             (schelling2012, folder) then read only those files; the others load everything and
             filter.
     """
-    if mesh_ids is not None:
-        wanted = {str(m) for m in mesh_ids}
-        samples = _load(name, data_root=data_root, n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
-                        map_fn=map_fn, wanted=wanted)
-        return [s for s in samples if s.mesh_id in wanted]
-    return _load(name, data_root=data_root, n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
-                 map_fn=map_fn, wanted=None)
+    return list(iter_samples(name, data_root=data_root, n_shapes=n_shapes, seed=seed, cache=cache,
+                             progress=progress, map_fn=map_fn, mesh_ids=mesh_ids))
 
 
-def _load(name: str, *, data_root, n_shapes: int, seed: int, cache, progress, map_fn, wanted) -> list[Sample]:
+def iter_samples(name: str, *, data_root: str | Path | None = None, n_shapes: int = 400, seed: int = 0,
+                 cache=None, progress: Callable | None = None, map_fn: Callable | None = None,
+                 mesh_ids: Collection[str] | None = None) -> Iterator[Sample]:
+    """`load_samples`'s samples one at a time, in the same order: the built-in datasets read or make
+    each mesh when its sample is asked for (`map_fn` may then return a lazy iterable), so a caller
+    that keeps only what it needs of each holds one mesh at a time. A plugin's loader gives its
+    list (or iterable) as it is."""
+    wanted = None if mesh_ids is None else {str(m) for m in mesh_ids}
+    samples = _iter(name, data_root=data_root, n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
+                    map_fn=map_fn, wanted=wanted)
+    return samples if wanted is None else (s for s in samples if s.mesh_id in wanted)
+
+
+def _iter(name: str, *, data_root, n_shapes: int, seed: int, cache, progress, map_fn, wanted) -> Iterator[Sample]:
     name, options = parse_dataset_ref(name)
     plugin = plugin_datasets().get(name)
     if plugin is not None:
@@ -207,32 +215,32 @@ def _load(name: str, *, data_root, n_shapes: int, seed: int, cache, progress, ma
         import importlib
 
         module_name, _, attribute = str(plugin.target).partition(":")
-        return list(getattr(importlib.import_module(module_name), attribute)(data_root, progress=progress))
+        return iter(getattr(importlib.import_module(module_name), attribute)(data_root, progress=progress))
     if DATASETS[name].needs_root and data_root is None:
         raise DatasetError(f"dataset {name!r} needs --data-root DIR")
     if name in ("synthetic-v1", "synthetic-v2", "synthetic-v3"):
-        from shapes.synthetic.dataset import load_synthetic
+        from shapes.synthetic.dataset import iter_synthetic
 
-        return load_synthetic(n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
+        return iter_synthetic(n_shapes=n_shapes, seed=seed, cache=cache, progress=progress,
                               version=int(name[-1]), options=options, map_fn=map_fn)
     if name == "schelling2012":
-        from shapes.chen2012 import load_chen2012
+        from shapes.chen2012 import iter_chen2012
 
-        return load_chen2012(data_root, progress=progress, mesh_ids=wanted)
+        return iter_chen2012(data_root, progress=progress, mesh_ids=wanted)
     if name == "shrec07-bim":
-        from shapes.shrec07_bim import load_shrec07_bim
+        from shapes.shrec07_bim import iter_shrec07_bim
 
-        return load_shrec07_bim(data_root, progress=progress)
+        return iter_shrec07_bim(data_root, progress=progress)
     if name == "keypointnet":
-        from shapes.keypointnet import load_keypointnet
+        from shapes.keypointnet import iter_keypointnet
 
         categories = options["category"].split("+") if "category" in options else None
-        return load_keypointnet(data_root, categories=categories, progress=progress,
+        return iter_keypointnet(data_root, categories=categories, progress=progress,
                                 exact=options.get("exact") == "true")
     if name == "teethland":
-        from shapes.teethland import load_teethland
+        from shapes.teethland import iter_teethland
 
-        return load_teethland(data_root, progress=progress, exact=options.get("exact") == "true")
-    from shapes.mesh_folder import load_mesh_folder
+        return iter_teethland(data_root, progress=progress, exact=options.get("exact") == "true")
+    from shapes.mesh_folder import iter_mesh_folder
 
-    return load_mesh_folder(data_root, progress=progress, mesh_ids=wanted)
+    return iter_mesh_folder(data_root, progress=progress, mesh_ids=wanted)

@@ -8,6 +8,7 @@ Ids 1..400 in category order, 20 per category.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -130,8 +131,13 @@ def load_chen2012(root: str | Path, *, use_distributions: bool = True, progress=
                   mesh_ids=None) -> list[Sample]:
     """All meshes of the Chen 2012 data under `root`, with points and (optionally) heat maps;
     only those whose id is in `mesh_ids` when it is given (the other files are not read)."""
+    return list(iter_chen2012(root, use_distributions=use_distributions, progress=progress, mesh_ids=mesh_ids))
+
+
+def iter_chen2012(root: str | Path, *, use_distributions: bool = True, progress=None,
+                  mesh_ids=None) -> Iterator[Sample]:
+    """`load_chen2012`'s samples one at a time, each mesh read when its sample is asked for."""
     base = find_root(Path(root), "Points")
-    samples = []
     files = mesh_files(base)
     items = sorted(files.items())
     if mesh_ids is not None:
@@ -148,6 +154,5 @@ def load_chen2012(root: str | Path, *, use_distributions: bool = True, progress=
             heat = carry_values(raw, loaded.vertex_map, loaded.mesh.n_vertices)
             span = heat.max() - heat.min()
             heat = (heat - heat.min()) / span if span > 0 else np.zeros_like(heat)
-        samples.append(Sample(mesh_id=str(number), category=category_of(number), mesh=loaded.mesh,
-                              gt_points=points, gt_heatmap=heat))
-    return samples
+        yield Sample(mesh_id=str(number), category=category_of(number), mesh=loaded.mesh, gt_points=points,
+                     gt_heatmap=heat)

@@ -51,6 +51,7 @@ import json
 import math
 import warnings
 import weakref
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -392,6 +393,12 @@ def load_keypointnet(root: str | Path, *, categories=None, progress=None, exact:
     """Every annotated model under `root` (module docstring), optionally only some categories
     (names as in the annotation file names, e.g. ``{"chair", "table"}``); `exact` inserts every
     keypoint as a vertex instead of moving it to a corner."""
+    return list(iter_keypointnet(root, categories=categories, progress=progress, exact=exact))
+
+
+def iter_keypointnet(root: str | Path, *, categories=None, progress=None, exact: bool = False) -> Iterator[Sample]:
+    """`load_keypointnet`'s samples one at a time: the annotations are read first, each mesh when
+    its sample is asked for."""
     root = Path(root)
     base = find_base(root)
     models = [m for path in annotation_files(base) for m in read_annotation(path)]
@@ -423,5 +430,5 @@ def load_keypointnet(root: str | Path, *, categories=None, progress=None, exact:
                                f"{model.model_id}.ply or ShapeNetCore.v2/{model.class_id}/{model.model_id}/models/"
                                f"model_normalized.obj in {', '.join(map(str, dirs))})")
         items.append((model, path))
-    return [carry_model(model, path, split_of.get(model.mesh_id), exact=exact)
-            for model, path in (progress(items, desc="load keypointnet") if progress else items)]
+    for model, path in (progress(items, desc="load keypointnet") if progress else items):
+        yield carry_model(model, path, split_of.get(model.mesh_id), exact=exact)

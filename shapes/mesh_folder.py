@@ -8,6 +8,7 @@ their file name instead and their GT must be ``<file name>.pid`` (``g1.obj.pid``
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,11 @@ from shapes.sample import Sample
 def load_mesh_folder(root: str | Path, *, progress=None, mesh_ids=None) -> list[Sample]:
     """Every mesh of the folder as a Sample; only those whose id is in `mesh_ids` when it is
     given (the other files are not read; ids are resolved over the whole folder)."""
+    return list(iter_mesh_folder(root, progress=progress, mesh_ids=mesh_ids))
+
+
+def iter_mesh_folder(root: str | Path, *, progress=None, mesh_ids=None) -> Iterator[Sample]:
+    """`load_mesh_folder`'s samples one at a time, each file read when its sample is asked for."""
     root = Path(root)
     if not root.is_dir():
         raise DatasetError(f"{root}: not a folder")
@@ -37,13 +43,11 @@ def load_mesh_folder(root: str | Path, *, progress=None, mesh_ids=None) -> list[
     if mesh_ids is not None:
         wanted = {str(m) for m in mesh_ids}
         paths = [p for p in paths if (p.stem if stems[p.stem] == 1 else p.name) in wanted]
-    samples = []
     for path in (progress(paths, desc="load folder") if progress else paths):
         loaded = load_mesh_checked(path)
         unique = stems[path.stem] == 1
         pid = path.with_suffix(".pid") if unique else path.with_name(path.name + ".pid")
         points = (carry_points(read_index_file(pid, len(loaded.vertex_map)), loaded.vertex_map, pid)
                   if pid.exists() else np.zeros(0, np.int64))
-        samples.append(Sample(mesh_id=path.stem if unique else path.name, category=path.parent.name or "mesh",
-                              mesh=loaded.mesh, gt_points=points))
-    return samples
+        yield Sample(mesh_id=path.stem if unique else path.name, category=path.parent.name or "mesh",
+                     mesh=loaded.mesh, gt_points=points)

@@ -48,3 +48,21 @@ class Sample:
                                  f"(they must be finite and non-negative)")
             votes.setflags(write=False)
             object.__setattr__(self, "gt_votes", votes)
+
+    @property
+    def n_vertices(self) -> int:
+        """V, the mesh's vertex count (what a stored (V,) saliency map is checked against)."""
+        return self.mesh.n_vertices
+
+    @property
+    def content_hash(self) -> str:
+        """The mesh's `Mesh.content_hash`."""
+        return self.mesh.content_hash
+
+    @property
+    def has_heatmap(self) -> bool:
+        return self.gt_heatmap is not None
+
+    def load(self) -> Sample:
+        """The sample itself: a Sample held in memory is its own source (`shapes.sample_record`)."""
+        return self

@@ -3,16 +3,19 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Sequence
+from typing import TypeVar
 
 import numpy as np
 
-from shapes.sample import Sample
+from shapes.sample_record import Named
+
+S = TypeVar("S", bound=Named)  # a Sample or a SampleRecord: only mesh_id and category are read
 
 TEST_FRACTION = 0.15  # 3 of 20 per category: the 340/60 split of the Chen 2012 data
 
 
-def stratified_split(samples: Sequence[Sample], *, seed: int, test_fraction: float = TEST_FRACTION
-                     ) -> dict[str, list[Sample]]:
+def stratified_split(samples: Sequence[S], *, seed: int, test_fraction: float = TEST_FRACTION
+                     ) -> dict[str, list[S]]:
     """Split samples into "train" and "test", the same fraction from every category.
 
     Within a category, samples are ordered by mesh_id, permuted by a generator seeded with
@@ -22,10 +25,11 @@ def stratified_split(samples: Sequence[Sample], *, seed: int, test_fraction: flo
     Returns:
         {"train": [...], "test": [...]} each sorted by (category, mesh_id).
     """
-    by_category: dict[str, list[Sample]] = defaultdict(list)
+    by_category: dict[str, list[S]] = defaultdict(list)
     for sample in samples:
         by_category[sample.category].append(sample)
-    train, test = [], []
+    train: list[S] = []
+    test: list[S] = []
     for category in sorted(by_category):
         members = sorted(by_category[category], key=lambda s: s.mesh_id)
         n_test = int(round(test_fraction * len(members)))
@@ -39,14 +43,13 @@ def stratified_split(samples: Sequence[Sample], *, seed: int, test_fraction: flo
     return {"train": sorted(train, key=key), "test": sorted(test, key=key)}
 
 
-def carve_validation(samples: Sequence[Sample], *, seed: int,
-                     fraction: float = 0.1) -> tuple[list[Sample], list[Sample]]:
+def carve_validation(samples: Sequence[S], *, seed: int, fraction: float = 0.1) -> tuple[list[S], list[S]]:
     """Split a training list into (train, validation), stratified like `stratified_split`."""
     parts = stratified_split(samples, seed=seed + 7919, test_fraction=fraction)
     return parts["train"], parts["test"]
 
 
-def tuning_split(samples: Sequence[Sample], *, seed: int, fraction: float) -> tuple[list[Sample], list[Sample]]:
+def tuning_split(samples: Sequence[S], *, seed: int, fraction: float) -> tuple[list[S], list[S]]:
     """(fit, tune): the tuning split carved from a training list, stratified like
     `stratified_split`; when every category is a singleton (tiny smoke runs), a seeded
     max(1, round(fraction * n)) of all samples instead. Empty only for fewer than 2 samples."""

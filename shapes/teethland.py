@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import re
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -138,6 +139,11 @@ def _insert_nearest_surface_points(mesh, coords: np.ndarray):
 def load_teethland(root: str | Path, *, progress=None, exact: bool = False) -> list[Sample]:
     """Every scan under `root` that has a landmark file (module docstring); `exact` inserts each
     landmark's nearest surface point as a vertex."""
+    return list(iter_teethland(root, progress=progress, exact=exact))
+
+
+def iter_teethland(root: str | Path, *, progress=None, exact: bool = False) -> Iterator[Sample]:
+    """`load_teethland`'s samples one at a time, each scan read when its sample is asked for."""
     root = Path(root)
     if not root.is_dir():
         raise DatasetError(f"{root}: not a folder")
@@ -154,5 +160,5 @@ def load_teethland(root: str | Path, *, progress=None, exact: bool = False) -> l
             raise DatasetError(f"{kpt}: a second landmark file for {stem} (first: {seen[stem]})")
         seen[stem] = kpt
         items.append((kpt, _scan_for(kpt, stem, index, root)))
-    return [carry_scan(kpt, scan, exact=exact)
-            for kpt, scan in (progress(items, desc="load teethland") if progress else items)]
+    for kpt, scan in (progress(items, desc="load teethland") if progress else items):
+        yield carry_scan(kpt, scan, exact=exact)

@@ -1,7 +1,7 @@
 """The synthetic datasets as `Sample`s, generated once per (version, options, seed, index) and cached."""
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -68,19 +68,26 @@ def load_synthetic(*, n_shapes: int = 400, seed: int = 0, cache=None, progress: 
 
     `map_fn(fn, jobs) -> list`, when given, runs the per-shape generation (e.g. over worker
     processes); shapes are independent, so the result is the same."""
+    return list(iter_synthetic(n_shapes=n_shapes, seed=seed, cache=cache, progress=progress, version=version,
+                               options=options, map_fn=map_fn))
+
+
+def iter_synthetic(*, n_shapes: int = 400, seed: int = 0, cache=None, progress: Callable | None = None,
+                   version: int = 2, options: dict | None = None, map_fn: Callable | None = None
+                   ) -> Iterator[Sample]:
+    """`load_synthetic`'s samples one at a time, in index order; `map_fn` may return a lazy
+    iterable (the shapes are then made as they are asked for)."""
     options = dict(options or {})
     _generator(version, options)  # reject bad options before any work
     jobs = [(version, options, index, seed, n_shapes, cache) for index in range(n_shapes)]
     if map_fn is not None:
         all_arrays = map_fn(shape_arrays, jobs)
     else:
-        all_arrays = [shape_arrays(job) for job in (progress(jobs, desc=f"synthetic v{version} shapes")
-                                                     if progress else jobs)]
-    samples = []
+        all_arrays = (shape_arrays(job) for job in (progress(jobs, desc=f"synthetic v{version} shapes")
+                                                     if progress else jobs))
     for arrays in all_arrays:
         mesh_id = str(arrays["mesh_id"])
-        samples.append(Sample(mesh_id=mesh_id, category=str(arrays["category"]),
-                              mesh=Mesh(arrays["vertices"], arrays["faces"], name=mesh_id),
-                              gt_points=arrays["gt_points"], gt_heatmap=arrays.get("gt_heatmap"),
-                              gt_votes=arrays.get("gt_votes")))
-    return samples
+        yield Sample(mesh_id=mesh_id, category=str(arrays["category"]),
+                     mesh=Mesh(arrays["vertices"], arrays["faces"], name=mesh_id),
+                     gt_points=arrays["gt_points"], gt_heatmap=arrays.get("gt_heatmap"),
+                     gt_votes=arrays.get("gt_votes"))
