@@ -133,7 +133,7 @@ class Run:
         from bench.runner import prepare_data
 
         cache = GeometryCache(cache_dir) if cache_dir is not None else GeometryCache()
-        return prepare_data(RunConfig.from_dict(self.config), cache=cache).test
+        return [record.load() for record in prepare_data(RunConfig.from_dict(self.config), cache=cache).test]
 
 
 def load_run(run_dir: str | Path) -> Run:

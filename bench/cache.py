@@ -54,6 +54,22 @@ class GeometryCache:
             path.unlink(missing_ok=True)
             return None
 
+    def get(self, key: dict) -> dict | None:
+        """The arrays stored under `key`, or None (a miss; a corrupt entry is deleted and a miss)."""
+        return self._read(self.path_for(key), self.canonical_key(key)) if self.enabled else None
+
+    def put(self, key: dict, arrays: dict) -> Path | None:
+        """Store `arrays` under `key` unless an entry is already there; returns the entry's path
+        (None when the cache is disabled)."""
+        if not self.enabled:
+            return None
+        path = self.path_for(key)
+        if not path.exists():
+            buffer = io.BytesIO()
+            np.savez(buffer, __key__=np.array(self.canonical_key(key)), **arrays)
+            atomic_write_bytes(path, buffer.getvalue())
+        return path
+
     def get_or_compute(self, key: dict, compute: Callable[[], dict]) -> dict:
         """The arrays stored under `key`, computing and storing them on a miss."""
         if not self.enabled:

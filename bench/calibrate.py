@@ -33,6 +33,7 @@ from bench.provenance import provenance
 from bench.store import atomic_write_json, read_json
 from bench.workers import kept_pool
 from methods.registry import get_spec, method_names
+from shapes.sample_record import LazySamples
 
 # [suite choice] stages per loss: (option, values tried), walked with every network of the loss
 # sharing the options. "sum" as a scale is the paper's per-mesh sum (Eq. 11) read literally
@@ -138,7 +139,8 @@ def _train_cell(task: CellTask) -> dict:
         return {**read_json(path, fix="delete it to train the cell again"), "options": task.options}
     start = time.perf_counter()
     try:
-        method.fit(task.data.fit, seed=CALIBRATION_SEED, workdir=path.with_suffix(""), validation=task.data.tune,
+        method.fit(LazySamples(task.data.fit), seed=CALIBRATION_SEED, workdir=path.with_suffix(""),
+                   validation=LazySamples(task.data.tune),
                    val_score=TunedF1Score(task.data.tune, task.config.eval))
     except FloatingPointError as exc:  # a diverged cell scores nothing and is reported as such
         result: dict[str, Any] = {"method": task.method, "options": task.options, "best_val_f1": None,
@@ -199,7 +201,7 @@ def _walk_loss(config: RunConfig, data, root: Path, loss: str, names: list[str],
                jobs: int, chosen: dict, log) -> list[dict]:
     """The stages of one loss, one map of cells each; `chosen[loss]` follows the kept cells."""
     cells = []
-    stages = loss_stages(loss, grid, step_grid, ships_maps=any(s.gt_heatmap is not None for s in data.fit))
+    stages = loss_stages(loss, grid, step_grid, ships_maps=any(s.has_heatmap for s in data.fit))
     for stage, (option, values) in enumerate(stages):
         candidates = [{**chosen[loss], **cell_options(option, value)} for value in values]
         tasks = [CellTask(config, data, str(root), name, options, steps) for options in candidates

@@ -10,8 +10,9 @@ hands it to the active executor. Methods, metrics and reports never know which o
   of the cluster, or the caller's chunk size), each chunk one task asking for one CPU, or for
   a learned unit's GPUs when it trains on CUDA (`resources={"gpu": True}`: `--gpus-per-unit`,
   default 1; fractions share a GPU). Every
-  `Sample` in an item is put into Ray's object store once per executor and passed by
-  reference, so a mesh travels to the cluster once, not once per task. A task whose worker
+  `Sample` or sample record in an item is put into Ray's object store once per executor and
+  passed by reference, so a mesh (or a record that holds one) travels to the cluster once, not
+  once per task. A task whose worker
   process dies is retried (`MAX_RETRIES`, Ray's task retries); an exception inside a task is
   not retried and fails the map as locally. `ray.init` starts a local instance (`num_cpus`
   = `--jobs`) unless `--ray-address` names a cluster (`auto`, `ray://host:port`).
@@ -118,15 +119,16 @@ class RayExecutor:
 
     def _store(self, value):
         from shapes.sample import Sample
+        from shapes.sample_record import SampleRecord
 
-        if isinstance(value, Sample):
+        if isinstance(value, (Sample, SampleRecord)):
             hit = self._stored.get(id(value))
             if hit is None:
                 hit = self._stored[id(value)] = (value, _Stored(self._ray.put(value)))
             return hit[1]
         if isinstance(value, tuple):
             return tuple(self._store(v) for v in value)
-        if isinstance(value, list) and value and all(isinstance(v, Sample) for v in value):
+        if isinstance(value, list) and value and all(isinstance(v, (Sample, SampleRecord)) for v in value):
             return [self._store(v) for v in value]
         return value
 

@@ -33,6 +33,7 @@ from bench.provenance import command_entry, provenance
 from bench.runner import PreparedData, evaluate_units, prepare_data, write_run_json
 from bench.store import RunStore, read_json
 from shapes.sample import Sample
+from shapes.sample_record import SampleLike
 
 KINDS = ("saliency", "points")
 SUFFIXES = (".npy", ".txt")
@@ -68,11 +69,11 @@ def prediction_files(folder: Path) -> dict[str, Path]:
     return files
 
 
-def check_saliency(path: Path, values: np.ndarray, sample: Sample) -> np.ndarray:
+def check_saliency(path: Path, values: np.ndarray, sample: SampleLike) -> np.ndarray:
     values = np.asarray(values)
-    if values.ndim != 1 or len(values) != sample.mesh.n_vertices:
+    if values.ndim != 1 or len(values) != sample.n_vertices:
         raise PredictionError(f"{path}: {values.size} values of shape {values.shape} for mesh {sample.mesh_id} "
-                              f"with {sample.mesh.n_vertices} vertices (one per vertex expected)")
+                              f"with {sample.n_vertices} vertices (one per vertex expected)")
     if not np.issubdtype(values.dtype, np.number):
         raise PredictionError(f"{path}: values of type {values.dtype} are not numbers")
     values = values.astype(np.float64)
@@ -130,7 +131,7 @@ def _size_hint(files: dict, missing: list[str]) -> str:
     return ""
 
 
-def read_predictions(folder: Path, kind: str, data: PreparedData, every: dict[str, Sample]) -> dict:
+def read_predictions(folder: Path, kind: str, data: PreparedData, every: dict[str, SampleLike]) -> dict:
     """Checked predictions {mesh id: array} for the meshes `kind` needs; nothing is written."""
     files = prediction_files(folder)
     unknown = [m for m in files if m not in every]
@@ -149,7 +150,7 @@ def read_predictions(folder: Path, kind: str, data: PreparedData, every: dict[st
         path = files[sample.mesh_id]
         values = _read_array(path)
         out[sample.mesh_id] = (check_saliency(path, values, sample) if kind == "saliency"
-                               else check_points(path, values, sample))
+                               else check_points(path, values, sample.load()))
     return out
 
 
@@ -162,9 +163,10 @@ def folder_digest(folder: Path) -> str:
 
 
 def score_points_task(args):
-    """(sample, params, points) -> the MeshResult of the given points (no extraction), in a worker."""
+    """(sample or record, params, points) -> the MeshResult of the given points (no extraction), in
+    a worker (which loads the mesh)."""
     sample, params, points = args
-    return MeshEvaluator(sample, params).score_points(points)
+    return MeshEvaluator(sample.load(), params).score_points(points)
 
 
 def _target(out: Path, config: RunConfig | None):
@@ -200,7 +202,7 @@ def evaluate_predictions(folder: str | Path, *, name: str, kind: str, out: str |
         return store.results_path
     start = time.perf_counter()
     data = prepare_data(config, cache=cache, jobs=jobs)
-    every = {s.mesh_id: s for s in data.fit + data.tune + data.test}
+    every: dict[str, SampleLike] = {s.mesh_id: s for s in data.fit + data.tune + data.test}
     predictions = read_predictions(folder, kind, data, every)
     source = {"external": True, "kind": kind, "predictions": str(folder.resolve()), "sha256": digest}
     if kind == "saliency":
@@ -259,7 +261,8 @@ def export_meshes(run_dir: str | Path, *, to: str | Path, cache=None) -> int:
     target = Path(to)
     target.mkdir(parents=True, exist_ok=True)
     for sample in data.tune + data.test:
-        mesh = trimesh.Trimesh(sample.mesh.vertices, sample.mesh.faces, process=False)
+        loaded = sample.load().mesh
+        mesh = trimesh.Trimesh(loaded.vertices, loaded.faces, process=False)
         (target / f"{sample.mesh_id}.obj").write_text(trimesh.exchange.obj.export_obj(mesh, digits=17))
     return len(data.tune) + len(data.test)
 

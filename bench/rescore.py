@@ -46,7 +46,7 @@ def rescore_run(run_dir: str | Path, *, jobs: int = 1, cache: GeometryCache | No
             (kept.append(f"{unit} (no recorded points for {missing[0]})") if missing else from_points.append(unit))
             continue
         lacking = next((s.mesh_id for s in data.test
-                        if store.load_saliency(record["method"], record["seed"], s.mesh_id, s.mesh.n_vertices) is None),
+                        if store.load_saliency(record["method"], record["seed"], s.mesh_id, s.n_vertices) is None),
                        None)
         (kept.append(f"{unit} (saliency map of {lacking} missing or damaged)") if lacking else from_maps.append(unit))
     start = time.perf_counter()

@@ -42,7 +42,7 @@ def robust_unit_name(unit: str, perturbation: Perturbation) -> str:
 
 def _perturb_task(args) -> PerturbedSample:
     sample, perturbation, seed, cache = args
-    return perturb_sample(sample, perturbation, seed, cache)
+    return perturb_sample(sample.load(), perturbation, seed, cache)
 
 
 def perturbed_test_sets(data: PreparedData, perturbations: list[Perturbation], seed: int, *, jobs: int,

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,18 +27,19 @@ import numpy as np
 
 from bench.cache import GeometryCache
 from bench.config import RunConfig, flatten_dict
-from bench.executors import parallel_imap, parallel_map
+from bench.executors import parallel_imap
 from bench.mesh_evaluator import EvalParams, point_records, unit_rows
 from bench.mesh_major import UnitRef, grids_per_unit, scores_per_unit
 from bench.progress import progress
 from bench.provenance import command_entry, provenance
+from bench.sample_store import record_samples
 from bench.store import RunStore
 from bench.validation_views import counts_since, resident_budget, set_resident_budget, validation_view, view_counts
 from methods.plugins import plugin_identity
 from methods.registry import create_method, get_spec
 from metrics.tuning import MAX_EXTENSIONS, choose_extraction, extended_axes, on_hard_bound
-from shapes.catalog import load_samples
-from shapes.sample import Sample
+from shapes.catalog import iter_samples
+from shapes.sample_record import LazySamples, SampleLike, SampleRecord
 from shapes.splits import stratified_split, tuning_split
 
 _FINGERPRINTS: dict[str, str] = {}
@@ -90,18 +91,18 @@ def classical_saliency(name: str, options: dict, mesh, cache: GeometryCache | No
 
 
 def _predict_task(args):
-    name, options, mesh, cache = args
-    return classical_saliency(name, options, mesh, cache)
+    name, options, sample, cache = args
+    return classical_saliency(name, options, sample.load().mesh, cache)
 
 
-def limit_per_category(samples: list[Sample], limit: int | None) -> list[Sample]:
+def limit_per_category(samples: list[SampleRecord], limit: int | None) -> list[SampleRecord]:
     """At most `limit` samples, taken round-robin over categories (deterministic)."""
     if limit is None or len(samples) <= limit:
         return samples
-    by_cat: dict[str, list[Sample]] = {}
+    by_cat: dict[str, list[SampleRecord]] = {}
     for s in samples:
         by_cat.setdefault(s.category, []).append(s)
-    out: list[Sample] = []
+    out: list[SampleRecord] = []
     i = 0
     while len(out) < limit:
         for cat in sorted(by_cat):
@@ -113,9 +114,12 @@ def limit_per_category(samples: list[Sample], limit: int | None) -> list[Sample]
 
 @dataclass
 class PreparedData:
-    fit: list[Sample]  # what learned methods are trained on: train minus the tuning split
-    tune: list[Sample]  # the tuning split: checkpoint selection and (t, d) of every method
-    test: list[Sample]
+    """The run's splits as sample records (`shapes.sample_record`): each mesh is loaded where a
+    step needs it, from the geometry cache (`bench.sample_store`), one at a time."""
+
+    fit: list[SampleRecord]  # what learned methods are trained on: train minus the tuning split
+    tune: list[SampleRecord]  # the tuning split: checkpoint selection and (t, d) of every method
+    test: list[SampleRecord]
     split_record: dict
 
 
@@ -129,15 +133,27 @@ class SmallSplitWarning(UserWarning):
 
 
 def prepare_data(config: RunConfig, cache: GeometryCache | None = None, jobs: int = 1) -> PreparedData:
+    """The dataset's labelled samples, split (train / test, the tuning split carved from train,
+    `limit` per split) as records: the samples are walked once, each stored in `cache` and let
+    go (`bench.sample_store`; without a cache the records hold them)."""
     def generate(fn, items):
-        return parallel_map(fn, items, jobs=jobs, desc=f"{config.dataset} shapes")
+        return parallel_imap(fn, items, jobs=jobs, desc=f"{config.dataset} shapes")
 
-    samples = load_samples(config.dataset, data_root=config.data_root, n_shapes=config.n_shapes,
+    seen = 0
+
+    def labelled_only(samples):
+        nonlocal seen
+        for sample in samples:
+            seen += 1
+            if len(sample.gt_points):
+                yield sample
+
+    samples = iter_samples(config.dataset, data_root=config.data_root, n_shapes=config.n_shapes,
                            seed=config.data_seed, cache=cache, progress=progress, map_fn=generate)
-    labelled = [s for s in samples if len(s.gt_points)]
+    labelled = record_samples(labelled_only(samples), cache)
     if not labelled:
         where = f" in {config.data_root}" if config.data_root else ""
-        raise ValueError(f"dataset {config.dataset!r}: none of the {len(samples)} meshes{where} has ground-truth "
+        raise ValueError(f"dataset {config.dataset!r}: none of the {seen} meshes{where} has ground-truth "
                          f"points" + (" (a folder dataset reads <mesh>.pid files beside the meshes)"
                                       if config.dataset == "folder" else ""))
     split = stratified_split(labelled, seed=config.split_seed)
@@ -175,27 +191,28 @@ def method_options(config: RunConfig, name: str, seed: int) -> dict:
     return options
 
 
-def predict_all(method, name: str, options: dict, samples: list[Sample], store: RunStore, seed: int, *,
+def predict_all(method, name: str, options: dict, samples: Sequence[SampleLike], store: RunStore, seed: int, *,
                 jobs: int, desc: str, cache: GeometryCache | None = None) -> list[np.ndarray]:
-    """Saliency of every sample, reusing stored maps; each new map is stored at once.
+    """Saliency of every sample (records or samples), reusing stored maps; each new map is stored
+    at once. Each mesh is loaded for its prediction alone (in the worker that predicts it).
 
     Every map goes through its float32 stored form, so a resumed run evaluates exactly the
     numbers an uninterrupted run does.
     """
-    out: list[np.ndarray | None] = [store.load_saliency(name, seed, s.mesh_id, s.mesh.n_vertices) for s in samples]
+    out: list[np.ndarray | None] = [store.load_saliency(name, seed, s.mesh_id, s.n_vertices) for s in samples]
     missing = [i for i, v in enumerate(out) if v is None]
     if missing:
         results: Iterable[tuple[int, Any]]
         if method.needs_training:
-            results = ((i, method.predict(samples[i].mesh)) for i in progress(missing, desc=desc))
+            results = ((i, method.predict(samples[i].load().mesh)) for i in progress(missing, desc=desc))
         else:
             # chunks of one, consumed lazily: each map is stored as soon as it exists
-            maps = parallel_imap(_predict_task, [(name, options, samples[i].mesh, cache) for i in missing],
+            maps = parallel_imap(_predict_task, [(name, options, samples[i], cache) for i in missing],
                                  jobs=jobs, desc=desc, chunksize=1)
             results = zip(missing, maps, strict=True)
         for i, saliency in results:
             saliency = np.asarray(saliency, dtype=np.float64)
-            if saliency.shape != (samples[i].mesh.n_vertices,) or not np.isfinite(saliency).all():
+            if saliency.shape != (samples[i].n_vertices,) or not np.isfinite(saliency).all():
                 raise ValueError(f"method {name!r} returned an invalid saliency for {samples[i].mesh_id}: "
                                  f"shape {saliency.shape}, finite={bool(np.isfinite(saliency).all())}")
             store.save_saliency(name, seed, samples[i].mesh_id, saliency)
@@ -213,7 +230,7 @@ class TunedF1Score:
     number, so each rank scores its share.
     """
 
-    def __init__(self, samples: list[Sample], params: EvalParams) -> None:
+    def __init__(self, samples: Sequence[SampleLike], params: EvalParams) -> None:
         self.samples, self.params = samples, params
         self._counts_before = view_counts()
 
@@ -242,10 +259,10 @@ def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: s
     times = {}
     start = time.perf_counter()
     if method.needs_training:
-        method.fit(data.fit, seed=seed, workdir=store.model_dir(name, seed), validation=data.tune,
-                   val_score=TunedF1Score(data.tune, config.eval))
+        method.fit(LazySamples(data.fit), seed=seed, workdir=store.model_dir(name, seed),
+                   validation=LazySamples(data.tune), val_score=TunedF1Score(data.tune, config.eval))
     else:
-        method.fit(data.fit, seed=seed)
+        method.fit(LazySamples(data.fit), seed=seed)
     times["fit_s"] = time.perf_counter() - start
     start = time.perf_counter()
     n_maps = 0
@@ -285,7 +302,7 @@ def _learned_unit_task(args) -> dict:
                 "traceback": None if explained else traceback.format_exc()}
 
 
-def tune_units(samples: list[Sample], units: list[UnitRef], params: EvalParams, root: Path, jobs: int):
+def tune_units(samples: Sequence[SampleLike], units: list[UnitRef], params: EvalParams, root: Path, jobs: int):
     """(t, d) of every unit on the tuning split, mesh by mesh, with the grid-edge rule
     (`metrics.tuning.extended_axes`) when `params.extend_grid`: units whose choice lies on an
     open edge are tuned again on their grown grid until it is interior or on a hard bound.

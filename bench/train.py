@@ -20,6 +20,7 @@ from bench.provenance import command_entry, provenance
 from bench.runner import TunedF1Score, check_resumable, method_options, prepare_data, write_run_json
 from bench.store import RunStore
 from methods.registry import create_method, get_spec
+from shapes.sample_record import LazySamples
 
 
 def train_units(config: RunConfig, out: str | Path, *, jobs: int = 1, cache=None, log=print) -> list[dict]:
@@ -52,8 +53,8 @@ def train_units(config: RunConfig, out: str | Path, *, jobs: int = 1, cache=None
         for seed in config.seeds:
             method = create_method(name, **method_options(config, name, seed))
             start = time.perf_counter()
-            method.fit(data.fit, seed=seed, workdir=store.model_dir(name, seed), validation=data.tune,
-                       val_score=TunedF1Score(data.tune, config.eval))
+            method.fit(LazySamples(data.fit), seed=seed, workdir=store.model_dir(name, seed),
+                       validation=LazySamples(data.tune), val_score=TunedF1Score(data.tune, config.eval))
             summary = {"unit": store.unit_name(name, seed), "world_size": world.size,
                        "fit_s": time.perf_counter() - start, **(method.training_summary or {})}
             summary.pop("rounds", None)

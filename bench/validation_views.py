@@ -15,6 +15,8 @@ per process, kept for every round and every unit the process trains:
   budget (`resident_budget`: `RESIDENT_SOLVER_BYTES`, or less where a quarter of the machine's
   memory split between the trainings that run at once is less). The solver of any other mesh
   is rebuilt only in a round that needs a field that is not kept, and dropped after that mesh.
+  The mesh itself is held only by a resident solver: a view of a sample record
+  (`shapes.sample_record`) loads the mesh again to rebuild its solver.
 
 Both stores admit first come, first kept; they never evict the least recently used. Validation
 visits the same meshes in the same order every round, and on such a cycle LRU misses on every
@@ -31,7 +33,7 @@ import numpy as np
 
 from bench.mesh_evaluator import EvalParams, MeshEvaluator, grid_f1
 from geometry.geodesic import GeodesicSolver
-from shapes.sample import Sample
+from shapes.sample_record import SampleLike
 
 # [suite choice] memory per training process for resident geodesic solvers, counted as
 # FACTOR_BYTES_PER_VERTEX per vertex (the heat factorisation, measured: 2.8 KiB per vertex at
@@ -112,15 +114,16 @@ class ValidationView:
     """One tuning mesh's weight-independent state for `grid_f1` (see the module docstring).
 
     Args:
-        sample: the tuning mesh and its GT points.
+        sample: the tuning mesh and its GT points (a record, or a Sample held in memory).
         params: the run's metric parameters (grid, tolerance, normaliser, geodesic backend).
         budget: the process's memory budgets and counters (shared by its views).
     """
 
-    def __init__(self, sample: Sample, params: EvalParams, budget: _Budget) -> None:
-        evaluator = MeshEvaluator(sample, params, field_cache_bytes=0)
+    def __init__(self, sample: SampleLike, params: EvalParams, budget: _Budget) -> None:
+        evaluator = MeshEvaluator(sample.load(), params, field_cache_bytes=0)
         budget.counts.solvers_built += 1
-        self.sample, self.params, self._budget = sample, params, budget
+        self.source, self.params, self._budget = sample, params, budget
+        self.n_vertices = sample.n_vertices
         self.scale = evaluator.scale
         self.gt_fields = evaluator.gt_fields  # (G, V) normalised
         self.radius = float(max(params.separations))  # normalised; the fields are kept below it
@@ -142,7 +145,7 @@ class ValidationView:
     def _solver_now(self) -> GeodesicSolver:
         if self._solver is None:
             # the backend the first build's guard chose, so no guard again
-            self._solver = GeodesicSolver(self.sample.mesh, backend=self._backend, guard=False, cache_bytes=0,
+            self._solver = GeodesicSolver(self.source.load().mesh, backend=self._backend, guard=False, cache_bytes=0,
                                           exact_radius=self._exact_radius)
             self._budget.counts.solvers_built += 1
         return self._solver
@@ -153,7 +156,7 @@ class ValidationView:
         vertex = int(vertex)
         self._read.add(vertex)
         kept = self._fields.get(vertex)
-        n = self.sample.mesh.n_vertices
+        n = self.n_vertices
         if kept is not None:
             self._budget.counts.fields_kept += 1
             dense = np.full(n, np.inf)
@@ -195,9 +198,9 @@ _VIEWS: dict = {}
 _BUDGET = _Budget()
 
 
-def validation_view(sample: Sample, params: EvalParams) -> ValidationView:
-    """The process's view of a tuning mesh, built on first use."""
-    key = (sample.mesh_id, sample.mesh.content_hash, tuple(sample.gt_points.tolist()), params)
+def validation_view(sample: SampleLike, params: EvalParams) -> ValidationView:
+    """The process's view of a tuning mesh (a record or a sample), built on first use."""
+    key = (sample.mesh_id, sample.content_hash, tuple(sample.gt_points.tolist()), params)
     view = _VIEWS.get(key)
     if view is None:
         view = _VIEWS[key] = ValidationView(sample, params, _BUDGET)

@@ -27,6 +27,7 @@ T_NEIGHBOURS = "tests/test_keypoint_protocols.py"
 T_MESHCNN = "tests/test_meshcnn.py"
 T_MESHCNN_NET = "tests/test_meshcnn_network.py"
 T_HEAT = "tests/test_heat_geodesic.py"
+T_STORE = "tests/test_sample_store.py"
 
 
 @dataclass(frozen=True)
@@ -211,6 +212,13 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("methods/learning/meshcnn_mesh.py", "np.sort(angles, axis=1)", "angles",
            "inner angles left in side order",
            (f"{T_MESHCNN}::test_features_are_invariant_to_rigid_motion_scaling_and_orientation",)),
+    # bench/sample_store.py: a run's samples read back from the geometry cache
+    Mutant("bench/sample_store.py", 'mesh=Mesh(arrays["vertices"], arrays["faces"], name=self.key["name"]),',
+           'mesh=Mesh(arrays["vertices"], arrays["faces"], name=self.key["mesh_id"]),',
+           "a stored mesh read back under its sample's id (its random draws change)",
+           (f"{T_STORE}::test_a_stored_sample_reads_back_array_for_array",)),
+    Mutant("bench/sample_store.py", "    if sample.gt_votes is not None:", "    if False:",
+           "vote counts left out of a stored sample", (f"{T_STORE}::test_a_stored_sample_reads_back_array_for_array",)),
 )
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import os
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -32,11 +32,11 @@ def incompatible_fields(saved: dict, cfg: LearnConfig) -> list[str]:
     return sorted(k for k in now if k not in RUNTIME_FIELDS and saved.get(k) != now[k])
 
 
-def data_digest(samples: Sequence) -> str:
-    """SHA-256 over the geometry and GT points of the samples, in order."""
+def data_digest(samples: Iterable) -> str:
+    """SHA-256 over the geometry and GT points of the samples (or sample records), in order."""
     h = hashlib.sha256()
     for s in samples:
-        h.update(s.mesh.content_hash.encode())
+        h.update(s.content_hash.encode())
         h.update(np.asarray(s.gt_points, np.int64).tobytes())
     return h.hexdigest()
 

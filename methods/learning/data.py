@@ -33,6 +33,7 @@ from methods.learning.config import LearnConfig, domain, show_progress
 from methods.learning.losses import region_tau
 from methods.learning.meshcnn_data import meshcnn_batch, prepare_meshcnn
 from methods.learning.ops import build_level_plan, collate_plans, farthest_point_sample, three_nn_weights
+from shapes.sample_record import unloaded
 
 # Built heat maps by (geometry, points, params): several methods fitted in one process on the
 # same split (schellingformer, pointnet2-sphm, dgcnn-sphm) compute each geodesic map once.
@@ -162,24 +163,27 @@ PREPARED_LISTS_KEPT = 6  # prepared sample lists kept per process (a few hundred
 
 def prepared_key(cfg: LearnConfig, samples: Sequence) -> tuple:
     """What `prepare_samples(cfg, samples)` depends on: the config less `NOT_PREPARED_FIELDS`
-    (and less the seed under FPS) and each sample's geometry, GT points and shipped heat map."""
+    (and less the seed under FPS) and each sample's geometry, GT points and shipped heat map.
+    The samples of a `LazySamples` are read from their records, and loaded only for a heat map
+    they ship and the config trains on."""
     import hashlib
 
     fields = {k: v for k, v in cfg.to_dict().items() if k not in NOT_PREPARED_FIELDS
               and not (k == "seed" and cfg.subsample == "fps")}
     h = hashlib.sha256(repr(sorted(fields.items())).encode())
-    for s in samples:
-        h.update(s.mesh.content_hash.encode())
+    for s in unloaded(samples):
+        h.update(s.content_hash.encode())
         h.update(np.asarray(s.gt_points, np.int64).tobytes())
-        heat = shipped_heatmap(cfg, s)
+        heat = shipped_heatmap(cfg, s.load()) if s.has_heatmap and cfg.heat_source == "dataset" else None
         h.update(b"-" if heat is None else np.ascontiguousarray(heat, np.float64).tobytes())
     return (h.hexdigest(), len(samples))
 
 
 def prepare_samples(cfg: LearnConfig, samples: Sequence, desc: str = "prepare") -> list[dict]:
-    """`prepare` with training targets for every sample (a progress bar on a terminal); the
-    same list again when this process prepared it before (`prepared_key`; items are read only
-    by the trainer, never written)."""
+    """`prepare` with training targets for every sample (a progress bar on a terminal), loading
+    one sample at a time from a `LazySamples` and keeping only its prepared item; the same list
+    again when this process prepared it before (`prepared_key`; items are read only by the
+    trainer, never written)."""
     from tqdm import tqdm
 
     key = prepared_key(cfg, samples)

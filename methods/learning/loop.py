@@ -27,6 +27,7 @@ the next learning rate or the stop (`methods.learning.schedule`).
 from __future__ import annotations
 
 import copy
+import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -54,21 +55,23 @@ from methods.learning.network import build_model, compute_loss, saliency_from_ou
 from methods.learning.schedule import FIRST_LOSS_STEPS, LoopState, Schedule
 from methods.learning.tensorboard_log import TensorBoardLog
 from methods.learning.workdir import BEST_CHECKPOINT, LAST_CHECKPOINT, STEP_LOG, TENSORBOARD, TRAIN_LOG, TRAINER_FILES
+from shapes.sample_record import take, unloaded
 
 # (V_i,) saliency per validation mesh, in order -> higher is better; optionally decomposable
 # (see `_validation_f1`)
 ValidationScore = Callable[[list[np.ndarray]], float]
 
 
-def split_validation(train: Sequence, seed: int, fraction: float) -> tuple[list, list]:
-    """A seeded `fraction` of `train` as validation (when fit() is given no validation set)."""
-    train = list(train)
+def split_validation(train: Sequence, seed: int, fraction: float) -> tuple[Sequence, Sequence]:
+    """A seeded `fraction` of `train` as validation (when fit() is given no validation set); the
+    parts of a `LazySamples` stay unloaded, those of any other sequence are lists."""
+    everything = range(len(train))
     if fraction <= 0 or len(train) < 2:
-        return train, []
+        return take(train, everything), take(train, [])
     n_val = min(len(train) - 1, max(1, int(round(fraction * len(train)))))
     order = np.random.default_rng([seed, 7919]).permutation(len(train))
     val_idx = set(order[:n_val].tolist())
-    return [s for i, s in enumerate(train) if i not in val_idx], [train[i] for i in sorted(val_idx)]
+    return take(train, [i for i in everything if i not in val_idx]), take(train, sorted(val_idx))
 
 
 @torch.no_grad()
@@ -118,7 +121,7 @@ def _train_model(cfg: LearnConfig, train: Sequence, validation: Sequence, workdi
     and the keep-and-schedule decision, then the best weights."""
     device = pick_device(cfg.device)
     train_set, val_set = _fit_sets(cfg, train, validation)
-    digest = data_digest(train_set + val_set)
+    digest = data_digest(itertools.chain(unloaded(train_set), unloaded(val_set)))
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed % (2 ** 32))
     net = build_model(cfg).to(device)
@@ -149,10 +152,11 @@ def _train_model(cfg: LearnConfig, train: Sequence, validation: Sequence, workdi
     return net, summary
 
 
-def _fit_sets(cfg: LearnConfig, train: Sequence, validation: Sequence) -> tuple[list, list]:
-    """(training samples, validation samples): the given validation set, else a seeded share of `train`."""
+def _fit_sets(cfg: LearnConfig, train: Sequence, validation: Sequence) -> tuple[Sequence, Sequence]:
+    """(training samples, validation samples): the given validation set, else a seeded share of
+    `train`. Samples given as `LazySamples` stay so: each is loaded when the fit reads it."""
     if len(validation):
-        train_set, val_set = list(train), list(validation)
+        train_set, val_set = (take(part, range(len(part))) for part in (train, validation))
     else:
         train_set, val_set = split_validation(train, cfg.seed, cfg.val_fraction)
     if not train_set:
@@ -238,7 +242,7 @@ class _Fit:
     state: LoopState
     best_state: dict | None
     train_items: list[dict]
-    val_set: list
+    val_set: Sequence
     val_items: list[dict]
     recal_items: list[dict]
     workdir: Path | None
@@ -253,7 +257,7 @@ class _Fit:
 
 
 def _set_up_fit(cfg: LearnConfig, net: torch.nn.Module, optimizer: torch.optim.Optimizer, state: LoopState,
-                best_state: dict | None, train_set: list, val_set: list, workdir: Path | None, name: str,
+                best_state: dict | None, train_set: Sequence, val_set: Sequence, workdir: Path | None, name: str,
                 val_score: ValidationScore | None, digest: str, schedule: Schedule, n_batches: int, device,
                 summary: dict) -> _Fit:
     """Prepare the meshes (on the accelerator when there is one), record the preparation time,
