@@ -5,7 +5,9 @@ learned one is loaded from its selected checkpoint (`models/<method>/seed<s>/bes
 both keep the (t, d) tuned on the clean tuning split. Only the perturbed test meshes are new
 work (`shapes.perturb`, cached like other geometry):
 
-1. perturbed copies of the test meshes, over `jobs` workers;
+1. perturbed copies of the test meshes, over `jobs` workers, each stored in the geometry cache
+   by the worker that made it (`bench.sample_store`) and kept as its record: the copies are
+   loaded one at a time by the steps below, like the clean meshes of a run;
 2. each unit's saliency of each perturbed mesh, stored as made under
    ``saliency/<method>/seed<s>/<mesh id>~<kind>@<level>.npy`` (a killed run keeps them);
 3. mesh-major scoring (`bench.mesh_major`): each perturbed mesh's solver and GT fields built
@@ -18,6 +20,7 @@ work (`shapes.perturb`, cached like other geometry):
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from bench.cache import GeometryCache
@@ -27,6 +30,7 @@ from bench.mesh_evaluator import point_records, unit_rows
 from bench.mesh_major import UnitRef, scores_per_unit
 from bench.provenance import command_entry
 from bench.runner import PreparedData, predict_all, prepare_data
+from bench.sample_store import record_samples
 from bench.store import RunStore
 from methods.registry import create_method, get_spec, method_class, method_parameters
 from shapes.perturb import SEPARATOR, Perturbation, PerturbedSample, perturb_sample
@@ -42,12 +46,15 @@ def robust_unit_name(unit: str, perturbation: Perturbation) -> str:
 
 def _perturb_task(args) -> PerturbedSample:
     sample, perturbation, seed, cache = args
-    return perturb_sample(sample.load(), perturbation, seed, cache)
+    perturbed = perturb_sample(sample.load(), perturbation, seed, cache)
+    [record] = record_samples([perturbed.sample.load()], cache)
+    return replace(perturbed, sample=record)
 
 
 def perturbed_test_sets(data: PreparedData, perturbations: list[Perturbation], seed: int, *, jobs: int,
                         cache: GeometryCache | None) -> dict[Perturbation, list[PerturbedSample]]:
-    """Perturbed copies of every test mesh, per perturbation (order of the test split)."""
+    """Perturbed copies of every test mesh, per perturbation (order of the test split); each
+    copy's sample is its record (stored in `cache`; without one the record holds it)."""
     tasks = [(s, p, seed, cache) for p in perturbations for s in data.test]
     made = parallel_map(_perturb_task, tasks, jobs=jobs, desc=f"perturb {len(data.test)} test meshes "
                                                               f"x {len(perturbations)}")
@@ -178,7 +185,7 @@ def transfer_summary(perturbed: list[PerturbedSample]) -> dict:
             "transfer_mean": (sum(ps.transfer_mean for ps in perturbed) / len(perturbed)) if perturbed else 0.0,
             "gt_dropped": sum(ps.gt_dropped for ps in perturbed),
             "gt_kept": sum(len(ps.sample.gt_points) for ps in perturbed),
-            "faces_mean": (sum(ps.sample.mesh.n_faces for ps in perturbed) / len(perturbed)) if perturbed else 0.0}
+            "faces_mean": (sum(ps.sample.n_faces for ps in perturbed) / len(perturbed)) if perturbed else 0.0}
 
 
 def _write_section(store: RunStore, perturbations, seed: int, sets, stage: dict) -> None:

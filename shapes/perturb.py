@@ -26,6 +26,7 @@ import numpy as np
 from geometry import perturb as ops
 from geometry.mesh import Mesh
 from shapes.sample import Sample
+from shapes.sample_record import SampleLike
 
 # kind -> (default levels, what the level measures)
 KINDS: dict[str, tuple[tuple[float, ...], str]] = {
@@ -139,7 +140,8 @@ class PerturbedSample:
     """A perturbed test sample and how its GT came across.
 
     Attributes:
-        sample: mesh id "<clean id>~<kind>@<level>", the perturbed mesh and transferred GT.
+        sample: mesh id "<clean id>~<kind>@<level>", the perturbed mesh and transferred GT (a
+            Sample as `perturb_sample` makes it, or its record once stored, `shapes.sample_record`).
         clean_id: the clean sample's mesh id (results rows use it, paired with clean rows).
         perturbation: the `Perturbation`.
         gt_dropped: GT points lost (inside a hole, or merged onto one vertex).
@@ -151,7 +153,7 @@ class PerturbedSample:
             repeatability carries the clean detections with it.
     """
 
-    sample: Sample
+    sample: SampleLike
     clean_id: str
     perturbation: Perturbation
     gt_dropped: int

@@ -55,6 +55,10 @@ class Sample:
         return self.mesh.n_vertices
 
     @property
+    def n_faces(self) -> int:
+        return self.mesh.n_faces
+
+    @property
     def content_hash(self) -> str:
         """The mesh's `Mesh.content_hash`."""
         return self.mesh.content_hash

@@ -46,6 +46,7 @@ class SampleRecord:
         mesh_id, category: as the sample's.
         gt_points: (K,) int64 ground-truth vertex ids, read-only.
         n_vertices: V of the mesh (a stored (V,) saliency map is checked against it).
+        n_faces: F of the mesh.
         content_hash: the mesh's `Mesh.content_hash`.
         has_heatmap: whether the sample ships a GT heat map (`Sample.gt_heatmap`).
         source: loads the sample (`load() -> Sample`).
@@ -55,6 +56,7 @@ class SampleRecord:
     category: str
     gt_points: np.ndarray
     n_vertices: int
+    n_faces: int
     content_hash: str
     has_heatmap: bool
     source: SampleSource
@@ -69,7 +71,8 @@ class SampleRecord:
 
 
 # What a step that loads its mesh takes: a record, or a Sample held in memory (its own source).
-# Both have mesh_id, category, gt_points, n_vertices, content_hash, has_heatmap and load() -> Sample.
+# Both have mesh_id, category, gt_points, n_vertices, n_faces, content_hash, has_heatmap and
+# load() -> Sample.
 SampleLike = Sample | SampleRecord
 
 
@@ -78,7 +81,7 @@ def record_of(sample: Sample, source: SampleSource | None = None) -> SampleRecor
     points = np.array(sample.gt_points, dtype=np.int64)
     points.setflags(write=False)
     return SampleRecord(mesh_id=sample.mesh_id, category=sample.category, gt_points=points,
-                        n_vertices=sample.n_vertices, content_hash=sample.content_hash,
+                        n_vertices=sample.n_vertices, n_faces=sample.n_faces, content_hash=sample.content_hash,
                         has_heatmap=sample.gt_heatmap is not None, source=sample if source is None else source)
 
 

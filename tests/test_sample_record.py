@@ -37,8 +37,8 @@ def _records(n: int, categories: int = 2) -> tuple[list[SampleRecord], list[Coun
 def test_a_record_names_its_sample_without_holding_it():
     records, sources, samples = _records(1)
     record, sample = records[0], samples[0]
-    assert (record.mesh_id, record.category, record.n_vertices, record.content_hash) == (
-        sample.mesh_id, sample.category, sample.mesh.n_vertices, sample.mesh.content_hash)
+    assert (record.mesh_id, record.category, record.n_vertices, record.n_faces, record.content_hash) == (
+        sample.mesh_id, sample.category, sample.mesh.n_vertices, sample.mesh.n_faces, sample.mesh.content_hash)
     assert record.gt_points.tolist() == sample.gt_points.tolist() and not record.gt_points.flags.writeable
     assert not record.has_heatmap and sources[0].loads == 0
     assert record.load() is sample and sources[0].loads == 1
@@ -49,7 +49,8 @@ def test_a_record_names_its_sample_without_holding_it():
 def test_a_source_that_gives_another_sample_is_refused():
     records, sources, samples = _records(2)
     wrong = SampleRecord(mesh_id="m00", category="c0", gt_points=records[0].gt_points,
-                         n_vertices=records[0].n_vertices, content_hash=records[0].content_hash,
+                         n_vertices=records[0].n_vertices, n_faces=records[0].n_faces,
+                         content_hash=records[0].content_hash,
                          has_heatmap=False, source=sources[1])
     with pytest.raises(ValueError, match="its source gave 'm01'"):
         wrong.load()

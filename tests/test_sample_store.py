@@ -138,3 +138,22 @@ def test_a_run_from_stored_samples_scores_as_one_from_samples_in_memory(tmp_path
                    log=lambda m: None)
     assert stored.read_text() == held.read_text()
     assert not any((tmp_path / "off").glob("*"))
+
+
+def test_perturbed_test_sets_hold_stored_records_of_the_perturbed_copies(tmp_path):
+    from bench.robustness import perturbed_test_sets, transfer_summary
+    from shapes.perturb import Perturbation, perturb_sample
+
+    cache = GeometryCache(tmp_path / "cache")
+    with pytest.warns(UserWarning):
+        data = prepare_data(_config(), cache=cache)
+    noise = Perturbation("noise", 0.01)
+    [made] = perturbed_test_sets(data, [noise], 3, jobs=1, cache=cache).values()
+    assert len(made) == len(data.test) and all(isinstance(ps.sample.source, CachedSample) for ps in made)
+    for ps, clean in zip(made, data.test, strict=True):
+        direct = perturb_sample(clean.load(), noise, 3, None)
+        back = ps.sample.load()
+        assert ps.clean_id == clean.mesh_id and back.mesh_id == direct.sample.mesh_id
+        assert back.mesh.content_hash == direct.sample.mesh.content_hash
+        assert back.gt_points.tolist() == direct.sample.gt_points.tolist()
+    assert transfer_summary(made)["faces_mean"] == np.mean([ps.sample.load().mesh.n_faces for ps in made])
