@@ -53,20 +53,19 @@ def run(args) -> int:
 
 def describe(args) -> int:
     from bench.progress import progress
-    from shapes.catalog import load_samples
-    from shapes.statistics import REAL_COLLECTION, per_category
-    from shapes.statistics import describe as describe_samples
+    from shapes.catalog import iter_samples
+    from shapes.statistics import REAL_COLLECTION, describe_mesh, per_category, summarise
 
     cache = GeometryCache(args.cache_dir) if args.cache_dir else GeometryCache()
     summaries, per_mesh = {}, {}
     for ref in args.names:
         name = canonical_dataset(ref)
-        samples = load_samples(name, data_root=args.data_root, n_shapes=args.n_shapes, seed=args.data_seed,
+        samples = iter_samples(name, data_root=args.data_root, n_shapes=args.n_shapes, seed=args.data_seed,
                                cache=cache, progress=progress)
-        labelled = [s for s in samples if len(s.gt_points)]
-        if not labelled:
+        rows = [describe_mesh(s) for s in samples if len(s.gt_points)]  # one mesh in memory at a time
+        if not rows:
             raise ValueError(f"dataset {name!r}: no mesh has ground-truth points")
-        summaries[name], per_mesh[name] = describe_samples(labelled, progress=progress)
+        summaries[name], per_mesh[name] = summarise(rows), rows
     classes = {name: per_category(rows) for name, rows in per_mesh.items()}
     print(describe_table(summaries, REAL_COLLECTION))
     print()
