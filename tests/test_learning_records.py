@@ -42,3 +42,55 @@ def test_prepared_key_loads_a_record_only_for_a_heat_map_it_ships():
     assert prepared_key(from_dataset, lazy) == prepared_key(from_dataset, [with_map]) and source.loads == 1
     assert prepared_key(from_points, lazy) == prepared_key(from_points, [with_map]) and source.loads == 1
     assert prepared_key(from_points, lazy) != prepared_key(from_dataset, lazy)
+
+
+def _nbytes(value) -> int:
+    if isinstance(value, np.ndarray):
+        return int(value.nbytes)
+    if isinstance(value, dict):
+        return sum(_nbytes(v) for v in value.values())
+    if isinstance(value, (list, tuple)):
+        return sum(_nbytes(v) for v in value)
+    return 0
+
+
+def test_training_items_keep_nothing_the_size_of_their_mesh():
+    import torch
+
+    from methods.learning import data as data_module
+    from methods.learning.config import resolve_config
+
+    cfg = resolve_config("pointnet2", "region", "tiny")  # 192 points per mesh
+    meshes = [bumpy_sphere(0, subdivisions=3), bumpy_sphere(1, subdivisions=4)]  # 642 and 2,562 vertices
+    data_module._PREPARED.clear()
+    full = data_module.prepare_samples(cfg, meshes)
+    slim = data_module.prepare_samples(cfg, meshes, interpolation=False)
+    for a, b in zip(full, slim, strict=True):
+        assert set(b) == set(a) - set(data_module.INTERPOLATION_KEYS)
+        assert all(np.array_equal(a[k], b[k]) for k in ("pos", "extra", "target", "in_region"))
+    assert _nbytes(slim[0]) == _nbytes(slim[1])  # bounded by max_points, whatever the mesh's size
+    assert _nbytes(full[1]) > _nbytes(full[0]) + 2000 * 3 * 8
+    batches = [data_module.make_batch(cfg, items, torch.device("cpu"), rng=np.random.default_rng(0))
+               for items in (full, slim)]
+    assert batches[0].keys() == batches[1].keys()
+    assert batches[0]["offsets"] == batches[1]["offsets"]
+    for key in ("x", "target", "in_region"):
+        assert torch.equal(batches[0][key], batches[1][key])
+
+
+def test_a_fit_prepares_its_training_meshes_without_the_interpolation(monkeypatch):
+    from methods.learning import loop
+    from methods.learning.config import resolve_config
+
+    asked = []
+    prepare = loop.prepare_samples
+
+    def spy(cfg, samples, desc="prepare", **kw):
+        asked.append((desc, kw.get("interpolation", True)))
+        return prepare(cfg, samples, desc, **kw)
+
+    monkeypatch.setattr(loop, "prepare_samples", spy)
+    cfg = resolve_config("pointnet2", "region", "tiny", epochs=1)
+    meshes = [bumpy_sphere(i) for i in range(3)]
+    loop.train_model(cfg, LazySamples(meshes[:2]), LazySamples(meshes[2:]))
+    assert sorted(asked) == [(" prepare train", False), (" prepare val", True)]

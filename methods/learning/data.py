@@ -179,14 +179,22 @@ def prepared_key(cfg: LearnConfig, samples: Sequence) -> tuple:
     return (h.hexdigest(), len(samples))
 
 
-def prepare_samples(cfg: LearnConfig, samples: Sequence, desc: str = "prepare") -> list[dict]:
+# The keys of a prepared item that carry a network's output back to every face / vertex of the
+# mesh: (M,) and (M, 3) arrays, M the mesh's faces or vertices. Only `network.saliency_from_output`
+# reads them (validation and prediction); a training step never does.
+INTERPOLATION_KEYS = ("nn_full", "up_idx", "up_w")
+
+
+def prepare_samples(cfg: LearnConfig, samples: Sequence, desc: str = "prepare", *,
+                    interpolation: bool = True) -> list[dict]:
     """`prepare` with training targets for every sample (a progress bar on a terminal), loading
     one sample at a time from a `LazySamples` and keeping only its prepared item; the same list
     again when this process prepared it before (`prepared_key`; items are read only by the
-    trainer, never written)."""
+    trainer, never written). `interpolation=False` leaves `INTERPOLATION_KEYS` out of the items
+    (the training set's: what an item keeps is then bounded by `max_points`, not by its mesh)."""
     from tqdm import tqdm
 
-    key = prepared_key(cfg, samples)
+    key = (*prepared_key(cfg, samples), interpolation)
     if key in _PREPARED:
         _PREPARED.move_to_end(key)
         return list(_PREPARED[key])
@@ -194,7 +202,8 @@ def prepare_samples(cfg: LearnConfig, samples: Sequence, desc: str = "prepare") 
     for s in tqdm(samples, desc=desc, disable=not show_progress(cfg), leave=False):
         target = vertex_target(cfg, s.mesh, s.gt_points, shipped_heatmap(cfg, s))
         threshold = sample_region_threshold(cfg, s) if cfg.loss == "region" else None
-        out.append(prepare(cfg, s.mesh, target_vertex=target, fps_start=cfg.fps_start, region_threshold=threshold))
+        item = prepare(cfg, s.mesh, target_vertex=target, fps_start=cfg.fps_start, region_threshold=threshold)
+        out.append(item if interpolation else {k: v for k, v in item.items() if k not in INTERPOLATION_KEYS})
     _PREPARED[key] = out
     while len(_PREPARED) > PREPARED_LISTS_KEPT:
         _PREPARED.popitem(last=False)

@@ -266,7 +266,7 @@ def _set_up_fit(cfg: LearnConfig, net: torch.nn.Module, optimizer: torch.optim.O
 
     world = distributed.current()
     t0 = time.perf_counter()
-    train_items = prepare_samples(cfg, train_set, f"{name} prepare train")
+    train_items = prepare_samples(cfg, train_set, f"{name} prepare train", interpolation=False)
     val_items = prepare_samples(cfg, val_set, f"{name} prepare val")
     if device.type != "cpu":  # plans and tokens live on the accelerator for the whole fit
         train_items = [to_device(it, device) for it in train_items]
