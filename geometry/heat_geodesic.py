@@ -64,6 +64,10 @@ HEAT_PEAK = 1e290
 HEAT_DECAY_RANGE = 1100.0
 # working memory of one block of sources, in doubles per halfedge and source
 _BLOCK_BYTES = 2 ** 27
+# CHOLMOD's triangular solves take right-hand sides four at a time with a kernel whose rounding
+# differs from its one-, two- and three-column kernels (those agree with one another); solving
+# at most three at a time gives every field the bits of the same field solved alone
+_SOLVE_COLUMNS = 3
 
 
 def halfedge_endpoints(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -171,6 +175,18 @@ def pinned(laplacian: scipy.sparse.spmatrix, pins: np.ndarray) -> scipy.sparse.c
     return (mask @ laplacian @ mask + scipy.sparse.diags(1.0 - keep)).tocsr()
 
 
+def _solve_columns(factor, rhs: np.ndarray) -> np.ndarray:
+    """(n, k) solution of factor x = rhs, at most `_SOLVE_COLUMNS` columns per CHOLMOD call, so
+    each column's bits do not depend on which other columns share the call."""
+    out = np.empty_like(rhs)
+    for start in range(0, rhs.shape[1], _SOLVE_COLUMNS):
+        chunk = np.ascontiguousarray(rhs[:, start:start + _SOLVE_COLUMNS])
+        solved = np.zeros_like(chunk)
+        factor.solve(chunk, solved)
+        out[:, start:start + chunk.shape[1]] = solved
+    return out
+
+
 def _cholesky(matrix: scipy.sparse.spmatrix):
     import cholespy
 
@@ -239,11 +255,12 @@ class BatchedHeatSolver:
 
     def distances(self, sources: np.ndarray) -> np.ndarray:
         """(S, V) distances from each source vertex (0 at the source; vertices in another
-        component get meaningless values, as from the one-source solver). CHOLMOD solves a
-        block of right-hand sides with other BLAS calls than a single one, so a field solved in
-        a block can differ from the same field solved alone in the last bits (measured up to
-        6e-13 relative); the same calls give the same bits on every CPU (cholespy ships the
-        reference BLAS, which has no CPU dispatch)."""
+        component get meaningless values, as from the one-source solver). Each field has the
+        bits of the same field solved alone, whatever block it is solved in (`_solve_columns`;
+        four columns per CHOLMOD call would move them by up to 6e-13 relative), so a result
+        never depends on which fields a run happened to ask for together; the same calls give
+        the same bits on every CPU (cholespy ships the reference BLAS, which has no CPU
+        dispatch)."""
         sources = np.asarray(sources, dtype=np.int64).ravel()
         out = np.empty((len(sources), self.n_vertices))
         for start in range(0, len(sources), self._block):
@@ -255,8 +272,7 @@ class BatchedHeatSolver:
         count = len(sources)
         rhs = np.zeros((self.n_vertices, count))
         rhs[sources, np.arange(count)] = HEAT_PEAK * self.mass[sources]
-        heat = np.zeros_like(rhs)
-        self._heat.solve(rhs, heat)
+        heat = _solve_columns(self._heat, rhs)
         differences = self._difference @ heat  # (3F, S): u_tip - u_tail
         per_face = differences.reshape(-1, 3, count)
         largest = np.abs(per_face).max(axis=1, keepdims=True)
@@ -274,7 +290,6 @@ class BatchedHeatSolver:
         weighted *= inverse_norm[:, None, :]
         divergence = self._divergence @ weighted.reshape(-1, count)
         divergence[self._pin_ids] = 0.0
-        potential = np.zeros_like(divergence)
-        self._poisson.solve(np.ascontiguousarray(divergence), potential)
+        potential = _solve_columns(self._poisson, divergence)
         potential -= potential[sources, np.arange(count)]
         return potential.T * self.unit

@@ -198,6 +198,9 @@ MUTANTS: tuple[Mutant, ...] = (
            (f"{T_HEAT}::test_the_far_field_of_a_long_tube_does_not_underflow",)),
     Mutant("geometry/heat_geodesic.py", "    return 0.5 * cot.ravel(), area", "    return cot.ravel(), area",
            "cotan weights without the half", (f"{T_HEAT}::test_cotan_weights_and_areas_of_a_right_triangle",)),
+    Mutant("geometry/heat_geodesic.py", "_SOLVE_COLUMNS = 3", "_SOLVE_COLUMNS = 64",
+           "fields solved four columns at a time: their bits depend on their block",
+           (f"{T_HEAT}::test_a_block_of_sources_equals_the_sources_one_at_a_time_bit_for_bit",)),
     # methods/learning/meshcnn*: MeshCNN's edge mesh, convolution and pooling
     Mutant("methods/learning/meshcnn_pool.py", "        return self._ring(u) & self._ring(v) == {w0, w1}",
            "        return True", "edge collapses without the one-ring (link) check",

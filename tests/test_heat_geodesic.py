@@ -96,13 +96,17 @@ def test_sphere_distances_match_great_circles(subdivisions, tol):
     np.testing.assert_array_equal(got[np.arange(3), sources], 0.0)
 
 
-def test_a_block_of_sources_equals_the_sources_one_at_a_time():
+def test_a_block_of_sources_equals_the_sources_one_at_a_time_bit_for_bit():
+    """Whatever block a field is solved in, it has the bits of the field solved alone, so no
+    result depends on which fields a run asked for together (CHOLMOD's four-column kernel
+    rounds otherwise: `_SOLVE_COLUMNS`)."""
     mesh = torus()
     solver = BatchedHeatSolver(mesh.vertices, mesh.faces)
-    sources = np.array([3, 500, 77, 3, 1000])
-    block = solver.distances(sources)
+    sources = np.array([3, 500, 77, 3, 1000, 12, 640, 901, 250])
     single = np.stack([solver.distances([s])[0] for s in sources])
-    np.testing.assert_allclose(block, single, rtol=1e-10, atol=1e-12)
+    for width in (2, 4, 5, 9):
+        np.testing.assert_array_equal(solver.distances(sources[:width]), single[:width])
+    np.testing.assert_array_equal(solver.distances(sources[::-1])[::-1], single)
 
 
 def test_distances_scale_with_the_mesh_and_do_not_depend_on_its_units():
