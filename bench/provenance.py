@@ -44,8 +44,11 @@ def float_kernels() -> dict:
 
     numpy's SIMD dispatch targets in use (``NPY_DISABLE_CPU_FEATURES`` removes some), the BLAS
     kernel family (``OPENBLAS_CORETYPE`` picks another), torch's CPU capability
-    (``ATEN_CPU_CAPABILITY``) and the architecture. Two machines with the same value run the same
-    kernels; a trained network is reproduced bit for bit only then (docs/reproducibility.md)."""
+    (``ATEN_CPU_CAPABILITY``) and the architecture, and, only when ``SCHELLING_COMPILE`` names
+    networks whose training steps are compiled, ``compiled_step`` (those networks, the backend
+    and its vector instruction set: `methods.learning.compiled.kernel_record`). Two machines with
+    the same value run the same kernels; a trained network is reproduced bit for bit only then
+    (docs/reproducibility.md)."""
     import scipy.linalg  # noqa: F401 - loads scipy's BLAS too, so the list is the same whatever ran before
     try:
         umath = importlib.import_module("numpy._core._multiarray_umath")
@@ -56,13 +59,18 @@ def float_kernels() -> dict:
 
     blas = sorted({f"{i.get('internal_api')}:{i.get('architecture')}" for i in threadpool_info()
                    if i.get("user_api") == "blas"})
-    torch_capability = None
+    torch_capability, compiled_step = None, None
     if importlib.util.find_spec("torch") is not None:
         import torch
 
+        from methods.learning.compiled import kernel_record
+
         torch_capability = torch.backends.cpu.get_cpu_capability()
-    return {"machine": platform.machine(), "numpy_dispatch": [t for t in dispatch if features.get(t)],
-            "blas": blas, "torch_cpu_capability": torch_capability}
+        compiled_step = kernel_record()
+    kernels = {"machine": platform.machine(), "numpy_dispatch": [t for t in dispatch if features.get(t)],
+               "blas": blas, "torch_cpu_capability": torch_capability}
+    # absent when nothing is compiled: the records of eager runs are those they always were
+    return kernels if compiled_step is None else {**kernels, "compiled_step": compiled_step}
 
 
 def provenance() -> dict:

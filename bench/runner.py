@@ -282,6 +282,8 @@ def produce_maps(config: RunConfig, data: PreparedData, store: RunStore, name: s
                                                 "first_grad_norms", "in_region_share", "validation",
                                                 "gradients", "capacity")}
         training["best_val_f1"] = training.pop("best_metric")
+        if "compiled_step" in summary:  # the backend its training steps ran through (methods.learning.compiled)
+            training["compiled_step"] = summary["compiled_step"]
         work["training"] = training
     return work
 

@@ -28,6 +28,7 @@ T_MESHCNN = "tests/test_meshcnn.py"
 T_MESHCNN_NET = "tests/test_meshcnn_network.py"
 T_HEAT = "tests/test_heat_geodesic.py"
 T_STORE = "tests/test_sample_store.py"
+T_COMPILED = "tests/test_compiled_step.py"
 
 
 @dataclass(frozen=True)
@@ -146,6 +147,14 @@ MUTANTS: tuple[Mutant, ...] = (
            "        if False:", "BatchNorm statistics over padded neighbours",
            (f"{T_PROTOCOL}::test_batch_statistics_count_only_real_neighbours",
             f"{T_PROTOCOL}::test_masked_batch_norm_normalises_with_the_real_rows")),
+    Mutant("methods/learning/layers.py", "        weight = counted.to(rows.dtype).unsqueeze(1)",
+           "        weight = torch.ones_like(rows[:, :1])", "compiled BatchNorm statistics over padded neighbours",
+           (f"{T_COMPILED}::test_weighted_batch_norm_is_the_counted_rows_one",
+            f"{T_COMPILED}::test_a_compiled_network_is_one_graph_with_the_eager_numbers")),
+    Mutant("methods/learning/layers.py",
+           "        compiling = torch.compiler.is_compiling() and not distributed.current().distributed",
+           "        compiling = False", "a compiled network breaks its graph at every masked BatchNorm",
+           (f"{T_COMPILED}::test_a_compiled_network_is_one_graph_with_the_eager_numbers",)),
     Mutant("methods/learning/network.py", "    values = (kept[item[\"up_idx\"]] * item[\"up_w\"]).sum(1)",
            "    values = kept[item[\"nn_full\"]]", "predictions copied from the nearest sample",
            (f"{T_PROTOCOL}::test_predictions_reach_every_vertex_by_three_nn_interpolation",)),

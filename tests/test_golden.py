@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import subprocess
 import sys
 
@@ -99,3 +100,31 @@ def test_golden_holds_under_another_simd_path(tmp_path):
     kernels = json.loads((out / "run.json").read_text())["provenance"]["float_kernels"]
     assert kernels["numpy_dispatch"] == [] and kernels["torch_cpu_capability"] == "DEFAULT"
     assert "not compared" in result.stdout and "golden check passed" in result.stdout
+
+
+def test_golden_follows_compiled_training_steps(tiny_run, golden, tmp_path):
+    """SchellingFormer and PointNet++ of the tiny run trained again with compiled steps
+    (`SCHELLING_COMPILE`) in a child process: the run records them in its float kernels, the
+    golden check leaves their trained entries out as it does on another SIMD path, and every
+    entry of theirs that it compares (the first step's loss and gradient norm, the counts) holds."""
+    from methods.learning.compiled import COMPILABLE, ENV
+    from tests.golden_run import RUN_ARGS
+
+    out = tmp_path / "run"
+    args = list(RUN_ARGS)
+    args[args.index("--methods") + 1] = ",".join(COMPILABLE)
+    env = {**os.environ, ENV: ",".join(COMPILABLE)}
+    result = subprocess.run([sys.executable, "-m", "bench", "run", *args, "--out", str(out), "--cache-dir",
+                             str(tiny_run.parent / "cache")], env=env, capture_output=True, text=True, timeout=1800)
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-2000:]
+    run = json.loads((out / "run.json").read_text())
+    assert run["provenance"]["float_kernels"]["compiled_step"]["networks"] == sorted(COMPILABLE)
+    assert {u: r["training"].get("compiled_step") for u, r in run["units"].items()} == {
+        f"{m}__seed0": "inductor" for m in COMPILABLE}
+    checked = gold.compare_with_golden(out, golden)
+    ours = {name for name in golden["entries"] if name.split("/")[0] in COMPILABLE}
+    trained = {name for name in ours if golden["entries"][name]["compare"] == gold.SAME_KERNELS}
+    assert trained and trained <= set(checked.not_compared)
+    compared = ours - set(checked.not_compared)
+    assert {f"{m}/seed0/{key}" for m in COMPILABLE for key in ("first_loss", "first_grad_norm")} <= compared
+    assert [d for d in checked.differences if d.entry in ours] == []

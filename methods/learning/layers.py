@@ -3,6 +3,9 @@
 A neighbourhood tensor (n, k, C) of a level with fewer than k points repeats its last real
 neighbour to fill k columns; `BN` takes that level's (n, k) mask, and its training-mode
 statistics are then those of the real rows only (the repeats are normalised with them).
+Inside a compiled network (`methods.learning.compiled`) those statistics are taken as mask-weighted
+sums over every row (`BN._weighted`): the same numbers up to float32 rounding, with no
+data-dependent branch or shape, so the graph does not break at each masked layer.
 """
 from __future__ import annotations
 
@@ -28,6 +31,9 @@ class BN(nn.BatchNorm1d):
         for the batch statistics (None: all)."""
         shape = x.shape
         rows = x.reshape(-1, shape[-1])
+        compiling = torch.compiler.is_compiling() and not distributed.current().distributed
+        if mask is not None and self.training and compiling:
+            return self._weighted(rows, mask.reshape(-1)).reshape(shape)
         counted = None
         if mask is not None and self.training and not bool(mask.all()):
             counted = mask.reshape(-1)
@@ -49,6 +55,22 @@ class BN(nn.BatchNorm1d):
         centred = rows - mean
         centred_kept = centred if counted is None else centred[counted]
         var = total((centred_kept * centred_kept).sum(0) * weight) / n
+        return self._normalise(rows, centred, mean, var, n)
+
+    def _weighted(self, rows: torch.Tensor, counted: torch.Tensor) -> torch.Tensor:
+        """Training-mode batch norm of (n, C) rows with the mean and (biased) variance of the
+        `counted` rows (n,) bool, as sums over all rows weighted 0 / 1: the statistics of
+        `_synced(rows, counted)` in one process, with every shape independent of the mask."""
+        weight = counted.to(rows.dtype).unsqueeze(1)
+        n = weight.sum()
+        mean = (rows * weight).sum(0) / n
+        centred = rows - mean
+        var = (centred * centred * weight).sum(0) / n
+        return self._normalise(rows, centred, mean, var, n)
+
+    def _normalise(self, rows: torch.Tensor, centred: torch.Tensor, mean: torch.Tensor, var: torch.Tensor,
+                   n: torch.Tensor) -> torch.Tensor:
+        """Every row normalised with (mean, var) of n counted rows; the running statistics updated."""
         out = centred * torch.rsqrt(var + self.eps)
         if self.affine:
             out = out * self.weight + self.bias

@@ -19,6 +19,10 @@ the next learning rate or the stop (`methods.learning.schedule`).
   meshes (`bn_recalibrate_meshes`) replaces the lagging EMA statistics. That copy is what is
   scored, kept as the best checkpoint and deployed, so the model that predicts is the model
   that was selected; training goes on with the EMA statistics.
+- Compiled steps (`methods.learning.compiled`, opt in by `SCHELLING_COMPILE`): the training
+  forward and backward of the networks it names run through torch.compile; everything else
+  (the optimizer step, validation, the precise-BN pass) stays eager on the same weights. The
+  fit's summary then says so (`compiled_step`).
 - Data parallel (`methods.learning.distributed`, under torchrun): every rank trains on its
   share of each global batch and predicts (and, for a decomposable score, scores) its share
   of the validation meshes; rank 0 alone writes checkpoints and the log; every rank reads
@@ -38,7 +42,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from methods.learning import distributed
+from methods.learning import compiled, distributed
 from methods.learning.capacity import capacity_record
 from methods.learning.checkpoints import (
     STEP_LOG_FIELDS,
@@ -237,7 +241,7 @@ class _Fit:
 
     cfg: LearnConfig
     net: torch.nn.Module
-    model: torch.nn.Module  # `net`, wrapped for data-parallel training when under torchrun
+    model: torch.nn.Module  # `net`, wrapped for data-parallel training when under torchrun, or compiled
     optimizer: torch.optim.Optimizer
     state: LoopState
     best_state: dict | None
@@ -277,11 +281,15 @@ def _set_up_fit(cfg: LearnConfig, net: torch.nn.Module, optimizer: torch.optim.O
     summary["capacity"] = capacity_record(cfg, net, train_items, device)
     if world.distributed:
         summary["world_size"] = world.size
+    model = distributed.wrap(net, device)
+    if compiled.compiles(cfg):
+        model = compiled.compile_network(model)
+        summary["compiled_step"] = compiled.BACKEND
     bar = tqdm(total=schedule.total_steps, initial=state.step, desc=f"{name} train",
                disable=not show_progress(cfg) or not world.is_main, leave=False)
     curves = (TensorBoardLog(workdir / TENSORBOARD, name=name, resume_step=state.step)
               if cfg.tensorboard and workdir is not None and world.is_main and state.stop_reason is None else None)
-    return _Fit(cfg=cfg, net=net, model=distributed.wrap(net, device), optimizer=optimizer, state=state,
+    return _Fit(cfg=cfg, net=net, model=model, optimizer=optimizer, state=state,
                 best_state=best_state, train_items=train_items, val_set=val_set, val_items=val_items,
                 recal_items=recalibration_items(cfg, train_items), workdir=workdir, name=name,
                 val_score=val_score if val_score is not None and bool(val_items) else None, digest=digest,

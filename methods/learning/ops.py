@@ -211,7 +211,7 @@ def segment_expand(values: torch.Tensor, offsets: Sequence[int]) -> torch.Tensor
     """(B, C) per-sample rows -> (N, C) by repeating each row over its sample's points."""
     starts = [0, *offsets[:-1]]
     sizes = torch.tensor([e - s for s, e in zip(starts, offsets, strict=True)], device=values.device)
-    return torch.repeat_interleave(values, sizes, dim=0)
+    return torch.repeat_interleave(values, sizes, dim=0, output_size=int(offsets[-1]))
 
 
 def build_level_plan(points: np.ndarray, *, strides: Sequence[int], nsample: Sequence[int],
@@ -289,7 +289,8 @@ def collate_plans(plans: Sequence[list[dict]]) -> tuple[list[dict], list[list[in
 
     Returns:
         levels: list of dicts of torch tensors ("orig" offset into the batch's level-0 rows).
-        offsets: per level, cumulative point counts per sample (for per-sample pooling).
+        offsets: per level, cumulative point counts per sample (for per-sample pooling), Python
+            ints (a compiled network then reads them as constants of the batch's shape).
     """
     n_levels = len(plans[0])
     sizes = [[len(plan[level]["orig"]) for plan in plans] for level in range(n_levels)]
@@ -311,5 +312,5 @@ def collate_plans(plans: Sequence[list[dict]]) -> tuple[list[dict], list[list[in
             entry[key] = (torch.cat(parts, 0) if torch.is_tensor(parts[0])
                           else torch.from_numpy(np.concatenate(parts, 0)))
         out.append(entry)
-    offsets = [list(np.cumsum(s).astype(int)) for s in sizes]
+    offsets = [[int(v) for v in np.cumsum(s)] for s in sizes]
     return out, offsets
