@@ -132,3 +132,11 @@ def test_the_float_kernels_record_compiled_steps(monkeypatch):
     assert record["compiled_step"]["networks"] == ["pointnet2"]
     assert record["compiled_step"]["backend"] == "inductor"
     assert {k: v for k, v in record.items() if k != "compiled_step"} == eager
+
+
+def test_no_compiler_is_a_clear_error(monkeypatch):
+    monkeypatch.setenv(compiled.ENV, "schellingformer")
+    monkeypatch.setenv("CXX", "no-such-compiler-here")
+    assert not compiled.compile_available()
+    with pytest.raises(ValueError, match="needs a C.. compiler on PATH .no-such-compiler-here not found"):
+        compiled.compiled_networks()

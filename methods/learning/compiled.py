@@ -17,8 +17,8 @@ What changes with it:
 - Float results: the compiled kernels fuse and reorder float32 sums, and a masked batch norm
   takes its statistics as weighted sums (`layers.BN`), so the weights leave the eager ones in
   their last bits from the first step on (first-step loss 3.5e-7 to 2.7e-6 relative; 1e-3 for
-  SchellingFormer at the quick profile, where the eager batch norm is the inexact one), and
-  training amplifies that as it amplifies any change of kernels. The compiled path is
+  SchellingFormer at the quick profile, where the eager and compiled float32 forwards are 7e-3
+  and 1e-3 off a float64 one), and training amplifies that as it amplifies any change of kernels. The compiled path is
   therefore one of the run's float kernels (`kernel_record`, in `provenance.float_kernels`
   through `bench.provenance`): a golden check compares trained entries only between runs with
   the same record, as between the same SIMD paths (docs/reproducibility.md).
@@ -42,13 +42,27 @@ COMPILABLE = ("schellingformer", "pointnet2")
 BACKEND = "inductor"
 
 
+def compile_available() -> bool:
+    """torch.compile's CPU backend can run here: torch has it and a C++ compiler (`$CXX`, else
+    g++) is on PATH."""
+    import shutil
+
+    import torch
+
+    return hasattr(torch, "compile") and shutil.which(os.environ.get("CXX", "g++")) is not None
+
+
 def compiled_networks() -> tuple[str, ...]:
-    """The networks `SCHELLING_COMPILE` names, sorted; ValueError naming any other name."""
+    """The networks `SCHELLING_COMPILE` names, sorted; ValueError naming any other name, or
+    saying that this machine cannot compile."""
     names = sorted({part.strip() for part in os.environ.get(ENV, "").split(",") if part.strip()})
     refused = [n for n in names if n not in COMPILABLE]
     if refused:
         raise ValueError(f"{ENV}: {', '.join(refused)} cannot be compiled (measured no faster); "
                          f"choose from {', '.join(COMPILABLE)}")
+    if names and not compile_available():
+        raise ValueError(f"{ENV}: torch.compile's CPU backend needs a C++ compiler on PATH "
+                         f"({os.environ.get('CXX', 'g++')} not found); unset {ENV} to train eagerly")
     return tuple(names)
 
 

@@ -40,17 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
+from methods.learning.compiled import compile_available
+
 NETWORKS = {"schellingformer": "region", "pointnet2": "bce", "dgcnn": "bce", "meshcnn": "bce"}
 N_MESHES = 8
-
-
-def compile_available() -> bool:
-    """torch.compile's CPU backend can run here (torch has it and a C++ compiler is on PATH)."""
-    import shutil
-
-    import torch
-
-    return hasattr(torch, "compile") and shutil.which(os.environ.get("CXX", "g++")) is not None
 
 
 def prepared(network: str):
