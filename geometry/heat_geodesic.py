@@ -275,8 +275,10 @@ class BatchedHeatSolver:
         heat = _solve_columns(self._heat, rhs)
         differences = self._difference @ heat  # (3F, S): u_tip - u_tail
         per_face = differences.reshape(-1, 3, count)
-        largest = np.abs(per_face).max(axis=1, keepdims=True)
-        np.divide(per_face, largest, out=per_face, where=largest > 0)  # where 0, all three are 0
+        magnitude = np.abs(per_face)
+        # the largest of a face's three, as max(axis=1) gives it, without numpy's slow short-axis reduction
+        largest = np.maximum(np.maximum(magnitude[:, 0], magnitude[:, 1]), magnitude[:, 2])[:, None, :]
+        per_face /= np.where(largest > 0, largest, 1.0)  # where 0, all three are 0 and stay so
         # -c (u_tip - u_tail) / |grad u|, with the divergence's sign folded into the weights
         weighted = per_face * self._negative_weights
         # an explicit sum: einsum's order of summation depends on the block's width
@@ -284,9 +286,8 @@ class BatchedHeatSolver:
         gradient_sq += weighted[:, 1] * per_face[:, 1]
         gradient_sq += weighted[:, 2] * per_face[:, 2]
         gradient_sq /= -self.areas[:, None]
-        inverse_norm = np.zeros_like(gradient_sq)
-        np.sqrt(gradient_sq, out=gradient_sq, where=gradient_sq > 0)
-        np.divide(1.0, gradient_sq, out=inverse_norm, where=gradient_sq > 0)
+        positive = gradient_sq > 0
+        inverse_norm = np.where(positive, 1.0 / np.sqrt(np.where(positive, gradient_sq, 1.0)), 0.0)
         weighted *= inverse_norm[:, None, :]
         divergence = self._divergence @ weighted.reshape(-1, count)
         divergence[self._pin_ids] = 0.0

@@ -2,7 +2,8 @@
 factors, a block of right-hand sides per solve) against potpourri3d's one source at a time,
 the solver it replaced for edge-manifold meshes. One group per mesh, so `make benchmarks`
 shows their ratio; construction (the intrinsic flips and both factorisations) is timed in
-its own group. Each benchmark also checks the fields agree within the tolerance of
+its own group, and the same 64 fields asked for one at a time (as the (t, d) grid's greedy
+asks for them) in another. Each benchmark also checks the fields agree within the tolerance of
 tests/test_heat_geodesic.py.
 
 Meshes: a bumpy sphere (10,242 vertices, well shaped), `needle-scan` (17,132 vertices, a
@@ -40,20 +41,26 @@ def _potpourri3d(mesh: Mesh):
 
 
 @pytest.mark.benchmark
+@pytest.mark.parametrize("asked", ["in-one-call", "one-at-a-time"])
 @pytest.mark.parametrize("solver", ["potpourri3d", "batched"])
-def test_fields_of_64_sources(benchmark, case, solver):
+def test_fields_of_64_sources(benchmark, case, solver, asked):
     name, mesh, sources = case
-    benchmark.group = f"heat-64-sources-{name}"
-    if solver == "potpourri3d":
+    benchmark.group = f"heat-64-sources-{asked}-{name}"
+    if solver == "potpourri3d":  # one source per solve either way
         one = _potpourri3d(mesh)
 
         def solve():
             return np.stack([one.compute_distance(int(s)) for s in sources])
-    else:
+    elif asked == "in-one-call":
         batched = BatchedHeatSolver(mesh.vertices, mesh.faces)
 
         def solve():
             return batched.distances(sources)
+    else:
+        batched = BatchedHeatSolver(mesh.vertices, mesh.faces)
+
+        def solve():
+            return np.concatenate([batched.distances(sources[i:i + 1]) for i in range(len(sources))])
     fields = benchmark.pedantic(solve, rounds=3, warmup_rounds=1)
     reference = np.stack([_potpourri3d(mesh).compute_distance(int(s)) for s in sources[:4]])
     assert np.abs(fields[:4] - reference).max() < 4e-3 * np.sqrt(mesh.area)
