@@ -51,15 +51,12 @@ def test_fields_of_64_sources(benchmark, case, solver, asked):
 
         def solve():
             return np.stack([one.compute_distance(int(s)) for s in sources])
-    elif asked == "in-one-call":
-        batched = BatchedHeatSolver(mesh.vertices, mesh.faces)
-
-        def solve():
-            return batched.distances(sources)
     else:
         batched = BatchedHeatSolver(mesh.vertices, mesh.faces)
 
         def solve():
+            if asked == "in-one-call":
+                return batched.distances(sources)
             return np.concatenate([batched.distances(sources[i:i + 1]) for i in range(len(sources))])
     fields = benchmark.pedantic(solve, rounds=3, warmup_rounds=1)
     reference = np.stack([_potpourri3d(mesh).compute_distance(int(s)) for s in sources[:4]])
