@@ -6,6 +6,8 @@ tests/benchmarks/compiled_step.py, and the golden check under it by tests/test_g
 from __future__ import annotations
 
 import copy
+import os
+import shutil
 
 import numpy as np
 import pytest
@@ -25,7 +27,14 @@ pytestmark = pytest.mark.usefixtures("one_thread")
 KINDS = {"schellingformer": "region", "pointnet2": "bce"}
 
 
-def test_the_environment_names_the_compiled_networks(monkeypatch):
+@pytest.fixture
+def compiler_present(monkeypatch):
+    """These tests read the names and trace with dynamo's eager backend, which generates no
+    code: they stand in for a machine that can compile, whatever this one has."""
+    monkeypatch.setattr(compiled, "compile_unavailable", lambda: None)
+
+
+def test_the_environment_names_the_compiled_networks(monkeypatch, compiler_present):
     monkeypatch.delenv(compiled.ENV, raising=False)
     assert compiled.compiled_networks() == ()
     monkeypatch.setenv(compiled.ENV, " schellingformer, pointnet2,")
@@ -35,7 +44,7 @@ def test_the_environment_names_the_compiled_networks(monkeypatch):
         compiled.compiled_networks()
 
 
-def test_only_the_named_built_in_networks_compile(monkeypatch):
+def test_only_the_named_built_in_networks_compile(monkeypatch, compiler_present):
     monkeypatch.setenv(compiled.ENV, "schellingformer")
     assert compiled.compiles(resolve_config("schellingformer", "region", "tiny"))
     assert not compiled.compiles(resolve_config("pointnet2", "bce", "tiny"))
@@ -101,7 +110,7 @@ def test_a_compiled_network_is_one_graph_with_the_eager_numbers(name):
         assert torch.allclose(b.double(), c.double(), rtol=1e-5, atol=1e-6)
 
 
-def test_the_trainer_compiles_the_named_network_and_says_so(monkeypatch):
+def test_the_trainer_compiles_the_named_network_and_says_so(monkeypatch, compiler_present):
     calls = []
 
     def traced(net):
@@ -121,7 +130,7 @@ def test_the_trainer_compiles_the_named_network_and_says_so(monkeypatch):
     assert calls == ["SchellingFormerNet"] and "compiled_step" not in other.training_summary
 
 
-def test_the_float_kernels_record_compiled_steps(monkeypatch):
+def test_the_float_kernels_record_compiled_steps(monkeypatch, compiler_present):
     from bench.provenance import float_kernels
 
     monkeypatch.delenv(compiled.ENV, raising=False)
@@ -139,4 +148,17 @@ def test_no_compiler_is_a_clear_error(monkeypatch):
     monkeypatch.setenv("CXX", "no-such-compiler-here")
     assert not compiled.compile_available()
     with pytest.raises(ValueError, match="needs a C.. compiler on PATH .no-such-compiler-here not found"):
+        compiled.compiled_networks()
+
+
+
+def test_no_vector_instruction_set_is_a_clear_error(monkeypatch):
+    """With no vector ISA for inductor (here forced by ATEN_CPU_CAPABILITY=default) the scalar
+    C++ it generates for these networks does not compile: refused in one line, not a compiler dump."""
+    if shutil.which(os.environ.get("CXX", "g++")) is None:
+        pytest.skip("no C++ compiler: that error comes first")
+    monkeypatch.setenv(compiled.ENV, "pointnet2")
+    monkeypatch.setenv("ATEN_CPU_CAPABILITY", "default")
+    assert not compiled.compile_available()
+    with pytest.raises(ValueError, match="no vector instruction set here .ATEN_CPU_CAPABILITY=default"):
         compiled.compiled_networks()

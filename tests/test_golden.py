@@ -107,11 +107,11 @@ def test_golden_follows_compiled_training_steps(tiny_run, golden, tmp_path):
     (`SCHELLING_COMPILE`) in a child process: the run records them in its float kernels, the
     golden check leaves their trained entries out as it does on another SIMD path, and every
     entry of theirs that it compares (the first step's loss and gradient norm, the counts) holds."""
-    from methods.learning.compiled import COMPILABLE, ENV, compile_available
+    from methods.learning.compiled import COMPILABLE, ENV, compile_unavailable
     from tests.golden_run import RUN_ARGS
 
-    if not compile_available():
-        pytest.skip("torch.compile's CPU backend needs a C++ compiler on PATH")
+    if reason := compile_unavailable():
+        pytest.skip(reason)
 
     out = tmp_path / "run"
     args = list(RUN_ARGS)

@@ -42,27 +42,45 @@ COMPILABLE = ("schellingformer", "pointnet2")
 BACKEND = "inductor"
 
 
-def compile_available() -> bool:
-    """torch.compile's CPU backend can run here: torch has it and a C++ compiler (`$CXX`, else
-    g++) is on PATH."""
+def compile_unavailable() -> str | None:
+    """Why torch.compile's CPU backend cannot train here, or None when it can: torch needs
+    torch.compile, a C++ compiler (`$CXX`, else g++) on PATH and a vector instruction set for
+    inductor's C++ kernels (with none, as under `ATEN_CPU_CAPABILITY=default` or on a CPU
+    without one, torch 2.13's scalar code for these networks' reductions does not compile)."""
     import shutil
 
     import torch
 
-    return hasattr(torch, "compile") and shutil.which(os.environ.get("CXX", "g++")) is not None
+    if not hasattr(torch, "compile"):
+        return f"torch {torch.__version__} has no torch.compile"
+    compiler = os.environ.get("CXX", "g++")
+    if shutil.which(compiler) is None:
+        return f"torch.compile's CPU backend needs a C++ compiler on PATH ({compiler} not found)"
+    from torch._inductor.cpu_vec_isa import pick_vec_isa
+
+    if not pick_vec_isa():
+        return ("torch.compile's CPU backend has no vector instruction set here "
+                f"(ATEN_CPU_CAPABILITY={os.environ.get('ATEN_CPU_CAPABILITY', 'unset')}), "
+                "and its scalar kernels for these networks do not compile")
+    return None
+
+
+def compile_available() -> bool:
+    """torch.compile's CPU backend can train here (`compile_unavailable` says why not)."""
+    return compile_unavailable() is None
 
 
 def compiled_networks() -> tuple[str, ...]:
     """The networks `SCHELLING_COMPILE` names, sorted; ValueError naming any other name, or
-    saying that this machine cannot compile."""
+    saying why this machine cannot compile."""
     names = sorted({part.strip() for part in os.environ.get(ENV, "").split(",") if part.strip()})
     refused = [n for n in names if n not in COMPILABLE]
     if refused:
         raise ValueError(f"{ENV}: {', '.join(refused)} cannot be compiled (measured no faster); "
                          f"choose from {', '.join(COMPILABLE)}")
-    if names and not compile_available():
-        raise ValueError(f"{ENV}: torch.compile's CPU backend needs a C++ compiler on PATH "
-                         f"({os.environ.get('CXX', 'g++')} not found); unset {ENV} to train eagerly")
+    reason = compile_unavailable() if names else None
+    if reason:
+        raise ValueError(f"{ENV}: {reason}; unset {ENV} to train eagerly")
     return tuple(names)
 
 

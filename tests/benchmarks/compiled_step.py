@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from methods.learning.compiled import compile_available
+from methods.learning.compiled import compile_unavailable
 
 NETWORKS = {"schellingformer": "region", "pointnet2": "bce", "dgcnn": "bce", "meshcnn": "bce"}
 N_MESHES = 8
@@ -241,8 +241,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.child:
         print(json.dumps(child(args.child, args.dynamic, args.timed, args.threads, args.pairs)))
         return
-    if not compile_available():
-        raise SystemExit("torch.compile's CPU backend is not available here (no torch.compile or no C++ compiler)")
+    if reason := compile_unavailable():
+        raise SystemExit(reason)
     results = run(args.networks, args.dynamic, args.threads, args.pairs)
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))

@@ -10,11 +10,11 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from methods.learning.compiled import COMPILABLE, compile_available  # noqa: E402
+from methods.learning.compiled import COMPILABLE, compile_unavailable  # noqa: E402
 from tests.benchmarks.compiled_step import Stepper, prepared  # noqa: E402
 
-if not compile_available():
-    pytest.skip("torch.compile's CPU backend is not available here", allow_module_level=True)
+if reason := compile_unavailable():
+    pytest.skip(reason, allow_module_level=True)
 
 
 @pytest.fixture(scope="module")
