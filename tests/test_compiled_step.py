@@ -8,6 +8,8 @@ from __future__ import annotations
 import copy
 import os
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -20,7 +22,7 @@ from methods.learning.data import make_batch, prepare, vertex_target  # noqa: E4
 from methods.learning.layers import BN  # noqa: E402
 from methods.learning.network import build_model, compute_loss  # noqa: E402
 from methods.registry import create_method  # noqa: E402
-from tests.meshes import bumpy_sphere  # noqa: E402
+from tests.meshes import REPO, bumpy_sphere  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -152,13 +154,18 @@ def test_no_compiler_is_a_clear_error(monkeypatch):
 
 
 
-def test_no_vector_instruction_set_is_a_clear_error(monkeypatch):
-    """With no vector ISA for inductor (here forced by ATEN_CPU_CAPABILITY=default) the scalar
-    C++ it generates for these networks does not compile: refused in one line, not a compiler dump."""
+def test_no_vector_instruction_set_is_a_clear_error():
+    """With no vector ISA for inductor (here forced by ATEN_CPU_CAPABILITY=default, in a child
+    process so that this one keeps its kernels) the scalar C++ it generates for these networks
+    does not compile: refused in one line, not a compiler dump."""
     if shutil.which(os.environ.get("CXX", "g++")) is None:
         pytest.skip("no C++ compiler: that error comes first")
-    monkeypatch.setenv(compiled.ENV, "pointnet2")
-    monkeypatch.setenv("ATEN_CPU_CAPABILITY", "default")
-    assert not compiled.compile_available()
-    with pytest.raises(ValueError, match="no vector instruction set here .ATEN_CPU_CAPABILITY=default"):
-        compiled.compiled_networks()
+    probe = ("from methods.learning import compiled\n"
+             "assert not compiled.compile_available()\n"
+             "try:\n    compiled.compiled_networks()\nexcept ValueError as error:\n    print(error)\n")
+    env = {**os.environ, compiled.ENV: "pointnet2", "ATEN_CPU_CAPABILITY": "default", "PYTHONPATH": str(REPO)}
+    done = subprocess.run([sys.executable, "-c", probe], cwd=REPO, env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "no vector instruction set here (ATEN_CPU_CAPABILITY=default)" in done.stdout
+    assert done.stdout.startswith(f"{compiled.ENV}: ") and done.stdout.count("\n") == 1
